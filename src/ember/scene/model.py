@@ -1,0 +1,579 @@
+"""The scene model: nodes, meshes, glTF metallic-roughness materials, lights, cameras.
+
+Everything here is plain Python and numpy; nothing touches the GPU. The renderer
+uploads what it needs and tracks changes through :attr:`Scene.version`.
+
+Conventions (those of glTF 2.0): right-handed, +Y up, cameras look down -Z,
+metres, quaternions as ``(x, y, z, w)``, light intensities in candela (point,
+spot) and lux (directional) as in ``KHR_lights_punctual``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+__all__ = [
+    "AlphaMode",
+    "Camera",
+    "Light",
+    "Material",
+    "Mesh",
+    "Node",
+    "Primitive",
+    "Sampler",
+    "Scene",
+    "Texture",
+    "TextureRef",
+    "compute_normals",
+    "compute_tangents",
+    "quat_to_matrix",
+    "trs_matrix",
+]
+
+AlphaMode = Literal["OPAQUE", "MASK", "BLEND"]
+WrapMode = Literal["repeat", "clamp-to-edge", "mirror-repeat"]
+FilterMode = Literal["nearest", "linear"]
+
+_ids = itertools.count(1)
+
+
+@dataclass(eq=False)
+class Sampler:
+    """Texture sampling state, as in a glTF sampler.
+
+    Attributes
+    ----------
+    wrap_s, wrap_t
+        Addressing along U and V: ``"repeat"`` (default), ``"clamp-to-edge"`` or
+        ``"mirror-repeat"``.
+    mag_filter, min_filter
+        ``"linear"`` (default) or ``"nearest"``.
+    mipmap_filter
+        ``"linear"`` (default), ``"nearest"``, or ``None`` for no mipmaps.
+    """
+
+    wrap_s: WrapMode = "repeat"
+    wrap_t: WrapMode = "repeat"
+    mag_filter: FilterMode = "linear"
+    min_filter: FilterMode = "linear"
+    mipmap_filter: FilterMode | None = "linear"
+
+    def key(self) -> tuple:
+        """Hashable identity used to share GPU samplers."""
+        return (self.wrap_s, self.wrap_t, self.mag_filter, self.min_filter,
+                self.mipmap_filter)
+
+
+@dataclass(eq=False)
+class Texture:
+    """An RGBA8 image used by materials.
+
+    Attributes
+    ----------
+    image
+        ``(height, width, 4)`` uint8 array, rows top to bottom.
+    srgb
+        True for colour data (base colour, emissive), decoded from sRGB by the
+        sampler; False for data (normal, metallic-roughness, occlusion).
+    sampler
+        How the texture is filtered and wrapped.
+    name
+        Where the texture came from (a file name or a label), used in messages.
+    placeholder
+        True when this stands in for an image that could not be read.
+    """
+
+    image: np.ndarray
+    srgb: bool = True
+    sampler: Sampler = field(default_factory=Sampler)
+    name: str = ""
+    placeholder: bool = False
+    id: int = field(default_factory=lambda: next(_ids), init=False)
+
+    def __post_init__(self) -> None:
+        img = np.asarray(self.image)
+        if img.ndim != 3 or img.shape[2] != 4 or img.dtype != np.uint8:
+            raise ValueError(
+                f"texture {self.name!r}: image must be (H, W, 4) uint8, "
+                f"got shape {img.shape} dtype {img.dtype}"
+            )
+        if img.shape[0] < 1 or img.shape[1] < 1:
+            raise ValueError(f"texture {self.name!r}: image is empty")
+        self.image = np.ascontiguousarray(img)
+
+
+@dataclass(eq=False)
+class TextureRef:
+    """A material's use of a texture.
+
+    Attributes
+    ----------
+    texture
+        The texture.
+    texcoord
+        Which UV set (only 0 is read by the shaders; the loader warns otherwise).
+    scale
+        Normal-map scale or occlusion strength; unused for other slots.
+    """
+
+    texture: Texture
+    texcoord: int = 0
+    scale: float = 1.0
+
+
+@dataclass(eq=False)
+class Material:
+    """A glTF 2.0 metallic-roughness material.
+
+    Attributes
+    ----------
+    name
+        Name used in messages.
+    base_color_factor
+        Linear RGBA multiplier, each in [0, 1]. Default white.
+    base_color_texture
+        sRGB RGBA texture, multiplied by the factor.
+    metallic_factor, roughness_factor
+        In [0, 1]; defaults 1 and 1 as in glTF.
+    metallic_roughness_texture
+        Linear texture: roughness in G, metallic in B.
+    normal_texture
+        Tangent-space normal map; ``scale`` is the normal scale.
+    occlusion_texture
+        Ambient occlusion in R; ``scale`` is the strength in [0, 1].
+    emissive_factor
+        Linear RGB, each in [0, 1].
+    emissive_texture
+        sRGB texture, multiplied by the factor.
+    emissive_strength
+        ``KHR_materials_emissive_strength`` multiplier, >= 0. Default 1.
+    alpha_mode
+        ``"OPAQUE"``, ``"MASK"`` (cut out below ``alpha_cutoff``) or ``"BLEND"``.
+    alpha_cutoff
+        Threshold in [0, 1] for ``MASK``. Default 0.5.
+    double_sided
+        Render back faces, with flipped normals.
+    """
+
+    name: str = "material"
+    base_color_factor: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    base_color_texture: TextureRef | None = None
+    metallic_factor: float = 1.0
+    roughness_factor: float = 1.0
+    metallic_roughness_texture: TextureRef | None = None
+    normal_texture: TextureRef | None = None
+    occlusion_texture: TextureRef | None = None
+    emissive_factor: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    emissive_texture: TextureRef | None = None
+    emissive_strength: float = 1.0
+    alpha_mode: AlphaMode = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    double_sided: bool = False
+    id: int = field(default_factory=lambda: next(_ids), init=False)
+
+    def __post_init__(self) -> None:
+        if self.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
+            raise ValueError(
+                f"material {self.name!r}: alpha_mode must be OPAQUE, MASK or BLEND, "
+                f"got {self.alpha_mode!r}"
+            )
+        for fname in ("metallic_factor", "roughness_factor", "alpha_cutoff"):
+            v = getattr(self, fname)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(
+                    f"material {self.name!r}: {fname} must be in [0, 1], got {v}"
+                )
+        if self.emissive_strength < 0:
+            raise ValueError(
+                f"material {self.name!r}: emissive_strength must be >= 0, "
+                f"got {self.emissive_strength}"
+            )
+        self.base_color_factor = tuple(float(x) for x in self.base_color_factor)
+        self.emissive_factor = tuple(float(x) for x in self.emissive_factor)
+        if len(self.base_color_factor) != 4 or len(self.emissive_factor) != 3:
+            raise ValueError(
+                f"material {self.name!r}: base_color_factor needs 4 values and "
+                "emissive_factor 3"
+            )
+
+    def textures(self) -> list[TextureRef]:
+        """The texture slots that are set."""
+        return [
+            t
+            for t in (
+                self.base_color_texture,
+                self.metallic_roughness_texture,
+                self.normal_texture,
+                self.occlusion_texture,
+                self.emissive_texture,
+            )
+            if t is not None
+        ]
+
+
+@dataclass(eq=False)
+class Primitive:
+    """Indexed triangles with one material.
+
+    Attributes
+    ----------
+    positions
+        ``(N, 3)`` float32 object-space positions.
+    indices
+        ``(3T,)`` uint32 triangle-list indices.
+    normals
+        ``(N, 3)`` float32, computed (area-weighted) when None.
+    tangents
+        ``(N, 4)`` float32 with handedness in w, computed from UVs when None.
+    uvs
+        ``(N, 2)`` float32 UV set 0; zeros when None.
+    material
+        The material; a default grey one when None.
+    """
+
+    positions: np.ndarray
+    indices: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+    uvs: np.ndarray | None = None
+    material: Material | None = None
+    id: int = field(default_factory=lambda: next(_ids), init=False)
+
+    def __post_init__(self) -> None:
+        p = np.ascontiguousarray(self.positions, dtype=np.float32)
+        if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0:
+            raise ValueError(f"primitive positions must be (N, 3), got {p.shape}")
+        self.positions = p
+        n = len(p)
+        if self.indices is None:
+            if n % 3:
+                raise ValueError("non-indexed primitive needs a multiple of 3 vertices")
+            self.indices = np.arange(n, dtype=np.uint32)
+        idx = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1)
+        if len(idx) % 3:
+            raise ValueError(f"index count {len(idx)} is not a multiple of 3")
+        if len(idx) and int(idx.max()) >= n:
+            raise ValueError(
+                f"index {int(idx.max())} out of range for {n} vertices"
+            )
+        self.indices = idx
+        if self.uvs is None:
+            self.uvs = np.zeros((n, 2), np.float32)
+        self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(n, 2)
+        if self.normals is None:
+            self.normals = compute_normals(p, idx)
+        self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(n, 3)
+        if self.tangents is None:
+            self.tangents = compute_tangents(p, self.normals, self.uvs, idx)
+        self.tangents = np.ascontiguousarray(self.tangents, dtype=np.float32).reshape(
+            n, 4
+        )
+        if self.material is None:
+            self.material = Material(name="default", metallic_factor=0.0,
+                                     roughness_factor=0.5)
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Object-space axis-aligned bounds ``(min, max)``."""
+        return self.positions.min(axis=0), self.positions.max(axis=0)
+
+
+@dataclass(eq=False)
+class Mesh:
+    """A list of primitives, shared by every node that references it."""
+
+    primitives: list[Primitive]
+    name: str = "mesh"
+    id: int = field(default_factory=lambda: next(_ids), init=False)
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Object-space bounds over all primitives."""
+        lo = np.min([p.bounds[0] for p in self.primitives], axis=0)
+        hi = np.max([p.bounds[1] for p in self.primitives], axis=0)
+        return lo, hi
+
+
+@dataclass(eq=False)
+class Light:
+    """A punctual light (``KHR_lights_punctual``). It shines down the node's -Z.
+
+    Attributes
+    ----------
+    kind
+        ``"directional"``, ``"point"`` or ``"spot"``.
+    color
+        Linear RGB, each >= 0.
+    intensity
+        Candela for point and spot, lux for directional; >= 0.
+    range
+        Distance in metres where a point/spot light's influence reaches zero
+        (smoothly); None for unbounded (inverse-square only).
+    inner_cone_angle, outer_cone_angle
+        Spot cone angles in radians, 0 <= inner < outer <= pi/2.
+    cast_shadows
+        Whether a directional light renders a shadow map.
+    """
+
+    kind: Literal["directional", "point", "spot"] = "point"
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+    range: float | None = None
+    inner_cone_angle: float = 0.0
+    outer_cone_angle: float = np.pi / 4
+    cast_shadows: bool = True
+    name: str = "light"
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("directional", "point", "spot"):
+            raise ValueError(
+                f"light {self.name!r}: kind must be directional, point or spot, "
+                f"got {self.kind!r}"
+            )
+        if not self.intensity >= 0:
+            raise ValueError(
+                f"light {self.name!r}: intensity must be >= 0, got {self.intensity}"
+            )
+        if self.range is not None and not self.range > 0:
+            raise ValueError(
+                f"light {self.name!r}: range must be > 0 (or None), got {self.range}"
+            )
+        if any(not c >= 0 for c in self.color):
+            raise ValueError(f"light {self.name!r}: color must be >= 0, got {self.color}")
+        if self.kind == "spot" and not (
+            0 <= self.inner_cone_angle < self.outer_cone_angle <= np.pi / 2 + 1e-6
+        ):
+            raise ValueError(
+                f"light {self.name!r}: need 0 <= inner_cone_angle < outer_cone_angle "
+                f"<= pi/2, got {self.inner_cone_angle}, {self.outer_cone_angle}"
+            )
+        self.color = tuple(float(c) for c in self.color)
+
+
+@dataclass(eq=False)
+class Camera:
+    """A perspective camera looking down the node's -Z.
+
+    Attributes
+    ----------
+    yfov
+        Vertical field of view in radians, in (0, pi). Default 0.8 (~46 deg).
+    znear
+        Near plane distance in metres, > 0. Default 0.05.
+    zfar
+        Far plane in metres, or None for an infinite far plane (the default).
+    aspect
+        Width / height; None to follow the render target.
+    """
+
+    yfov: float = 0.8
+    znear: float = 0.05
+    zfar: float | None = None
+    aspect: float | None = None
+    name: str = "camera"
+
+    def __post_init__(self) -> None:
+        if not 0 < self.yfov < np.pi:
+            raise ValueError(f"camera {self.name!r}: yfov must be in (0, pi), got {self.yfov}")
+        if not self.znear > 0:
+            raise ValueError(f"camera {self.name!r}: znear must be > 0, got {self.znear}")
+        if self.zfar is not None and not self.zfar > self.znear:
+            raise ValueError(
+                f"camera {self.name!r}: zfar must be > znear, got {self.zfar}"
+            )
+
+    def projection(self, aspect: float) -> np.ndarray:
+        """Reversed-Z perspective matrix (near -> depth 1, far -> depth 0), WebGPU
+        clip space (depth in [0, 1])."""
+        a = self.aspect or aspect
+        f = 1.0 / np.tan(self.yfov / 2)
+        n = self.znear
+        m = np.zeros((4, 4), np.float64)
+        m[0, 0] = f / a
+        m[1, 1] = f
+        m[3, 2] = -1.0
+        if self.zfar is None:
+            m[2, 2] = 0.0
+            m[2, 3] = n
+        else:
+            fa = self.zfar
+            m[2, 2] = n / (fa - n)
+            m[2, 3] = fa * n / (fa - n)
+        return m
+
+
+@dataclass(eq=False)
+class Node:
+    """A transform in the hierarchy, optionally holding a mesh, light or camera.
+
+    The local transform is ``matrix`` when given, else T * R * S.
+    """
+
+    name: str = "node"
+    translation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    matrix: np.ndarray | None = None
+    children: list[Node] = field(default_factory=list)
+    mesh: Mesh | None = None
+    light: Light | None = None
+    camera: Camera | None = None
+    id: int = field(default_factory=lambda: next(_ids), init=False)
+
+    def local_matrix(self) -> np.ndarray:
+        """The local 4x4 transform (float64)."""
+        if self.matrix is not None:
+            return np.asarray(self.matrix, np.float64).reshape(4, 4)
+        return trs_matrix(self.translation, self.rotation, self.scale)
+
+    def add(self, *children: Node) -> Node:
+        """Append children; returns self."""
+        self.children.extend(children)
+        return self
+
+
+@dataclass(eq=False)
+class Scene:
+    """Root nodes plus scene-wide lighting defaults.
+
+    Attributes
+    ----------
+    nodes
+        Root nodes.
+    name
+        Name used in messages.
+    sky_color, ground_color
+        Linear RGB radiance of the ambient hemisphere (zenith and nadir), used for
+        the ambient term and the sky background.
+    """
+
+    nodes: list[Node] = field(default_factory=list)
+    name: str = "scene"
+    sky_color: tuple[float, float, float] = (0.35, 0.45, 0.65)
+    ground_color: tuple[float, float, float] = (0.12, 0.11, 0.10)
+    version: int = 0
+
+    def add(self, *nodes: Node) -> Scene:
+        """Append root nodes; returns self."""
+        self.nodes.extend(nodes)
+        self.touch()
+        return self
+
+    def touch(self) -> None:
+        """Mark the scene changed so the renderer re-uploads it."""
+        self.version += 1
+
+    def walk(self) -> Iterator[tuple[Node, np.ndarray]]:
+        """Every node with its world matrix, depth first."""
+        stack = [(n, np.eye(4)) for n in reversed(self.nodes)]
+        while stack:
+            node, parent = stack.pop()
+            world = parent @ node.local_matrix()
+            yield node, world
+            for c in reversed(node.children):
+                stack.append((c, world))
+
+    def mesh_instances(self) -> list[tuple[Node, Mesh, np.ndarray]]:
+        """``(node, mesh, world)`` for every node with a mesh."""
+        return [(n, n.mesh, w) for n, w in self.walk() if n.mesh is not None]
+
+    def lights(self) -> list[tuple[Node, Light, np.ndarray]]:
+        """``(node, light, world)`` for every node with a light."""
+        return [(n, n.light, w) for n, w in self.walk() if n.light is not None]
+
+    def cameras(self) -> list[tuple[Node, Camera, np.ndarray]]:
+        """``(node, camera, world)`` for every node with a camera."""
+        return [(n, n.camera, w) for n, w in self.walk() if n.camera is not None]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-space bounds of all meshes; a unit box around the origin if none."""
+        los, his = [], []
+        for _, mesh, world in self.mesh_instances():
+            lo, hi = mesh.bounds
+            corners = np.array(
+                [[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                 for z in (lo[2], hi[2])]
+            )
+            wc = corners @ world.T
+            los.append(wc[:, :3].min(axis=0))
+            his.append(wc[:, :3].max(axis=0))
+        if not los:
+            return -np.ones(3), np.ones(3)
+        return np.min(los, axis=0), np.max(his, axis=0)
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    """3x3 rotation matrix from a unit quaternion ``(x, y, z, w)``."""
+    x, y, z, w = (float(v) for v in q)
+    n = x * x + y * y + z * z + w * w
+    if n < 1e-12:
+        return np.eye(3)
+    s = 2.0 / n
+    return np.array(
+        [
+            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
+        ]
+    )
+
+
+def trs_matrix(t, r, s) -> np.ndarray:
+    """4x4 matrix from translation, quaternion ``(x, y, z, w)`` and scale."""
+    m = np.eye(4)
+    m[:3, :3] = quat_to_matrix(r) * np.asarray(s, np.float64)[None, :]
+    m[:3, 3] = t
+    return m
+
+
+def compute_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Area-weighted smooth vertex normals."""
+    p = positions.astype(np.float64)
+    tri = indices.reshape(-1, 3)
+    fn = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
+    n = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(n, tri[:, k], fn)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(length > 1e-20, n / np.maximum(length, 1e-20), [0.0, 1.0, 0.0])
+    return n.astype(np.float32)
+
+
+def compute_tangents(
+    positions: np.ndarray, normals: np.ndarray, uvs: np.ndarray, indices: np.ndarray
+) -> np.ndarray:
+    """Per-vertex tangents from UV gradients (Lengyel 2001), Gram-Schmidt
+    orthogonalised against the normal, handedness in w. Vertices whose UVs are
+    degenerate get an arbitrary tangent perpendicular to the normal."""
+    p = positions.astype(np.float64)
+    uv = uvs.astype(np.float64)
+    nrm = normals.astype(np.float64)
+    tri = indices.reshape(-1, 3)
+    e1 = p[tri[:, 1]] - p[tri[:, 0]]
+    e2 = p[tri[:, 2]] - p[tri[:, 0]]
+    d1 = uv[tri[:, 1]] - uv[tri[:, 0]]
+    d2 = uv[tri[:, 2]] - uv[tri[:, 0]]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    ok = np.abs(det) > 1e-20
+    r = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None]
+    sdir = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * r
+    tdir = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * r
+    tan1 = np.zeros_like(p)
+    tan2 = np.zeros_like(p)
+    for k in range(3):
+        np.add.at(tan1, tri[:, k], sdir)
+        np.add.at(tan2, tri[:, k], tdir)
+    t = tan1 - nrm * np.sum(nrm * tan1, axis=1, keepdims=True)
+    length = np.linalg.norm(t, axis=1, keepdims=True)
+    # Fallback: any vector perpendicular to the normal.
+    helper = np.where(np.abs(nrm[:, 0:1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    alt = np.cross(helper, nrm)
+    alt /= np.maximum(np.linalg.norm(alt, axis=1, keepdims=True), 1e-20)
+    t = np.where(length > 1e-12, t / np.maximum(length, 1e-20), alt)
+    w = np.where(np.sum(np.cross(nrm, t) * tan2, axis=1) < 0.0, -1.0, 1.0)
+    return np.concatenate([t, w[:, None]], axis=1).astype(np.float32)

@@ -1,5 +1,48 @@
-"""ember: a real-time rendering pipeline and post-processing stack on WebGPU."""
+"""ember: a real-time rendering pipeline and post-processing stack on WebGPU.
+
+>>> import ember
+>>> frame = ember.Renderer(320, 180).render(ember.demo_scene())
+>>> frame.image.shape
+(180, 320, 4)
+"""
 
 from __future__ import annotations
 
+from .errors import EmberError, InputError
+from .view import Shadows, View
+
 __version__ = "0.1.0"
+
+__all__ = [
+    "EmberError",
+    "Frame",
+    "InputError",
+    "Renderer",
+    "Shadows",
+    "View",
+    "demo_scene",
+    "load",
+]
+
+
+def load(path, *, strict: bool = False, allow_external: bool = False):
+    """Load a .gltf or .glb file (see :func:`ember.scene.gltf.load_gltf`)."""
+    from .scene.gltf import load_gltf
+
+    return load_gltf(path, strict=strict, allow_external=allow_external)
+
+
+def demo_scene(*, point_lights: int = 0, seed: int = 0):
+    """The built-in demo scene (see :func:`ember.scene.demo.demo_scene`)."""
+    from .scene.demo import demo_scene as _demo
+
+    return _demo(point_lights=point_lights, seed=seed)
+
+
+def __getattr__(name: str):
+    # The GPU side is imported lazily so that `import ember` stays cheap.
+    if name in ("Renderer", "Frame"):
+        from . import renderer
+
+        return getattr(renderer, name)
+    raise AttributeError(f"module 'ember' has no attribute {name!r}")

@@ -65,8 +65,13 @@ class Sampler:
 
     def key(self) -> tuple:
         """Hashable identity used to share GPU samplers."""
-        return (self.wrap_s, self.wrap_t, self.mag_filter, self.min_filter,
-                self.mipmap_filter)
+        return (
+            self.wrap_s,
+            self.wrap_t,
+            self.mag_filter,
+            self.min_filter,
+            self.mipmap_filter,
+        )
 
 
 @dataclass(eq=False)
@@ -258,24 +263,25 @@ class Primitive:
         if len(idx) % 3:
             raise ValueError(f"index count {len(idx)} is not a multiple of 3")
         if len(idx) and int(idx.max()) >= n:
-            raise ValueError(
-                f"index {int(idx.max())} out of range for {n} vertices"
-            )
+            raise ValueError(f"index {int(idx.max())} out of range for {n} vertices")
         self.indices = idx
         if self.uvs is None:
             self.uvs = np.zeros((n, 2), np.float32)
         self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(n, 2)
         if self.normals is None:
             self.normals = compute_normals(p, idx)
-        self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(n, 3)
+        self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(
+            n, 3
+        )
         if self.tangents is None:
             self.tangents = compute_tangents(p, self.normals, self.uvs, idx)
         self.tangents = np.ascontiguousarray(self.tangents, dtype=np.float32).reshape(
             n, 4
         )
         if self.material is None:
-            self.material = Material(name="default", metallic_factor=0.0,
-                                     roughness_factor=0.5)
+            self.material = Material(
+                name="default", metallic_factor=0.0, roughness_factor=0.5
+            )
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -344,7 +350,9 @@ class Light:
                 f"light {self.name!r}: range must be > 0 (or None), got {self.range}"
             )
         if any(not c >= 0 for c in self.color):
-            raise ValueError(f"light {self.name!r}: color must be >= 0, got {self.color}")
+            raise ValueError(
+                f"light {self.name!r}: color must be >= 0, got {self.color}"
+            )
         if self.kind == "spot" and not (
             0 <= self.inner_cone_angle < self.outer_cone_angle <= np.pi / 2 + 1e-6
         ):
@@ -379,9 +387,13 @@ class Camera:
 
     def __post_init__(self) -> None:
         if not 0 < self.yfov < np.pi:
-            raise ValueError(f"camera {self.name!r}: yfov must be in (0, pi), got {self.yfov}")
+            raise ValueError(
+                f"camera {self.name!r}: yfov must be in (0, pi), got {self.yfov}"
+            )
         if not self.znear > 0:
-            raise ValueError(f"camera {self.name!r}: znear must be > 0, got {self.znear}")
+            raise ValueError(
+                f"camera {self.name!r}: znear must be > 0, got {self.znear}"
+            )
         if self.zfar is not None and not self.zfar > self.znear:
             raise ValueError(
                 f"camera {self.name!r}: zfar must be > znear, got {self.zfar}"
@@ -496,8 +508,12 @@ class Scene:
         for _, mesh, world in self.mesh_instances():
             lo, hi = mesh.bounds
             corners = np.array(
-                [[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                 for z in (lo[2], hi[2])]
+                [
+                    [x, y, z, 1.0]
+                    for x in (lo[0], hi[0])
+                    for y in (lo[1], hi[1])
+                    for z in (lo[2], hi[2])
+                ]
             )
             wc = corners @ world.T
             los.append(wc[:, :3].min(axis=0))

@@ -1,0 +1,776 @@
+"""The frame graph: declare passes, cull, order, alias transients, execute.
+
+The model follows Filament's FrameGraph (Guillaume Blanc, Filament documentation
+"FrameGraph") and the Frostbite design it grew from (Yuriy O'Donnell, "FrameGraph:
+Extensible Rendering Architecture in Frostbite", GDC 2017):
+
+* every frame rebuilds the graph; ``add_pass`` runs the pass's *setup* at once
+  and keeps its *execute* callback for later;
+* resources are versioned: creating or importing gives version 0, each write
+  yields the next version, and the writer of a version is the only producer of
+  what its readers see, so dependencies follow from handles alone;
+* ``compile`` culls passes that nothing needs (reference counting from roots:
+  side effects, marked outputs, writes to imported resources), orders the rest
+  topologically, computes each transient's lifetime and usage, and plans which
+  transients can share one physical object because their lifetimes do not overlap;
+* ``execute`` binds physical objects from a :class:`~ember.graph.ResourcePool`
+  following that plan and runs the callbacks in order.
+
+Nothing here touches the GPU API directly; physical objects come from the pool's
+callbacks, and the encoder is duck-typed.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+from typing import Any, TypeVar
+
+from ember.errors import EmberError
+
+from .pool import ResourcePool
+from .resources import BufferDesc, BufferHandle, TextureDesc, TextureHandle
+
+__all__ = ["FrameGraph", "GraphError", "GraphStats", "PassBuilder", "PassContext"]
+
+T = TypeVar("T")
+Handle = TextureHandle | BufferHandle
+
+PASS_KINDS = ("render", "compute", "transfer")
+
+TEXTURE_READS = {
+    "sampled": "texture_binding",
+    "storage": "storage_binding",
+    "attachment": "render_attachment",
+    "copy_src": "copy_src",
+}
+TEXTURE_WRITES = {
+    "attachment": "render_attachment",
+    "storage": "storage_binding",
+    "copy_dst": "copy_dst",
+}
+BUFFER_READS = {u: u for u in ("uniform", "storage", "vertex", "index", "indirect")}
+BUFFER_READS["copy_src"] = "copy_src"
+BUFFER_WRITES = {"storage": "storage", "copy_dst": "copy_dst"}
+
+_graph_ids = itertools.count(1)
+
+
+class GraphError(EmberError):
+    """A frame graph was declared, compiled or executed inconsistently."""
+
+
+@dataclass
+class GraphStats:
+    """Counters of one compiled graph; ``passes`` is filled by ``execute``.
+
+    ``*_requested`` counts the transients of surviving passes as if each had its
+    own object; ``*_allocated`` counts the distinct physical objects the
+    allocation plan uses for them after aliasing.
+    """
+
+    passes_declared: int = 0
+    passes_culled: int = 0
+    passes_executed: int = 0
+    textures_requested: int = 0
+    textures_allocated: int = 0
+    bytes_requested: int = 0
+    bytes_allocated: int = 0
+    buffers_requested: int = 0
+    buffers_allocated: int = 0
+    buffer_bytes_requested: int = 0
+    buffer_bytes_allocated: int = 0
+    passes: list[dict[str, Any]] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, int]:
+        """Return every counter except ``passes``, in declaration order."""
+        return {
+            f.name: getattr(self, f.name) for f in fields(self) if f.name != "passes"
+        }
+
+
+class _Resource:
+    def __init__(
+        self, index: int, name: str, desc: Any, is_texture: bool, imported: Any
+    ) -> None:
+        self.index = index
+        self.name = name
+        self.desc = desc
+        self.is_texture = is_texture
+        self.imported = imported is not None
+        self.obj = imported
+        # writers[v] is the pass index that produced version v; v0 has none.
+        self.writers: list[int | None] = [None]
+        self.outputs: set[int] = set()
+        self.usage: frozenset[str] = frozenset()
+        self.first: int | None = None  # execution order indices
+        self.last: int | None = None
+        self.physical: int | None = None  # slot of the allocation plan
+
+    @property
+    def kind(self) -> str:
+        return "texture" if self.is_texture else "buffer"
+
+    def handle(self, version: int, graph_id: int) -> Handle:
+        cls = TextureHandle if self.is_texture else BufferHandle
+        return cls(self.name, version, self.index, graph_id)
+
+
+class PassInfo:
+    """What the graph knows about one declared pass.
+
+    Attributes
+    ----------
+    name, kind : str
+    index : int
+        Declaration index.
+    culled : bool
+        Set by ``compile``.
+    order : int or None
+        Execution position after ``compile``; None when culled.
+    cpu_ms : float or None
+        Time spent in the execute callback, set by ``execute``.
+    reads, writes : list of (resource index, version, usage)
+        Explicit declarations; a write's implicit read of the previous version is
+        not listed.
+    creates : list of int
+        Resources created by the pass.
+    side_effect : bool
+    """
+
+    def __init__(self, index: int, name: str, kind: str, execute: Callable) -> None:
+        self.index = index
+        self.name = name
+        self.kind = kind
+        self.execute_fn = execute
+        self.data: Any = None
+        self.reads: list[tuple[int, int, str]] = []
+        self.writes: list[tuple[int, int, str]] = []
+        self.creates: list[int] = []
+        self.side_effect = False
+        self.culled = False
+        self.order: int | None = None
+        self.cpu_ms: float | None = None
+
+    @property
+    def touched(self) -> set[int]:
+        """Resources the pass reads or writes (any version)."""
+        return {r for r, _, _ in self.reads} | {r for r, _, _ in self.writes}
+
+    def __repr__(self) -> str:
+        return f"PassInfo({self.name!r}, kind={self.kind!r}, order={self.order})"
+
+
+class PassBuilder:
+    """Declares one pass's resources; valid only while its setup runs."""
+
+    def __init__(self, graph: FrameGraph, info: PassInfo) -> None:
+        self._graph = graph
+        self._info = info
+        self._active = True
+
+    @property
+    def name(self) -> str:
+        """Name of the pass being declared."""
+        return self._info.name
+
+    def _check(self, what: str) -> None:
+        if not self._active:
+            raise GraphError(
+                f"pass {self._info.name!r}: {what} called after setup returned"
+            )
+
+    def create_texture(self, name: str, desc: TextureDesc) -> TextureHandle:
+        """Declare a transient texture; version 0 has no content."""
+        self._check("create_texture")
+        if not isinstance(desc, TextureDesc):
+            raise GraphError(
+                f"pass {self.name!r}: texture {name!r} needs a TextureDesc"
+            )
+        res = self._graph._new_resource(name, desc, True, None)
+        self._info.creates.append(res.index)
+        return res.handle(0, self._graph._id)
+
+    def create_buffer(self, name: str, desc: BufferDesc) -> BufferHandle:
+        """Declare a transient buffer; version 0 has no content."""
+        self._check("create_buffer")
+        if not isinstance(desc, BufferDesc):
+            raise GraphError(f"pass {self.name!r}: buffer {name!r} needs a BufferDesc")
+        res = self._graph._new_resource(name, desc, False, None)
+        self._info.creates.append(res.index)
+        return res.handle(0, self._graph._id)
+
+    def read(self, handle: Handle, usage: str = "sampled") -> Handle:
+        """Declare that the pass reads this version of a resource.
+
+        Parameters
+        ----------
+        handle : TextureHandle or BufferHandle
+        usage : str
+            Textures: ``"sampled"``, ``"storage"``, ``"attachment"``,
+            ``"copy_src"``. Buffers: ``"uniform"``, ``"storage"``, ``"vertex"``,
+            ``"index"``, ``"indirect"``, ``"copy_src"``. The default fits textures;
+            a buffer read must name its usage.
+
+        Returns
+        -------
+        handle
+            The same handle.
+
+        Raises
+        ------
+        GraphError
+            For a foreign handle, a bad usage, or version 0 of a transient (no
+            pass writes it, so there is nothing to read).
+        """
+        self._check("read")
+        res = self._graph._resolve(handle, self.name)
+        table = TEXTURE_READS if res.is_texture else BUFFER_READS
+        if usage not in table:
+            raise GraphError(
+                f"pass {self.name!r} reads {res.kind} {res.name!r} with usage "
+                f"{usage!r}; expected one of {sorted(table)}"
+            )
+        if handle.version == 0 and not res.imported:
+            raise GraphError(
+                f"pass {self.name!r} reads {res.name!r} (version 0) "
+                "which no pass writes"
+            )
+        self._info.reads.append((res.index, handle.version, usage))
+        return handle
+
+    def sample(self, handle: TextureHandle) -> TextureHandle:
+        """Shorthand for ``read(handle, "sampled")``."""
+        return self.read(handle, "sampled")
+
+    def write(self, handle: Handle, usage: str = "attachment") -> Handle:
+        """Declare that the pass produces the next version of a resource.
+
+        The pass also depends on the writer of ``handle`` (read-modify-write), so
+        passes writing the same resource run in declaration order.
+
+        Parameters
+        ----------
+        handle : TextureHandle or BufferHandle
+            Must be the latest version.
+        usage : str
+            Textures: ``"attachment"``, ``"storage"``, ``"copy_dst"``. Buffers:
+            ``"storage"``, ``"copy_dst"``.
+
+        Returns
+        -------
+        handle
+            A handle to the new version, ``handle.version + 1``.
+
+        Raises
+        ------
+        GraphError
+            If another pass already wrote the version after ``handle``.
+        """
+        self._check("write")
+        res = self._graph._resolve(handle, self.name)
+        table = TEXTURE_WRITES if res.is_texture else BUFFER_WRITES
+        if usage not in table:
+            raise GraphError(
+                f"pass {self.name!r} writes {res.kind} {res.name!r} with usage "
+                f"{usage!r}; expected one of {sorted(table)}"
+            )
+        latest = len(res.writers) - 1
+        if handle.version != latest:
+            other = self._graph._passes[res.writers[handle.version + 1]].name
+            raise GraphError(
+                f"two writers of one version: passes {other!r} and {self.name!r} "
+                f"both write {res.name!r} version {handle.version + 1}"
+            )
+        res.writers.append(self._info.index)
+        self._info.writes.append((res.index, latest + 1, usage))
+        return res.handle(latest + 1, self._graph._id)
+
+    def side_effect(self) -> None:
+        """Keep the pass even if nothing reads what it writes."""
+        self._check("side_effect")
+        self._info.side_effect = True
+
+
+class PassContext:
+    """What an execute callback sees: its encoder and the physical resources."""
+
+    def __init__(
+        self,
+        graph: FrameGraph,
+        info: PassInfo,
+        encoder: Any,
+        pool: ResourcePool,
+        timer: Any,
+    ) -> None:
+        self.name = info.name
+        self.encoder = encoder
+        self._graph = graph
+        self._info = info
+        self._pool = pool
+        self._timer = timer
+        self._touched = info.touched
+
+    def _physical(self, handle: Handle, want_texture: bool) -> Any:
+        res = self._graph._resolve(handle, self.name)
+        if res.is_texture != want_texture:
+            raise GraphError(
+                f"pass {self.name!r}: {res.name!r} is a {res.kind}, not a "
+                f"{'texture' if want_texture else 'buffer'}"
+            )
+        if res.index not in self._touched:
+            raise GraphError(
+                f"pass {self.name!r} accesses {res.kind} {res.name!r} which it did "
+                "not read or write in setup"
+            )
+        return res.obj
+
+    def texture(self, handle: TextureHandle) -> Any:
+        """Return the physical texture behind ``handle``."""
+        return self._physical(handle, True)
+
+    def buffer(self, handle: BufferHandle) -> Any:
+        """Return the physical buffer behind ``handle``."""
+        return self._physical(handle, False)
+
+    def view(self, handle: TextureHandle, **kwargs: Any) -> Any:
+        """Return a view of the texture, cached in the pool across frames.
+
+        Parameters
+        ----------
+        handle : TextureHandle
+        **kwargs
+            Passed to ``create_view`` (``dimension``, ``base_array_layer``, ...).
+        """
+        return self._pool.view(self._physical(handle, True), **kwargs)
+
+    def desc(self, handle: Handle) -> TextureDesc | BufferDesc:
+        """Return the description of the resource behind ``handle``."""
+        return self._graph._resolve(handle, self.name).desc
+
+    def _timed(self, kwargs: dict[str, Any]) -> dict[str, Any]:
+        kwargs.setdefault("label", self.name)
+        if self._timer is not None and "timestamp_writes" not in kwargs:
+            writes = self._timer.timestamp_writes(self.name)
+            if writes is not None:
+                kwargs["timestamp_writes"] = writes
+        return kwargs
+
+    def begin_render_pass(self, **kwargs: Any) -> Any:
+        """``encoder.begin_render_pass`` with the pass label and timer queries."""
+        return self.encoder.begin_render_pass(**self._timed(kwargs))
+
+    def begin_compute_pass(self, **kwargs: Any) -> Any:
+        """``encoder.begin_compute_pass`` with the pass label and timer queries."""
+        return self.encoder.begin_compute_pass(**self._timed(kwargs))
+
+
+@dataclass
+class _Slot:
+    # One physical object of the allocation plan, shared by aliased transients.
+    desc: Any
+    usage: frozenset[str]
+    label: str
+    is_texture: bool
+
+
+class FrameGraph:
+    """A frame's passes and resources.
+
+    Parameters
+    ----------
+    name : str, optional
+        Used in labels and exports.
+    """
+
+    def __init__(self, name: str = "frame") -> None:
+        self.name = name
+        self._id = next(_graph_ids)
+        self._passes: list[PassInfo] = []
+        self._names: set[str] = set()
+        self._resources: list[_Resource] = []
+        self._compiled = False
+        self._order: list[PassInfo] = []
+        self._slots: list[_Slot] = []
+        self._stats = GraphStats()
+
+    # -- declaration ----------------------------------------------------------
+
+    def _frozen(self, what: str) -> None:
+        if self._compiled:
+            raise GraphError(f"graph {self.name!r}: {what} after compile()")
+
+    def _new_resource(self, name: str, desc: Any, is_tex: bool, obj: Any) -> _Resource:
+        res = _Resource(len(self._resources), name, desc, is_tex, obj)
+        self._resources.append(res)
+        return res
+
+    def _resolve(self, handle: Any, pass_name: str | None) -> _Resource:
+        where = f"pass {pass_name!r}" if pass_name else f"graph {self.name!r}"
+        if not isinstance(handle, (TextureHandle, BufferHandle)):
+            raise GraphError(f"{where}: {handle!r} is not a resource handle")
+        if handle.graph_id != self._id or handle.index >= len(self._resources):
+            raise GraphError(
+                f"{where}: handle of {handle.name!r} belongs to another graph"
+            )
+        res = self._resources[handle.index]
+        if (
+            res.is_texture != isinstance(handle, TextureHandle)
+            or res.name != handle.name
+        ):
+            raise GraphError(f"{where}: handle of {handle.name!r} does not match")
+        if handle.version >= len(res.writers):
+            raise GraphError(f"{where}: {res.name!r} has no version {handle.version}")
+        return res
+
+    def add_pass(
+        self,
+        name: str,
+        setup: Callable[[PassBuilder], T],
+        execute: Callable[[PassContext, T], None],
+        *,
+        kind: str = "render",
+    ) -> T:
+        """Declare a pass; run ``setup`` now and keep ``execute`` for later.
+
+        Parameters
+        ----------
+        name : str
+            Unique within the graph.
+        setup : callable
+            ``setup(builder)`` declares resources and returns the pass data.
+        execute : callable
+            ``execute(ctx, data)`` records GPU work when the graph executes.
+        kind : {"render", "compute", "transfer"}, optional
+
+        Returns
+        -------
+        T
+            Whatever ``setup`` returned.
+        """
+        self._frozen(f"add_pass({name!r})")
+        if kind not in PASS_KINDS:
+            raise GraphError(f"pass {name!r}: kind {kind!r} not in {PASS_KINDS}")
+        if name in self._names:
+            raise GraphError(f"pass {name!r} declared twice in graph {self.name!r}")
+        self._names.add(name)
+        info = PassInfo(len(self._passes), name, kind, execute)
+        self._passes.append(info)
+        builder = PassBuilder(self, info)
+        try:
+            info.data = setup(builder)
+        finally:
+            builder._active = False
+        return info.data
+
+    def import_texture(
+        self, name: str, texture: Any, desc: TextureDesc
+    ) -> TextureHandle:
+        """Bring a persistent texture in; its version 0 has content."""
+        self._frozen(f"import_texture({name!r})")
+        if texture is None:
+            raise GraphError(f"imported texture {name!r} is None")
+        return self._new_resource(name, desc, True, texture).handle(0, self._id)
+
+    def import_buffer(self, name: str, buffer: Any, desc: BufferDesc) -> BufferHandle:
+        """Bring a persistent buffer in; its version 0 has content."""
+        self._frozen(f"import_buffer({name!r})")
+        if buffer is None:
+            raise GraphError(f"imported buffer {name!r} is None")
+        return self._new_resource(name, desc, False, buffer).handle(0, self._id)
+
+    def mark_output(self, handle: Handle) -> None:
+        """Require this version to be produced; it is read outside the graph."""
+        self._frozen("mark_output")
+        res = self._resolve(handle, None)
+        if handle.version == 0 and not res.imported:
+            raise GraphError(
+                f"output {res.name!r} (version 0) is marked but no pass writes it"
+            )
+        res.outputs.add(handle.version)
+
+    # -- inspection -----------------------------------------------------------
+
+    @property
+    def passes(self) -> list[PassInfo]:
+        """Declared passes in declaration order."""
+        return list(self._passes)
+
+    @property
+    def stats(self) -> GraphStats:
+        """Counters; planned after ``compile``, ``passes`` timed after ``execute``."""
+        return self._stats
+
+    @property
+    def compiled(self) -> bool:
+        """Whether ``compile`` has run."""
+        return self._compiled
+
+    def resource_usage(self, handle: Handle) -> set[str]:
+        """Return the inferred GPU usage flags of a resource (after ``compile``)."""
+        res = self._resolve(handle, None)
+        if not self._compiled:
+            raise GraphError(f"resource_usage({res.name!r}) needs compile() first")
+        return set(res.usage)
+
+    def physical_index(self, handle: Handle) -> int | None:
+        """Return the plan slot of a transient, None if imported or unallocated."""
+        res = self._resolve(handle, None)
+        if not self._compiled:
+            raise GraphError(f"physical_index({res.name!r}) needs compile() first")
+        return res.physical
+
+    # -- compile --------------------------------------------------------------
+
+    def _dependencies(self, info: PassInfo) -> set[int]:
+        deps: set[int] = set()
+        for r, v, _ in info.reads:
+            writer = self._resources[r].writers[v]
+            if writer is not None:
+                deps.add(writer)
+        for r, v, _ in info.writes:
+            writer = self._resources[r].writers[v - 1]
+            if writer is not None:
+                deps.add(writer)
+        return deps
+
+    def compile(self) -> FrameGraph:
+        """Cull, order, infer usage and plan allocation; returns ``self``.
+
+        A second call returns ``self`` without recompiling.
+
+        Raises
+        ------
+        GraphError
+            On a dependency cycle, naming the passes in it.
+        """
+        if self._compiled:
+            return self
+        deps = [self._dependencies(p) for p in self._passes]
+        order = self._toposort(deps)
+        self._cull(deps)
+        self._order = [self._passes[i] for i in order if not self._passes[i].culled]
+        for pos, info in enumerate(self._order):
+            info.order = pos
+        self._infer()
+        self._plan()
+        self._compiled = True
+        return self
+
+    def _toposort(self, deps: list[set[int]]) -> list[int]:
+        # Kahn over every declared pass so cycles among culled passes still
+        # surface; culled passes never precede survivors, so restricting the
+        # result to survivors gives the same order as sorting survivors alone.
+        n = len(self._passes)
+        users: list[list[int]] = [[] for _ in range(n)]
+        indegree = [0] * n
+        for i, ds in enumerate(deps):
+            for d in ds:
+                users[d].append(i)
+                indegree[i] += 1
+        ready = [i for i in range(n) if indegree[i] == 0]
+        heapq.heapify(ready)
+        out: list[int] = []
+        while ready:
+            i = heapq.heappop(ready)
+            out.append(i)
+            for u in users[i]:
+                indegree[u] -= 1
+                if indegree[u] == 0:
+                    heapq.heappush(ready, u)
+        if len(out) < n:
+            left = {i for i in range(n) if indegree[i] > 0}
+            # Every pass left over has a dependency left over, so walking
+            # dependencies from any of them must revisit a pass: that is a cycle.
+            path: list[int] = []
+            seen: dict[int, int] = {}
+            node = min(left)
+            while node not in seen:
+                seen[node] = len(path)
+                path.append(node)
+                node = min(d for d in deps[node] if d in left)
+            cycle = list(reversed(path[seen[node] :]))
+            names = " -> ".join(repr(self._passes[i].name) for i in [*cycle, cycle[0]])
+            res = self._cycle_resources(cycle)
+            raise GraphError(f"dependency cycle between passes {names} through {res}")
+        return out
+
+    def _cycle_resources(self, cycle: list[int]) -> str:
+        # Name the resources carrying each edge of the cycle (producer -> user).
+        members = set(cycle)
+        names: set[str] = set()
+        for i in cycle:
+            info = self._passes[i]
+            for r, v, _ in info.reads:
+                if self._resources[r].writers[v] in members:
+                    names.add(self._resources[r].name)
+            for r, v, _ in info.writes:
+                if self._resources[r].writers[v - 1] in members:
+                    names.add(self._resources[r].name)
+        return ", ".join(repr(n) for n in sorted(names))
+
+    def _cull(self, deps: list[set[int]]) -> None:
+        alive = [False] * len(self._passes)
+        stack = []
+        for info in self._passes:
+            root = info.side_effect
+            for r, v, _ in info.writes:
+                res = self._resources[r]
+                if res.imported or v in res.outputs:
+                    root = True
+            if root:
+                alive[info.index] = True
+                stack.append(info.index)
+        # A survivor keeps every producer it consumes alive: the fixed point of
+        # Filament's reference counting, reached here by walking back from roots.
+        while stack:
+            for d in deps[stack.pop()]:
+                if not alive[d]:
+                    alive[d] = True
+                    stack.append(d)
+        for info in self._passes:
+            info.culled = not alive[info.index]
+
+    def _infer(self) -> None:
+        usage: list[set[str]] = [set() for _ in self._resources]
+        for info in self._order:
+            for r, _, u in info.reads:
+                table = TEXTURE_READS if self._resources[r].is_texture else BUFFER_READS
+                usage[r].add(table[u])
+            for r, _, u in info.writes:
+                is_tex = self._resources[r].is_texture
+                usage[r].add((TEXTURE_WRITES if is_tex else BUFFER_WRITES)[u])
+            for r in info.touched:
+                res = self._resources[r]
+                if res.first is None:
+                    res.first = info.order
+                res.last = info.order
+        for res in self._resources:
+            if res.outputs:
+                # Outputs are read outside the graph, typically by a copy.
+                usage[res.index].add("copy_src")
+            res.usage = frozenset(usage[res.index])
+
+    def _plan(self) -> None:
+        starts: dict[int, list[_Resource]] = {}
+        ends: dict[int, list[_Resource]] = {}
+        for res in self._resources:
+            if res.imported or res.first is None:
+                continue
+            starts.setdefault(res.first, []).append(res)
+            # Outputs stay bound to the end of the frame: nothing may alias them.
+            if not res.outputs:
+                ends.setdefault(res.last, []).append(res)
+        free: list[int] = []  # released slots, reusable later in this frame
+        st = self._stats
+        for pos in range(len(self._order)):
+            for res in starts.get(pos, []):
+                slot = next(
+                    (
+                        s
+                        for s in sorted(free)
+                        if self._slots[s].desc == res.desc
+                        and self._slots[s].is_texture == res.is_texture
+                    ),
+                    None,
+                )
+                if slot is None:
+                    slot = len(self._slots)
+                    self._slots.append(
+                        _Slot(res.desc, res.usage, res.name, res.is_texture)
+                    )
+                else:
+                    free.remove(slot)
+                    # The shared object serves every resource aliased onto it, so
+                    # it carries the union of their usages (WebGPU has no
+                    # per-subresource usage to narrow it later).
+                    self._slots[slot].usage = self._slots[slot].usage | res.usage
+                res.physical = slot
+                size = res.desc.byte_size()
+                if res.is_texture:
+                    st.textures_requested += 1
+                    st.bytes_requested += size
+                else:
+                    st.buffers_requested += 1
+                    st.buffer_bytes_requested += size
+            free.extend(res.physical for res in ends.get(pos, []))
+        for slot in self._slots:
+            size = slot.desc.byte_size()
+            if slot.is_texture:
+                st.textures_allocated += 1
+                st.bytes_allocated += size
+            else:
+                st.buffers_allocated += 1
+                st.buffer_bytes_allocated += size
+        st.passes_declared = len(self._passes)
+        st.passes_executed = len(self._order)
+        st.passes_culled = st.passes_declared - st.passes_executed
+
+    # -- execute --------------------------------------------------------------
+
+    def execute(self, encoder: Any, pool: ResourcePool, *, timer: Any = None) -> None:
+        """Bind physical resources from ``pool`` and run the surviving passes.
+
+        Parameters
+        ----------
+        encoder : object
+            Command encoder handed to every pass (``ctx.encoder``).
+        pool : ResourcePool
+            Source of physical transients; everything goes back to it at the end,
+            also when a pass raises.
+        timer : object, optional
+            ``timer.timestamp_writes(pass_name)`` is asked once per render or
+            compute pass begun through the context.
+        """
+        self.compile()
+        pool.begin_frame()
+        bound: list[Any] = [None] * len(self._slots)
+        starts: dict[int, list[_Resource]] = {}
+        for res in self._resources:
+            if res.physical is not None and res.first is not None:
+                starts.setdefault(res.first, []).append(res)
+        self._stats.passes = []
+        try:
+            for pos, info in enumerate(self._order):
+                for res in starts.get(pos, []):
+                    index = res.physical
+                    slot = self._slots[index]
+                    # Aliased transients share the slot's object for the frame.
+                    if bound[index] is None:
+                        label = f"{self.name}/{slot.label}"
+                        if slot.is_texture:
+                            obj = pool.acquire_texture(slot.desc, slot.usage, label)
+                        else:
+                            obj = pool.acquire_buffer(slot.desc, slot.usage, label)
+                        bound[index] = obj
+                    res.obj = bound[index]
+                ctx = PassContext(self, info, encoder, pool, timer)
+                t0 = time.perf_counter()
+                info.execute_fn(ctx, info.data)
+                info.cpu_ms = (time.perf_counter() - t0) * 1000.0
+                self._stats.passes.append(
+                    {"name": info.name, "kind": info.kind, "cpu_ms": info.cpu_ms}
+                )
+        finally:
+            pool.end_frame()
+            # Transient bindings are only valid during this execution.
+            for res in self._resources:
+                if not res.imported:
+                    res.obj = None
+
+    # -- export ---------------------------------------------------------------
+
+    def to_dot(self) -> str:
+        """Return the graph in Graphviz DOT (compiles first if needed)."""
+        from .export import to_dot
+
+        return to_dot(self)
+
+    def to_json(self) -> dict[str, Any]:
+        """Return the graph as a JSON-ready dict (compiles first if needed)."""
+        from .export import to_json
+
+        return to_json(self)

@@ -1,0 +1,425 @@
+"""Per-frame preparation and passes shared by every rendering path: camera and
+shadow matrices, frustum culling into draw lists, the frame uniforms, the shadow
+map, the depth/normal prepass and the sky."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..gpu.shaders import load_wgsl
+from ..graph import TextureDesc
+from .scene_gpu import VERTEX_BUFFERS, SceneGpu
+
+DEPTH_FORMAT = "depth32float"
+HDR_FORMAT = "rgba16float"
+NORMAL_FORMAT = "rgba16float"
+SHADOW_FORMAT = "depth32float"
+
+
+@dataclass
+class Draw:
+    """One instanced draw: a batch and its slice of the visible-instance list."""
+
+    batch: int
+    first_instance: int
+    instance_count: int
+
+
+@dataclass
+class FramePrep:
+    """What a frame's passes need, computed once on the CPU."""
+
+    width: int
+    height: int
+    view: np.ndarray
+    proj: np.ndarray
+    view_proj: np.ndarray
+    camera_pos: np.ndarray
+    near: float
+    far: float | None
+    opaque: list[Draw] = field(default_factory=list)
+    transparent: list[Draw] = field(default_factory=list)
+    shadow: list[Draw] = field(default_factory=list)
+    shadow_view_proj: np.ndarray = field(default_factory=lambda: np.eye(4))
+    shadow_enabled: bool = False
+    visible_objects: int = 0
+
+
+def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """World-to-view matrix looking from ``eye`` to ``target`` (-Z forward)."""
+    eye = np.asarray(eye, np.float64)
+    f = np.asarray(target, np.float64) - eye
+    f /= max(np.linalg.norm(f), 1e-12)
+    upv = np.asarray(up, np.float64)
+    if abs(np.dot(f, upv)) > 0.999:
+        upv = (
+            np.array([0.0, 0.0, 1.0]) if abs(f[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        )
+    s = np.cross(f, upv)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def fit_shadow(
+    prep: FramePrep, sg: SceneGpu, sun_dir: np.ndarray, resolution: int, distance: float
+) -> np.ndarray:
+    """Orthographic sun view-projection around what the camera sees within
+    ``distance`` (or the scene, when smaller), snapped to whole texels so the
+    shadow does not shimmer as the camera moves."""
+    inv = np.linalg.inv(prep.view)
+    # Frustum corners in view space from near to the shadow distance.
+    far = distance if prep.far is None else min(distance, prep.far)
+    p = prep.proj
+    tx, ty = 1.0 / p[0, 0], 1.0 / p[1, 1]
+    corners = []
+    for z in (prep.near, far):
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                corners.append([sx * tx * z, sy * ty * z, -z, 1.0])
+    wc = (np.array(corners) @ inv.T)[:, :3]
+    f_center = wc.mean(axis=0)
+    f_radius = float(np.max(np.linalg.norm(wc - f_center, axis=1)))
+    lo, hi = sg.bounds
+    s_center = 0.5 * (lo + hi)
+    s_radius = float(0.5 * np.linalg.norm(hi - lo))
+    center, radius = (
+        (s_center, s_radius) if s_radius < f_radius else (f_center, f_radius)
+    )
+    radius = max(radius, 1e-3)
+    # A light view anchored at the world origin, so the centre moves through it
+    # continuously and can be snapped to the texel grid.
+    light_view = look_at(sun_dir, np.zeros(3))
+    texel = 2.0 * radius / resolution
+    c_ls = light_view[:3, :3] @ center + light_view[:3, 3]
+    snap = np.floor(c_ls[:2] / texel) * texel
+    # Depth range: every caster in the scene bounds, not only the visible ones.
+    box = np.array(
+        [
+            [x, y, z]
+            for x in (lo[0], hi[0])
+            for y in (lo[1], hi[1])
+            for z in (lo[2], hi[2])
+        ]
+    )
+    zs = box @ light_view[:3, :3].T[:, 2] + light_view[2, 3]
+    z_near = -float(zs.max()) - 0.1
+    z_far = -float(zs.min()) + 0.1
+    ortho = np.eye(4)
+    ortho[0, 0] = 1.0 / radius
+    ortho[1, 1] = 1.0 / radius
+    ortho[0, 3] = -snap[0] / radius
+    ortho[1, 3] = -snap[1] / radius
+    ortho[2, 2] = -1.0 / (z_far - z_near)
+    ortho[2, 3] = -z_near / (z_far - z_near)
+    return ortho @ light_view
+
+
+def draws_for(
+    sg: SceneGpu, mask: np.ndarray, offset: int
+) -> tuple[list[Draw], np.ndarray]:
+    """Group visible items into per-batch draws starting at ``offset`` in the list."""
+    ids = np.nonzero(mask)[0]
+    if len(ids) == 0:
+        return [], ids.astype(np.uint32)
+    counts = np.bincount(sg.item_batch[ids], minlength=len(sg.batches))
+    firsts = offset + np.concatenate([[0], np.cumsum(counts)[:-1]])
+    nz = np.nonzero(counts)[0]
+    draws = [Draw(int(b), int(firsts[b]), int(counts[b])) for b in nz]
+    return draws, ids.astype(np.uint32)
+
+
+def prepare_frame(
+    sg: SceneGpu,
+    view_m: np.ndarray,
+    proj: np.ndarray,
+    near: float,
+    far: float | None,
+    width: int,
+    height: int,
+    settings,
+) -> tuple[FramePrep, np.ndarray]:
+    """Cull and build draw lists; returns the prep and the visible-instance list."""
+    vp = proj @ view_m
+    cam_pos = np.linalg.inv(view_m)[:3, 3]
+    prep = FramePrep(width, height, view_m, proj, vp, cam_pos, near, far)
+    vis = sg.cull(vp, settings.frustum_culling)
+    lists = []
+    opaque_mask = vis & ~sg.item_blend
+    prep.opaque, ids = draws_for(sg, opaque_mask, 0)
+    lists.append(ids)
+    offset = len(ids)
+    prep.visible_objects = int(vis.sum())
+    if sg.sun is not None and settings.shadows is not None and sg.sun[0].cast_shadows:
+        # Toward the sun: the light shines down its node's -Z.
+        sun_dir = sg.sun[1][:3, 2] / np.linalg.norm(sg.sun[1][:3, 2])
+        prep.shadow_view_proj = fit_shadow(
+            prep, sg, sun_dir, settings.shadows.resolution, settings.shadows.distance
+        )
+        prep.shadow_enabled = True
+        smask = (
+            sg.cull(prep.shadow_view_proj, settings.frustum_culling) & ~sg.item_blend
+        )
+        prep.shadow, ids = draws_for(sg, smask, offset)
+        lists.append(ids)
+        offset += len(ids)
+    # Transparent items one by one, farthest first.
+    tid = np.nonzero(vis & sg.item_blend)[0]
+    if len(tid):
+        depth = (sg.centers[tid] - cam_pos) @ -view_m[2, :3]
+        tid = tid[np.argsort(-depth, kind="stable")]
+        prep.transparent = [
+            Draw(int(sg.item_batch[t]), offset + i, 1) for i, t in enumerate(tid)
+        ]
+        lists.append(tid.astype(np.uint32))
+    visible = np.concatenate(lists) if lists else np.zeros(1, np.uint32)
+    return prep, visible
+
+
+def frame_uniforms(prep: FramePrep, sg: SceneGpu, settings) -> np.ndarray:
+    """The FrameUniforms block of ``common/frame.wgsl``."""
+    u = np.zeros(112, np.float32)
+    u[0:16] = prep.view.T.ravel()
+    u[16:32] = prep.proj.T.ravel()
+    u[32:48] = prep.view_proj.T.ravel()
+    u[48:64] = np.linalg.inv(prep.view_proj).T.ravel()
+    u[64:80] = prep.shadow_view_proj.T.ravel()
+    u[80:83] = prep.camera_pos
+    u[83] = 2.0**settings.exposure
+    if sg.sun is not None:
+        light, world = sg.sun
+        d = world[:3, 2]  # toward the sun: the light shines down -Z
+        u[84:87] = d / np.linalg.norm(d)
+        u[87] = 1.0
+        u[88:91] = np.asarray(light.color) * light.intensity
+        u[91] = 1.0 if prep.shadow_enabled else 0.0
+    u[92:95] = sg.scene.sky_color
+    u[96:99] = sg.scene.ground_color
+    if settings.shadows is not None and prep.shadow_enabled:
+        sh = settings.shadows
+        res = sh.resolution
+        radius = (
+            1.0 / prep.shadow_view_proj[0, 0] if prep.shadow_view_proj[0, 0] else 1.0
+        )
+        texel_world = 2.0 * radius / res
+        depth_range = (
+            1.0 / abs(prep.shadow_view_proj[2, 2])
+            if prep.shadow_view_proj[2, 2]
+            else 1.0
+        )
+        u[100] = 1.0 / res
+        u[101] = sh.depth_bias * texel_world / depth_range
+        u[102] = sh.normal_bias * texel_world
+        u[103] = sh.pcf_radius
+    u[104:108] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
+    counts = np.array([sg.light_count, 0, 0, 0], np.uint32)
+    u[108:112] = counts.view(np.float32)
+    return u
+
+
+# -- pipelines -----------------------------------------------------------------
+
+
+def _cull_mode(double_sided: bool) -> str:
+    return "none" if double_sided else "back"
+
+
+def prepass_pipeline(
+    rc, *, alpha_mask: bool, double_sided: bool, normals: bool, shadow: bool
+):
+    """Depth (+ normals) prepass, or the shadow-caster variant."""
+    key = ("prepass", alpha_mask, double_sided, normals, shadow)
+
+    def build():
+        code = load_wgsl(
+            "ember.shaders",
+            "common/prepass.wgsl",
+            {"ALPHA_MASK": alpha_mask, "WRITE_NORMALS": normals and not shadow},
+        )
+        mod = rc.cache.module(code, "prepass")
+        targets = [{"format": NORMAL_FORMAT}] if (normals and not shadow) else []
+        return rc.ctx.device.create_render_pipeline(
+            label="shadow-casters" if shadow else "depth-prepass",
+            layout=rc.layouts.mesh_basic,
+            vertex={
+                "module": mod,
+                "entry_point": "vs_shadow" if shadow else "vs_main",
+                "buffers": VERTEX_BUFFERS,
+            },
+            primitive={
+                "topology": "triangle-list",
+                "front_face": "ccw",
+                "cull_mode": _cull_mode(double_sided or shadow),
+            },
+            depth_stencil={
+                "format": SHADOW_FORMAT if shadow else DEPTH_FORMAT,
+                "depth_write_enabled": True,
+                # The shadow map uses conventional depth; the camera, reversed Z.
+                "depth_compare": "less" if shadow else "greater",
+                "depth_bias": 0,
+                "depth_bias_slope_scale": 1.5 if shadow else 0.0,
+            },
+            fragment={"module": mod, "entry_point": "fs_prepass", "targets": targets},
+        )
+
+    return rc.cache.get(key, build)
+
+
+def sky_pipeline(rc, color_format: str = HDR_FORMAT):
+    """Sky drawn where the depth buffer still holds the far plane."""
+
+    def build():
+        code = load_wgsl("ember.shaders", "common/sky.wgsl")
+        mod = rc.cache.module(code, "sky")
+        return rc.ctx.device.create_render_pipeline(
+            label="sky",
+            layout=rc.layouts.sky,
+            vertex={"module": mod, "entry_point": "vs_sky", "buffers": []},
+            primitive={"topology": "triangle-list"},
+            depth_stencil={
+                "format": DEPTH_FORMAT,
+                "depth_write_enabled": False,
+                "depth_compare": "equal",
+            },
+            fragment={
+                "module": mod,
+                "entry_point": "fs_sky",
+                "targets": [{"format": color_format}],
+            },
+        )
+
+    return rc.cache.get(("sky", color_format), build)
+
+
+def record_draws(rp, sg: SceneGpu, draws: list[Draw], pipeline_for) -> int:
+    """Record ``draws`` into render pass ``rp``; returns the draw-call count.
+
+    State changes are skipped when consecutive draws share them, so a steady
+    frame costs one Python call per draw plus one per material change.
+    """
+    rp.set_vertex_buffer(0, sg.vertex_buffer)
+    rp.set_index_buffer(sg.index_buffer, "uint32")
+    rp.set_bind_group(2, sg.instances_bind_group)
+    last_pipe = last_mat = None
+    batches = sg.batches
+    groups = sg.material_bind_groups
+    for d in draws:
+        b = batches[d.batch]
+        pipe = pipeline_for(b)
+        if pipe is not last_pipe:
+            rp.set_pipeline(pipe)
+            last_pipe = pipe
+        if b.material_index != last_mat:
+            rp.set_bind_group(1, groups[b.material_index])
+            last_mat = b.material_index
+        rp.draw_indexed(
+            b.index_count,
+            d.instance_count,
+            b.first_index,
+            b.base_vertex,
+            d.first_instance,
+        )
+    return len(draws)
+
+
+def add_shadow_pass(fg, rc, sg: SceneGpu, prep: FramePrep, settings):
+    """The sun's shadow map, or None when there is no shadowed sun."""
+    if not prep.shadow_enabled:
+        return None
+    res = settings.shadows.resolution
+
+    def setup(b):
+        t = b.create_texture(
+            "shadow_map", TextureDesc(width=res, height=res, format=SHADOW_FORMAT)
+        )
+        return b.write(t)
+
+    def execute(ctx, shadow):
+        rp = ctx.begin_render_pass(
+            color_attachments=[],
+            depth_stencil_attachment={
+                "view": ctx.view(shadow),
+                "depth_clear_value": 1.0,
+                "depth_load_op": "clear",
+                "depth_store_op": "store",
+            },
+        )
+        rp.set_bind_group(0, rc.frame_bind_group(sg))
+        record_draws(
+            rp,
+            sg,
+            prep.shadow,
+            lambda bt: prepass_pipeline(
+                rc,
+                alpha_mask=bt.alpha_mask,
+                double_sided=bt.double_sided,
+                normals=False,
+                shadow=True,
+            ),
+        )
+        rp.end()
+
+    return fg.add_pass("shadow_map", setup, execute)
+
+
+def add_prepass(fg, rc, sg: SceneGpu, prep: FramePrep, *, normals: bool):
+    """Depth (reversed Z) and, when asked, world normals + roughness."""
+    w, h = prep.width, prep.height
+
+    def setup(b):
+        depth = b.write(
+            b.create_texture(
+                "depth", TextureDesc(width=w, height=h, format=DEPTH_FORMAT)
+            )
+        )
+        nrm = None
+        if normals:
+            nrm = b.write(
+                b.create_texture(
+                    "normals", TextureDesc(width=w, height=h, format=NORMAL_FORMAT)
+                )
+            )
+        return depth, nrm
+
+    def execute(ctx, res):
+        depth, nrm = res
+        colors = []
+        if nrm is not None:
+            colors.append(
+                {
+                    "view": ctx.view(nrm),
+                    "load_op": "clear",
+                    "store_op": "store",
+                    "clear_value": (0.0, 0.0, 0.0, 0.0),
+                }
+            )
+        rp = ctx.begin_render_pass(
+            color_attachments=colors,
+            depth_stencil_attachment={
+                "view": ctx.view(depth),
+                "depth_clear_value": 0.0,
+                "depth_load_op": "clear",
+                "depth_store_op": "store",
+            },
+        )
+        rp.set_bind_group(0, rc.frame_bind_group(sg))
+        record_draws(
+            rp,
+            sg,
+            prep.opaque,
+            lambda bt: prepass_pipeline(
+                rc,
+                alpha_mask=bt.alpha_mask,
+                double_sided=bt.double_sided,
+                normals=nrm is not None,
+                shadow=False,
+            ),
+        )
+        rp.end()
+
+    return fg.add_pass("depth_prepass", setup, execute)

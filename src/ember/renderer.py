@@ -1,0 +1,430 @@
+"""The renderer: builds a frame graph per view, executes it, returns a Frame."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+import wgpu
+
+from .effects.display import DISPLAY_FORMAT, add_display_transform
+from .errors import InputError
+from .gpu.context import GpuContext, get_context
+from .gpu.resources import GpuTimer, PipelineCache, TextureReadback, make_pool
+from .graph import FrameGraph
+from .paths.common import DEPTH_FORMAT, HDR_FORMAT, NORMAL_FORMAT, prepare_frame
+from .paths.common import frame_uniforms as pack_frame_uniforms
+from .paths.forward import add_forward
+from .paths.scene_gpu import GpuTextures, Layouts, SceneGpu
+from .scene.model import Camera, Node, Scene
+from .view import View
+
+log = logging.getLogger("ember")
+
+__all__ = ["CameraSpec", "Frame", "Renderer", "frame_camera"]
+
+
+@dataclass
+class Frame:
+    """One rendered frame.
+
+    Attributes
+    ----------
+    image
+        ``(H, W, 4)`` uint8 display image, sRGB encoded.
+    hdr
+        ``(H, W, 4)`` float32 scene-linear HDR colour before exposure, or None.
+    depth
+        ``(H, W)`` float32 view-space distance along -Z in metres (``inf`` where
+        nothing was drawn), or None.
+    normal
+        ``(H, W, 3)`` float32 world-space shading normals (zero where nothing was
+        drawn), or None.
+    passes
+        ``[{"name", "gpu_ms", "cpu_ms"}]`` in execution order; ``gpu_ms`` is None
+        without timestamp queries.
+    graph
+        Frame-graph counters (passes declared/culled, textures and bytes
+        requested vs allocated).
+    cpu_ms
+        Python time for the frame: culling, graph build, recording, submit.
+    adapter
+        Adapter name.
+    """
+
+    image: np.ndarray
+    hdr: np.ndarray | None
+    depth: np.ndarray | None
+    normal: np.ndarray | None
+    passes: list[dict]
+    graph: dict
+    cpu_ms: float
+    adapter: str
+    size: tuple[int, int]
+    stats: dict = field(default_factory=dict)
+
+    def save(self, path, *, overwrite: bool = False) -> None:
+        """Write the display image as PNG (refuses to overwrite unless asked)."""
+        from .io import save_png
+
+        save_png(self.image, path, overwrite=overwrite)
+
+    def stats_json(self) -> dict:
+        """The ``--stats-json`` document."""
+        return {
+            "adapter": self.adapter,
+            "size": list(self.size),
+            "passes": [
+                {"name": p["name"], "gpu_ms": p["gpu_ms"], "cpu_ms": p["cpu_ms"]}
+                for p in self.passes
+            ],
+            "graph": {
+                k: self.graph[k]
+                for k in (
+                    "passes_declared",
+                    "passes_culled",
+                    "textures_requested",
+                    "textures_allocated",
+                    "bytes_requested",
+                    "bytes_allocated",
+                )
+            },
+        }
+
+
+@dataclass
+class CameraSpec:
+    """A resolved camera: world-to-view matrix and projection parameters."""
+
+    view: np.ndarray
+    camera: Camera
+    name: str
+
+
+def frame_camera(scene: Scene, yfov: float = 0.8) -> CameraSpec:
+    """A camera that frames the scene's bounds from the front, a little above."""
+    lo, hi = scene.bounds()
+    center = 0.5 * (lo + hi)
+    radius = max(float(0.5 * np.linalg.norm(hi - lo)), 1e-3)
+    dist = radius / np.sin(yfov / 2) * 1.05
+    direction = np.array([0.35, 0.3, 1.0])
+    direction /= np.linalg.norm(direction)
+    from .paths.common import look_at
+
+    eye = center + direction * dist
+    cam = Camera(
+        yfov=yfov, znear=max(dist - radius, radius * 1e-3, 1e-3) * 0.5, name="auto"
+    )
+    return CameraSpec(look_at(eye, center), cam, "auto")
+
+
+def _resolve_camera(scene: Scene, camera) -> CameraSpec:
+    if isinstance(camera, CameraSpec):
+        return camera
+    cams = scene.cameras()
+    if camera is None:
+        if cams:
+            node, cam, world = cams[0]
+            return CameraSpec(np.linalg.inv(world), cam, node.name)
+        return frame_camera(scene)
+    if isinstance(camera, Node):
+        for node, cam, world in cams:
+            if node is camera:
+                return CameraSpec(np.linalg.inv(world), cam, node.name)
+        raise InputError(f"camera node {camera.name!r} is not in scene {scene.name!r}")
+    if isinstance(camera, str):
+        for node, cam, world in cams:
+            if node.name == camera or cam.name == camera:
+                return CameraSpec(np.linalg.inv(world), cam, node.name)
+        names = ", ".join(repr(n.name) for n, _, _ in cams) or "none"
+        raise InputError(
+            f"scene {scene.name!r} has no camera named {camera!r} (cameras: {names})"
+        )
+    raise InputError(
+        f"camera must be a name, a Node or a CameraSpec, got {type(camera)}"
+    )
+
+
+class Renderer:
+    """Renders scenes at a fixed size with one :class:`~ember.View`.
+
+    Parameters
+    ----------
+    width, height
+        Output size in pixels, 1 to the device's largest 2D texture.
+    view
+        Path and effects; default :class:`View`.
+    ctx
+        GPU context; the process-wide one by default.
+
+    Rendering many frames reuses pooled textures, cached pipelines and bind
+    groups: steady-state frames allocate nothing on the GPU.
+    """
+
+    def __init__(
+        self,
+        width: int = 1280,
+        height: int = 720,
+        view: View | None = None,
+        *,
+        ctx: GpuContext | None = None,
+    ) -> None:
+        self.ctx = ctx or get_context()
+        for name, v in (("width", width), ("height", height)):
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
+                raise InputError(f"size: {name} must be an integer, got {v!r}")
+        limit = self.ctx.max_texture_2d
+        if width < 1 or height < 1:
+            raise InputError(f"size {width}x{height}: width and height must be >= 1")
+        if width > limit or height > limit:
+            raise InputError(
+                f"size {width}x{height}: exceeds this device's largest texture "
+                f"({limit}x{limit} on {self.ctx.name})"
+            )
+        self.width, self.height = int(width), int(height)
+        self.view = view or View()
+        dev = self.ctx.device
+        self.cache = PipelineCache(self.ctx)
+        self.layouts = Layouts(self.ctx)
+        self.textures = GpuTextures(self.ctx)
+        self.pool = make_pool(self.ctx)
+        self.timer = GpuTimer(self.ctx)
+        self.frame_ubo = dev.create_buffer(
+            label="frame-uniforms",
+            size=448,
+            usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
+        )
+        self.shadow_sampler = dev.create_sampler(
+            label="shadow-compare",
+            compare="less",
+            mag_filter="linear",
+            min_filter="linear",
+            address_mode_u="clamp-to-edge",
+            address_mode_v="clamp-to-edge",
+        )
+        self._dummy_shadow = dev.create_texture(
+            label="no-shadow",
+            size=(1, 1, 1),
+            format="depth32float",
+            usage=wgpu.TextureUsage.TEXTURE_BINDING,
+        ).create_view()
+        self._scene_gpu: SceneGpu | None = None
+        self._bind_groups: OrderedDict = OrderedDict()
+        self._uniforms: dict[str, object] = {}
+        self._readbacks: dict[str, TextureReadback] = {}
+        self.normal_tap = None
+        self.frames = 0
+
+    # -- helpers used by passes ----------------------------------------------
+
+    def bind_group_cached(self, key, build):
+        """A bind group cached by ``key`` (which must name what it binds)."""
+        bg = self._bind_groups.get(key)
+        if bg is None:
+            bg = build()
+            self._bind_groups[key] = bg
+            if len(self._bind_groups) > 256:
+                self._bind_groups.popitem(last=False)
+        return bg
+
+    def uniform(self, name: str, size: int):
+        """A small named uniform buffer owned by the renderer."""
+        buf = self._uniforms.get(name)
+        if buf is None:
+            buf = self.ctx.device.create_buffer(
+                label=name,
+                size=size,
+                usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
+            )
+            self._uniforms[name] = buf
+        return buf
+
+    def queue_write(self, name: str, data: np.ndarray) -> None:
+        """Write ``data`` into the named uniform buffer."""
+        self.ctx.device.queue.write_buffer(self.uniform(name, data.nbytes), 0, data)
+
+    def frame_bind_group(self, sg: SceneGpu):
+        """Group 0 without the shadow map (prepass, shadow casters)."""
+        return self.bind_group_cached(
+            ("frame", id(sg)),
+            lambda: self.ctx.device.create_bind_group(
+                label="frame",
+                layout=self.layouts.frame,
+                entries=[
+                    {"binding": 0, "resource": {"buffer": self.frame_ubo}},
+                    {"binding": 1, "resource": {"buffer": sg.light_buffer}},
+                ],
+            ),
+        )
+
+    def lit_bind_group(self, sg: SceneGpu, shadow_view):
+        """Group 0 with the shadow map, for lit passes."""
+        view = shadow_view if shadow_view is not None else self._dummy_shadow
+        return self.bind_group_cached(
+            ("frame-lit", id(sg), id(view)),
+            lambda: self.ctx.device.create_bind_group(
+                label="frame-lit",
+                layout=self.layouts.frame_lit,
+                entries=[
+                    {"binding": 0, "resource": {"buffer": self.frame_ubo}},
+                    {"binding": 1, "resource": {"buffer": sg.light_buffer}},
+                    {"binding": 2, "resource": view},
+                    {"binding": 3, "resource": self.shadow_sampler},
+                ],
+            ),
+        )
+
+    def _readback(self, name: str, fmt: str) -> TextureReadback:
+        rb = self._readbacks.get(name)
+        if rb is None:
+            rb = TextureReadback(self.ctx, self.width, self.height, fmt)
+            self._readbacks[name] = rb
+        return rb
+
+    def _tap(self, fg: FrameGraph, handle, name: str, fmt: str) -> None:
+        """A side-effect pass copying ``handle`` into a staging buffer."""
+        rb = self._readback(name, fmt)
+
+        def setup(b):
+            b.read(handle, "copy_src")
+            b.side_effect()
+
+        def execute(ctx, _):
+            rb.record(ctx.encoder, ctx.texture(handle))
+
+        fg.add_pass(f"readback_{name}", setup, execute, kind="transfer")
+
+    # -- the frame -------------------------------------------------------------
+
+    def scene_gpu(self, scene: Scene) -> SceneGpu:
+        """The uploaded scene, rebuilt when the scene changed."""
+        sg = self._scene_gpu
+        if sg is None or sg.scene is not scene or sg.version != scene.version:
+            if sg is not None:
+                self._bind_groups.clear()
+            sg = SceneGpu(
+                self.ctx,
+                scene,
+                self.textures,
+                self.layouts,
+                default_lights=self.view.default_lights,
+            )
+            self._scene_gpu = sg
+        return sg
+
+    def build(self, scene: Scene, camera=None) -> tuple[FrameGraph, dict]:
+        """Cull, write per-frame buffers and build this frame's graph (not run)."""
+        sg = self.scene_gpu(scene)
+        spec = _resolve_camera(scene, camera)
+        cam = spec.camera
+        proj = cam.projection(self.width / self.height)
+        prep, visible = prepare_frame(
+            sg, spec.view, proj, cam.znear, cam.zfar, self.width, self.height, self.view
+        )
+        q = self.ctx.device.queue
+        q.write_buffer(self.frame_ubo, 0, pack_frame_uniforms(prep, sg, self.view))
+        if len(visible):
+            q.write_buffer(sg.visible_buffer, 0, visible)
+
+        aovs = self.view.aovs
+        fg = FrameGraph("frame")
+        self.normal_tap = (
+            (lambda g, h: self._tap(g, h, "normal", NORMAL_FORMAT))
+            if "normal" in aovs
+            else None
+        )
+        if self.view.path == "forward":
+            hdr, depth, _nrm = add_forward(
+                fg, self, sg, prep, self.view, normals="normal" in aovs
+            )
+        else:  # View validates the name; other paths arrive with their modules.
+            raise InputError(
+                f"View.path: rendering path {self.view.path!r} is not available"
+            )
+        if "depth" in aovs:
+            self._tap(fg, depth, "depth", DEPTH_FORMAT)
+        display = add_display_transform(
+            fg, self, hdr, self.width, self.height, self.view.exposure
+        )
+        if "hdr" in aovs:
+            self._tap(fg, hdr, "hdr", HDR_FORMAT)
+        self._tap(fg, display, "display", DISPLAY_FORMAT)
+        fg.mark_output(display)
+        info = {"prep": prep, "camera": spec, "scene_gpu": sg}
+        return fg, info
+
+    def render(self, scene: Scene, camera=None) -> Frame:
+        """Render ``scene`` from ``camera`` (a camera node name, a Node, a
+        :class:`CameraSpec`, or None for the scene's first camera / an automatic
+        framing) and read the results back."""
+        t0 = time.perf_counter()
+        fg, info = self.build(scene, camera)
+        fg.compile()
+        timing = self.view.gpu_timing and self.timer.enabled
+        self.timer.begin_frame()
+        enc = self.ctx.device.create_command_encoder(label="frame")
+        fg.execute(enc, self.pool, timer=self.timer if timing else None)
+        if timing:
+            self.timer.resolve(enc)
+        self.ctx.device.queue.submit([enc.finish()])
+        cpu_ms = (time.perf_counter() - t0) * 1e3
+        gpu = self.timer.read() if timing else {}
+        image = self._readbacks["display"].read()
+        aovs = self.view.aovs
+        hdr = (
+            self._readbacks["hdr"].read().astype(np.float32) if "hdr" in aovs else None
+        )
+        depth = normal = None
+        if "depth" in aovs:
+            z = self._readbacks["depth"].read()
+            cam = info["camera"].camera
+            depth = _linear_depth(z, cam)
+        if "normal" in aovs:
+            normal = self._readbacks["normal"].read()[..., :3].astype(np.float32)
+        st = fg.stats
+        passes = [
+            {
+                "name": p["name"],
+                "kind": p.get("kind"),
+                "cpu_ms": p["cpu_ms"],
+                "gpu_ms": gpu.get(p["name"])
+                if timing and p.get("kind") != "transfer"
+                else None,
+            }
+            for p in st.passes
+        ]
+        self.frames += 1
+        prep = info["prep"]
+        return Frame(
+            image=image,
+            hdr=hdr,
+            depth=depth,
+            normal=normal,
+            passes=passes,
+            graph=st.as_dict(),
+            cpu_ms=cpu_ms,
+            adapter=self.ctx.name,
+            size=(self.width, self.height),
+            stats={
+                "visible_objects": prep.visible_objects,
+                "objects": info["scene_gpu"].n_items,
+                "triangles": info["scene_gpu"].triangles,
+                "camera": info["camera"].name,
+            },
+        )
+
+
+def _linear_depth(z: np.ndarray, cam: Camera) -> np.ndarray:
+    """Reversed-Z depth values -> view distance along -Z (inf at the far plane)."""
+    n = cam.znear
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if cam.zfar is None:
+            d = n / z
+        else:
+            f = cam.zfar
+            d = (f * n) / (z * (f - n) + n)
+    d = np.where(z <= 0.0, np.inf, d)
+    return d.astype(np.float32)

@@ -1,0 +1,82 @@
+// Light evaluation shared by every rendering path: punctual lights per
+// KHR_lights_punctual (inverse-square falloff with the smooth range window of
+// "Real Shading in Unreal Engine 4", Karis 2013), a shadowed sun, and an ambient
+// sky hemisphere attenuated by ambient occlusion.
+#include <common/brdf.wgsl>
+#include <common/frame.wgsl>
+
+fn range_window(d2: f32, range: f32) -> f32 {
+    if (range <= 0.0) {
+        return 1.0;
+    }
+    let r = d2 / (range * range);
+    let w = clamp(1.0 - r * r, 0.0, 1.0);
+    return w * w;
+}
+
+// Radiance reflected toward the eye from one punctual light.
+fn shade_light(s: Surface, light: Light) -> vec3f {
+    let kind = u32(light.color_kind.w);
+    var l: vec3f;
+    var atten = 1.0;
+    if (kind == 0u) {
+        l = -light.direction_scale.xyz;
+    } else {
+        let to_light = light.position_range.xyz - s.position;
+        let d2 = max(dot(to_light, to_light), 1e-8);
+        l = to_light * inverseSqrt(d2);
+        atten = range_window(d2, light.position_range.w) / max(d2, 1e-4);
+        if (kind == 2u) {
+            let cd = dot(light.direction_scale.xyz, -l);
+            let t = clamp(cd * light.direction_scale.w + light.spot_offset.x, 0.0, 1.0);
+            atten *= t * t;
+        }
+    }
+    if (atten <= 0.0) {
+        return vec3f(0.0);
+    }
+    return brdf_direct(s, l) * light.color_kind.rgb * atten;
+}
+
+fn sky_radiance(dir: vec3f) -> vec3f {
+    // Zenith to horizon to ground; the horizon is brighter, as in a clear sky.
+    let y = dir.y;
+    let horizon = mix(frame.sky_color.rgb, vec3f(1.0), 0.35) * 1.1;
+    if (y >= 0.0) {
+        return mix(horizon, frame.sky_color.rgb, pow(clamp(y, 0.0, 1.0), 0.5));
+    }
+    return mix(horizon * 0.5, frame.ground_color.rgb, clamp(-y * 4.0, 0.0, 1.0));
+}
+
+// Hemisphere ambient: irradiance blends ground and sky by the normal's
+// elevation; specular reads the same hemisphere along the reflection, widened
+// toward the irradiance as roughness grows.
+fn shade_ambient(s: Surface) -> vec3f {
+    let n = s.normal;
+    let up = n.y * 0.5 + 0.5;
+    let irradiance = mix(frame.ground_color.rgb, frame.sky_color.rgb, up);
+    let diffuse = s.diffuse_color * irradiance;
+    let nov = max(dot(n, s.view), 1e-4);
+    let r = reflect(-s.view, n);
+    let sharp = sky_radiance(r);
+    let spec_light = mix(sharp, irradiance, s.roughness * s.roughness);
+    let spec = spec_light * env_brdf_approx(s.f0, s.roughness, nov);
+    return (diffuse + spec) * s.occlusion;
+}
+
+fn shade_sun(s: Surface, shadow: f32) -> vec3f {
+    if (frame.sun_dir.w < 0.5) {
+        return vec3f(0.0);
+    }
+    return brdf_direct(s, frame.sun_dir.xyz) * frame.sun_color.rgb * shadow;
+}
+
+// Every light in the list: the forward path's brute-force loop.
+fn shade_all_lights(s: Surface) -> vec3f {
+    var sum = vec3f(0.0);
+    let n = frame.counts.x;
+    for (var i = 0u; i < n; i++) {
+        sum += shade_light(s, lights[i]);
+    }
+    return sum;
+}

@@ -1,0 +1,130 @@
+// Mesh vertex input, per-instance transforms (group 2) and the glTF
+// metallic-roughness material (group 1), shared by every pass that draws meshes.
+// Template values: ALPHA_MASK (bool) selects the cut-out variant.
+#include <common/frame.wgsl>
+#include <common/color.wgsl>
+
+struct Instance {
+    model: mat4x4f,
+    normal0: vec4f,  // rows of the inverse-transpose of the model's 3x3
+    normal1: vec4f,
+    normal2: vec4f,
+};
+
+@group(2) @binding(0) var<storage, read> instances: array<Instance>;
+// Visible instances of this frame, grouped per draw; instance_index indexes it.
+@group(2) @binding(1) var<storage, read> visible: array<u32>;
+
+struct MaterialUniforms {
+    base_color: vec4f,
+    emissive: vec4f,        // rgb: factor * strength
+    params: vec4f,          // metallic, roughness, normal scale, occlusion strength
+    alpha: vec4f,           // x: cutoff, y: 1 for BLEND, z: 1 when double-sided
+};
+
+@group(1) @binding(0) var<uniform> material: MaterialUniforms;
+@group(1) @binding(1) var base_color_tex: texture_2d<f32>;
+@group(1) @binding(2) var metallic_roughness_tex: texture_2d<f32>;
+@group(1) @binding(3) var normal_tex: texture_2d<f32>;
+@group(1) @binding(4) var occlusion_tex: texture_2d<f32>;
+@group(1) @binding(5) var emissive_tex: texture_2d<f32>;
+@group(1) @binding(6) var base_color_smp: sampler;
+@group(1) @binding(7) var metallic_roughness_smp: sampler;
+@group(1) @binding(8) var normal_smp: sampler;
+@group(1) @binding(9) var occlusion_smp: sampler;
+@group(1) @binding(10) var emissive_smp: sampler;
+
+struct VertexIn {
+    @location(0) position: vec3f,
+    @location(1) normal: vec3f,
+    @location(2) tangent: vec4f,
+    @location(3) uv: vec2f,
+};
+
+struct VertexOut {
+    @builtin(position) @invariant clip: vec4f,
+    @location(0) world_pos: vec3f,
+    @location(1) normal: vec3f,
+    @location(2) tangent: vec4f,
+    @location(3) uv: vec2f,
+};
+
+fn transform_vertex(v: VertexIn, instance_index: u32, view_proj: mat4x4f) -> VertexOut {
+    let inst = instances[visible[instance_index]];
+    let world = inst.model * vec4f(v.position, 1.0);
+    let nm = mat3x3f(inst.normal0.xyz, inst.normal1.xyz, inst.normal2.xyz);
+    var out: VertexOut;
+    out.clip = view_proj * world;
+    out.world_pos = world.xyz;
+    // nm holds rows; v * nm multiplies by the transpose, i.e. the normal matrix.
+    out.normal = v.normal * nm;
+    out.tangent = vec4f((inst.model * vec4f(v.tangent.xyz, 0.0)).xyz, v.tangent.w);
+    out.uv = v.uv;
+    return out;
+}
+
+@vertex
+fn vs_main(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
+    return transform_vertex(v, ii, frame.view_proj);
+}
+
+@vertex
+fn vs_shadow(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
+    return transform_vertex(v, ii, frame.shadow_view_proj);
+}
+
+fn material_alpha(uv: vec2f) -> f32 {
+    return material.base_color.a * textureSample(base_color_tex, base_color_smp, uv).a;
+}
+
+// Discards fragments below the cut-off in the MASK variant.
+fn alpha_test(uv: vec2f) {
+#if ALPHA_MASK
+    if (material_alpha(uv) < material.alpha.x) {
+        discard;
+    }
+#endif
+}
+
+// Shading normal with the tangent-space normal map applied; flipped on back
+// faces of double-sided materials.
+fn material_normal(in: VertexOut, front: bool) -> vec3f {
+    var n = normalize(in.normal);
+    var t = in.tangent.xyz - n * dot(n, in.tangent.xyz);
+    let tl = length(t);
+    if (!front && material.alpha.z > 0.5) {
+        n = -n;
+    }
+    let sample = textureSample(normal_tex, normal_smp, in.uv).xyz * 2.0 - 1.0;
+    if (tl > 1e-6) {
+        t = t / tl;
+        let b = cross(n, t) * in.tangent.w;
+        let ts = vec3f(sample.xy * material.params.z, sample.z);
+        n = normalize(t * ts.x + b * ts.y + n * ts.z);
+    }
+    return n;
+}
+
+struct MaterialSample {
+    base_color: vec3f,
+    alpha: f32,
+    metallic: f32,
+    roughness: f32,
+    occlusion: f32,
+    emissive: vec3f,
+};
+
+fn sample_material(uv: vec2f) -> MaterialSample {
+    var m: MaterialSample;
+    let bc = material.base_color * textureSample(base_color_tex, base_color_smp, uv);
+    let mr = textureSample(metallic_roughness_tex, metallic_roughness_smp, uv);
+    let ao = textureSample(occlusion_tex, occlusion_smp, uv).r;
+    let em = textureSample(emissive_tex, emissive_smp, uv).rgb;
+    m.base_color = bc.rgb;
+    m.alpha = bc.a;
+    m.roughness = material.params.y * mr.g;
+    m.metallic = material.params.x * mr.b;
+    m.occlusion = 1.0 + material.params.w * (ao - 1.0);
+    m.emissive = material.emissive.rgb * em;
+    return m;
+}

@@ -1,0 +1,117 @@
+"""View settings: which rendering path, which effects, and their parameters.
+
+Settings are frozen, keyword-only dataclasses named after the feature. Every
+field documents its unit, range and default; ``__post_init__`` rejects values
+out of range with a :class:`~ember.errors.InputError` naming the field. An
+optional feature is off when it is ``None``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .errors import InputError
+
+__all__ = ["AOVS", "PATHS", "Shadows", "View"]
+
+#: Rendering paths a view can select (later ones arrive with their issues).
+PATHS = ("forward",)
+
+#: Arbitrary output variables a frame can return beside the image.
+AOVS = ("depth", "normal", "hdr")
+
+
+def _check_range(owner: str, name: str, value, lo=None, hi=None, *, integer=False):
+    if integer and (not isinstance(value, int) or isinstance(value, bool)):
+        raise InputError(f"{owner}.{name} must be an integer, got {value!r}")
+    if not integer and (not isinstance(value, (int, float)) or isinstance(value, bool)):
+        raise InputError(f"{owner}.{name} must be a number, got {value!r}")
+    if value != value:  # NaN
+        raise InputError(f"{owner}.{name} must be a number, got NaN")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise InputError(f"{owner}.{name} must be in [{lo}, {hi}], got {value}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Shadows:
+    """Directional (sun) shadow map with percentage-closer filtering.
+
+    Attributes
+    ----------
+    resolution
+        Shadow-map side in texels, 256-8192. Default 2048.
+    distance
+        How far from the camera shadows are drawn, metres, 1-10000. The map is
+        fitted to the view frustum up to this distance (or to the scene, when
+        that is smaller). Default 60.
+    pcf_radius
+        Filter radius in texels, 0-8. Default 1.0.
+    normal_bias
+        Offset along the surface normal, in shadow-map texels, 0-10. Default 1.5.
+    depth_bias
+        Constant depth bias, in shadow-map texels of depth, 0-20. Default 1.0.
+    """
+
+    resolution: int = 2048
+    distance: float = 60.0
+    pcf_radius: float = 1.0
+    normal_bias: float = 1.5
+    depth_bias: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_range("Shadows", "resolution", self.resolution, 256, 8192, integer=True)
+        _check_range("Shadows", "distance", self.distance, 1.0, 10000.0)
+        _check_range("Shadows", "pcf_radius", self.pcf_radius, 0.0, 8.0)
+        _check_range("Shadows", "normal_bias", self.normal_bias, 0.0, 10.0)
+        _check_range("Shadows", "depth_bias", self.depth_bias, 0.0, 20.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class View:
+    """What to render and how.
+
+    Attributes
+    ----------
+    path
+        Rendering path, one of :data:`PATHS`. Default ``"forward"``.
+    exposure
+        Exposure compensation in EV (stops): the image is scaled by
+        ``2**exposure`` before tone mapping, -20 to 20. Default 0.
+    shadows
+        Sun shadow map settings, or None for no shadows. Default :class:`Shadows`.
+    aovs
+        Extra outputs read back with each frame, from :data:`AOVS`. Default all
+        of depth, normal and hdr.
+    frustum_culling
+        Skip objects outside the view (and the shadow) frustum. Default True.
+    default_lights
+        When the scene has no lights, add a sun so that it is visible. Default True.
+    gpu_timing
+        Measure per-pass GPU time with timestamp queries where the adapter has
+        them. Default True.
+    """
+
+    path: str = "forward"
+    exposure: float = 0.0
+    shadows: Shadows | None = field(default_factory=Shadows)
+    aovs: tuple[str, ...] = AOVS
+    frustum_culling: bool = True
+    default_lights: bool = True
+    gpu_timing: bool = True
+
+    def __post_init__(self) -> None:
+        if self.path not in PATHS:
+            raise InputError(
+                f"View.path: unknown rendering path {self.path!r} "
+                f"(choose from {', '.join(PATHS)})"
+            )
+        _check_range("View", "exposure", self.exposure, -20.0, 20.0)
+        aovs = tuple(self.aovs)
+        for a in aovs:
+            if a not in AOVS:
+                raise InputError(
+                    f"View.aovs: unknown output {a!r} (choose from {', '.join(AOVS)})"
+                )
+        object.__setattr__(self, "aovs", aovs)
+        if self.shadows is not None and not isinstance(self.shadows, Shadows):
+            raise InputError("View.shadows must be a Shadows or None")

@@ -236,7 +236,9 @@ def material_uniforms(m: Material) -> np.ndarray:
     u[4:7] = np.asarray(m.emissive_factor) * m.emissive_strength
     u[8] = m.metallic_factor
     u[9] = m.roughness_factor
-    u[10] = m.normal_texture.scale if m.normal_texture else 1.0
+    # Without a normal map the scale is 0, so the flat default texel (128/255)
+    # cannot tilt the normal.
+    u[10] = m.normal_texture.scale if m.normal_texture else 0.0
     u[11] = m.occlusion_texture.scale if m.occlusion_texture else 0.0
     u[12] = m.alpha_cutoff
     u[13] = 1.0 if m.alpha_mode == "BLEND" else 0.0

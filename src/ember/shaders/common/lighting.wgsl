@@ -41,7 +41,8 @@ fn shade_light(s: Surface, light: Light) -> vec3f {
 fn sky_radiance(dir: vec3f) -> vec3f {
     // Zenith to horizon to ground; the horizon is brighter, as in a clear sky.
     let y = dir.y;
-    let horizon = mix(frame.sky_color.rgb, vec3f(1.0), 0.35) * 1.1;
+    let sky = frame.sky_color.rgb;
+    let horizon = mix(sky, vec3f(max(sky.r, max(sky.g, sky.b))), 0.6) * 1.2;
     if (y >= 0.0) {
         return mix(horizon, frame.sky_color.rgb, pow(clamp(y, 0.0, 1.0), 0.5));
     }

@@ -1,0 +1,292 @@
+"""The ``ember`` command.
+
+Errors are one line on stderr starting ``ember: error:``; bad input exits 2,
+anything else 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from ..errors import EmberError, InputError
+
+__all__ = ["main"]
+
+log = logging.getLogger("ember")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2, like every other bad input
+        raise InputError(f"{self.prog}: {message}")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"1280x720"`` -> ``(1280, 720)``."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().lstrip("-").isdigit() for p in parts):
+        raise InputError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1280x720")
+    w, h = (int(p) for p in parts)
+    if w < 1 or h < 1:
+        raise InputError(f"--size {text}: width and height must be >= 1")
+    return w, h
+
+
+def _load_scene(args):
+    import ember
+
+    if args.scene is None:
+        return ember.demo_scene(point_lights=args.demo_lights)
+    if args.demo_lights:
+        raise InputError("--demo-lights applies to the built-in demo scene only")
+    return ember.load(
+        args.scene, strict=args.strict, allow_external=args.allow_external
+    )
+
+
+def _view(args):
+    from ..config import load_view, view_from_dict
+    from ..view import View
+
+    view = load_view(args.config) if args.config else View()
+    overrides = {}
+    if getattr(args, "path", None):
+        overrides["path"] = args.path
+    if getattr(args, "exposure", None) is not None:
+        overrides["exposure"] = args.exposure
+    if overrides:
+        view = view_from_dict(overrides, origin="command line", base=view)
+    return view
+
+
+def _add_scene_args(p) -> None:
+    p.add_argument(
+        "scene", nargs="?", help="a .gltf/.glb file (default: the demo scene)"
+    )
+    p.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT (default 1280x720)")
+    p.add_argument("--camera", help="camera node name (default: the scene's first)")
+    p.add_argument("--config", help="TOML file with View settings")
+    p.add_argument("--path", help="rendering path (default: forward)")
+    p.add_argument("--exposure", type=float, help="exposure compensation in EV")
+    p.add_argument(
+        "--demo-lights",
+        type=int,
+        default=0,
+        metavar="N",
+        help="switch on N small point lights in the demo scene",
+    )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="treat missing textures and other fallbacks as errors",
+    )
+    p.add_argument(
+        "--allow-external",
+        action="store_true",
+        help="allow glTF URIs outside the asset's folder",
+    )
+
+
+def cmd_render(args) -> int:
+    from ..io import check_writable
+
+    out = Path(args.output)
+    check_writable(out, overwrite=args.force, what="image")
+    if args.stats_json:
+        check_writable(args.stats_json, overwrite=args.force, what="stats")
+    if out.suffix.lower() != ".png":
+        raise InputError(f"{out}: output must be a .png file")
+    w, h = parse_size(args.size)
+    view = _view(args)
+    scene = _load_scene(args)
+    from ..renderer import Renderer
+
+    renderer = Renderer(w, h, view)
+    frame = renderer.render(scene, args.camera)
+    frame.save(out, overwrite=args.force)
+    gpu = sum(p["gpu_ms"] or 0.0 for p in frame.passes)
+    print(
+        f"{out}: {w}x{h}, {frame.stats['objects']} objects, "
+        f"{frame.stats['triangles']} triangles, camera {frame.stats['camera']!r}, "
+        f"GPU {gpu:.1f} ms on {frame.adapter}"
+    )
+    if args.stats_json:
+        Path(args.stats_json).write_text(
+            json.dumps(frame.stats_json(), indent=2) + "\n"
+        )
+    return 0
+
+
+def cmd_graph(args) -> int:
+    w, h = parse_size(args.size)
+    view = _view(args)
+    scene = _load_scene(args)
+    from ..renderer import Renderer
+
+    renderer = Renderer(w, h, view)
+    fg, _ = renderer.build(scene, args.camera)
+    fg.compile()
+    if args.format == "dot":
+        print(fg.to_dot())
+    elif args.format == "json":
+        print(json.dumps(fg.to_json(), indent=2))
+    else:
+        print(format_graph(fg))
+    return 0
+
+
+def format_graph(fg) -> str:
+    """A text table of the compiled graph: passes, resources, reuse."""
+    doc = fg.to_json()
+    lines = [f"frame graph {doc['name']!r}", "", "passes (execution order):"]
+    for p in sorted(doc["passes"], key=lambda p: (p["order"] is None, p["order"] or 0)):
+        mark = "culled" if p["culled"] else f"{p['order']:>2}"
+        reads = ", ".join(p["reads"]) or "-"
+        writes = ", ".join(p["writes"]) or "-"
+        extra = "  [side effect]" if p["side_effect"] else ""
+        lines.append(
+            f"  {mark:>6}  {p['name']:<22} reads {reads}  writes {writes}{extra}"
+        )
+    lines += ["", "transient textures:"]
+    for r in doc["resources"]:
+        if r["imported"] or r["kind"] != "texture":
+            continue
+        d = r["desc"]
+        phys = "-" if r["physical"] is None else f"#{r['physical']}"
+        lines.append(
+            f"  {r['name']:<14} {d['format']:<13} {d['width']}x{d['height']:<6} "
+            f"physical {phys:<4} live {r['first_pass']} .. {r['last_pass']}"
+        )
+    s = doc["stats"]
+    lines += [
+        "",
+        f"passes: {s['passes_declared']} declared, {s['passes_culled']} culled, "
+        f"{s['passes_executed']} executed",
+        f"textures: {s['textures_requested']} requested, {s['textures_allocated']} "
+        f"allocated; bytes {s['bytes_requested']:,} requested, "
+        f"{s['bytes_allocated']:,} allocated",
+    ]
+    return "\n".join(lines)
+
+
+def cmd_info(args) -> int:
+    from ..gpu import get_context
+
+    ctx = get_context()
+    d = ctx.describe()
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"adapter:  {d['adapter']}")
+    print(f"backend:  {d['backend']} ({d['adapter_type']})")
+    print(f"driver:   {d['description']}")
+    print(f"timing:   {'GPU timestamps' if ctx.has_timestamps else 'CPU only'}")
+    print("limits:")
+    for k, v in d["limits"].items():
+        print(f"  {k:<42} {v}")
+    print("features: " + ", ".join(d["features"]))
+    return 0
+
+
+def cmd_demo_scene(args) -> int:
+    from ..scene.demo import demo_scene
+    from ..scene.export import write_glb
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".glb":
+        raise InputError(f"{out}: output must be a .glb file")
+    scene = demo_scene(point_lights=args.demo_lights)
+    write_glb(scene, out, overwrite=args.force)
+    print(f"{out}: demo scene written")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for documentation and tests)."""
+    p = _Parser(prog="ember", description="ember: real-time rendering on WebGPU")
+    p.add_argument("-v", "--verbose", action="store_true", help="log more")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("render", help="render a scene to a PNG")
+    _add_scene_args(r)
+    r.add_argument("-o", "--output", default="ember.png", help="output PNG")
+    r.add_argument("--force", action="store_true", help="overwrite existing files")
+    r.add_argument("--stats-json", metavar="PATH", help="write frame stats as JSON")
+    r.set_defaults(func=cmd_render)
+
+    g = sub.add_parser("graph", help="print the frame graph for the current settings")
+    _add_scene_args(g)
+    g.add_argument("--format", choices=("text", "dot", "json"), default="text")
+    g.set_defaults(func=cmd_graph)
+
+    i = sub.add_parser("info", help="adapter, backend, limits and features")
+    i.add_argument("--json", action="store_true")
+    i.set_defaults(func=cmd_info)
+
+    d = sub.add_parser("demo-scene", help="write the built-in demo scene as .glb")
+    d.add_argument("-o", "--output", required=True, help="output .glb")
+    d.add_argument("--demo-lights", type=int, default=0, metavar="N")
+    d.add_argument("--force", action="store_true", help="overwrite an existing file")
+    d.set_defaults(func=cmd_demo_scene)
+
+    b = sub.add_parser("bench", help="benchmarks (see benchmarks/)")
+    b.add_argument("what", choices=("frame",), help="which benchmark")
+    b.add_argument("rest", nargs=argparse.REMAINDER)
+    b.set_defaults(func=cmd_bench)
+    return p
+
+
+def cmd_bench(args) -> int:
+    from ..bench import run_cli
+
+    return run_cli(args.what, args.rest)
+
+
+class _WarningFormatter(logging.Formatter):
+    def format(self, record):
+        level = "warning" if record.levelno >= logging.WARNING else "info"
+        return f"ember: {level}: {record.getMessage()}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_WarningFormatter())
+    log.addHandler(handler)
+    log.propagate = False
+    try:
+        args = build_parser().parse_args(argv)
+        log.setLevel(logging.INFO if args.verbose else logging.WARNING)
+        if getattr(args, "demo_lights", 0) and args.demo_lights < 0:
+            raise InputError(f"--demo-lights must be >= 0, got {args.demo_lights}")
+        return args.func(args)
+    except InputError as exc:
+        print(f"ember: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except EmberError as exc:
+        print(f"ember: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("ember: error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an internal failure, still one line
+        print(
+            f"ember: error: internal: {type(exc).__name__}: {_one_line(exc)}",
+            file=sys.stderr,
+        )
+        if "-v" in (argv or sys.argv) or "--verbose" in (argv or sys.argv):
+            raise
+        return 1
+    finally:
+        log.removeHandler(handler)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

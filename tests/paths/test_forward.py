@@ -1,0 +1,199 @@
+"""The forward path: exact values on tiny targets, goldens, reuse and pooling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ember.renderer import CameraSpec, Renderer
+from ember.paths.common import look_at
+from ember.scene.model import Camera, Light, Material, Mesh, Node, Primitive, Scene
+from ember.view import View
+
+QUAD = dict(
+    positions=[[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
+    indices=[0, 1, 2, 0, 2, 3],
+)
+
+
+def _facing_camera(distance=1.0, yfov=0.5):
+    return CameraSpec(
+        look_at((0, 0, distance), (0, 0, 0)), Camera(yfov=yfov, znear=0.01), "test"
+    )
+
+
+def _dark_scene(material, lights=()):
+    s = Scene(name="exact", sky_color=(0, 0, 0), ground_color=(0, 0, 0))
+    s.add(Node(name="quad", mesh=Mesh([Primitive(**QUAD, material=material)])))
+    for node in lights:
+        s.add(node)
+    return s
+
+
+def test_emissive_reaches_hdr_exactly(gpu):
+    mat = Material(
+        name="glow",
+        base_color_factor=(0, 0, 0, 1),
+        metallic_factor=0,
+        emissive_factor=(0.5, 0.25, 1.0),
+        emissive_strength=2.0,
+    )
+    r = Renderer(16, 16, View(shadows=None, default_lights=False))
+    f = r.render(_dark_scene(mat), _facing_camera())
+    np.testing.assert_allclose(f.hdr[8, 8, :3], [1.0, 0.5, 2.0], rtol=1e-3)
+    # Nothing but the quad: the centre of the depth AOV is the camera distance.
+    assert f.depth[8, 8] == pytest.approx(1.0, rel=1e-4)
+    np.testing.assert_allclose(f.normal[8, 8], [0, 0, 1], atol=1e-3)
+
+
+def test_point_light_inverse_square(gpu):
+    # A white rough dielectric lit head-on by a point light at distance d.
+    d, intensity = 0.5, 2.0
+    mat = Material(
+        name="white",
+        base_color_factor=(1, 1, 1, 1),
+        metallic_factor=0.0,
+        roughness_factor=1.0,
+    )
+    light = Node(
+        name="lamp",
+        translation=(0, 0, d),
+        light=Light(kind="point", intensity=intensity),
+    )
+    r = Renderer(16, 16, View(shadows=None, default_lights=False))
+    f = r.render(_dark_scene(mat, [light]), _facing_camera(1.0, yfov=0.05))
+    # At the centre n = v = l = h: D = 1/pi (a = 1), V = 1/4, F = 0.04.
+    expected = (1.0 / np.pi + 0.04 / (4 * np.pi)) * intensity / d**2
+    np.testing.assert_allclose(f.hdr[8, 8, :3], expected, rtol=2e-3)
+
+
+def test_range_window_cuts_light_to_zero(gpu):
+    mat = Material(name="white", metallic_factor=0.0, roughness_factor=1.0)
+    light = Node(
+        name="lamp",
+        translation=(0, 0, 0.5),
+        light=Light(kind="point", intensity=2.0, range=0.45),
+    )
+    r = Renderer(16, 16, View(shadows=None, default_lights=False))
+    f = r.render(_dark_scene(mat, [light]), _facing_camera(1.0, yfov=0.05))
+    assert np.all(f.hdr[8, 8, :3] == 0.0)
+
+
+def test_alpha_mask_cuts_out(gpu):
+    mat = Material(
+        name="cut",
+        base_color_factor=(1, 1, 1, 0.2),
+        alpha_mode="MASK",
+        emissive_factor=(1, 1, 1),
+    )
+    r = Renderer(8, 8, View(shadows=None, default_lights=False))
+    f = r.render(_dark_scene(mat), _facing_camera())
+    assert np.isinf(f.depth).all()  # every fragment was discarded
+
+
+def test_demo_scene_golden(assert_golden):
+    import ember
+
+    f = Renderer(320, 180).render(ember.demo_scene())
+    assert_golden("demo_320x180", f.image)
+
+
+def test_default_view_reuses_textures(gpu):
+    import ember
+
+    r = Renderer(160, 90)
+    f = r.render(ember.demo_scene())
+    g = f.graph
+    assert g["textures_allocated"] < g["textures_requested"]
+    assert g["bytes_allocated"] < g["bytes_requested"]
+
+
+def test_steady_state_allocates_nothing(gpu):
+    import ember
+
+    scene = ember.demo_scene()
+    r = Renderer(96, 64)
+    for _ in range(2):
+        r.render(scene)
+    created, live, views = (
+        r.pool.created_total,
+        r.pool.live_textures,
+        r.pool.views_created,
+    )
+    pipelines, groups = len(r.cache), len(r._bind_groups)
+    for _ in range(5):
+        r.render(scene)
+    assert r.pool.created_total == created
+    assert r.pool.live_textures == live
+    assert r.pool.views_created == views
+    assert len(r.cache) == pipelines
+    assert len(r._bind_groups) == groups
+
+
+def test_unused_pass_is_culled(gpu):
+    import ember
+    from ember.graph import TextureDesc
+
+    r = Renderer(64, 36)
+    fg, _ = r.build(ember.demo_scene())
+    ran = []
+
+    def setup(b):
+        return b.write(
+            b.create_texture(
+                "debug_view", TextureDesc(width=64, height=36, format="rgba8unorm")
+            )
+        )
+
+    fg.add_pass("debug_overlay", setup, lambda ctx, out: ran.append(1))
+    fg.compile()
+    assert fg.stats.passes_culled == 1
+    assert [p.name for p in fg.passes if p.culled] == ["debug_overlay"]
+
+
+def test_frustum_culling_skips_objects_behind(gpu):
+    mat = Material(name="m", emissive_factor=(1, 1, 1))
+    s = _dark_scene(mat)
+    s.add(
+        Node(
+            name="behind",
+            translation=(0, 0, 5),
+            mesh=Mesh([Primitive(**QUAD, material=mat)]),
+        )
+    )
+    r = Renderer(16, 16, View(shadows=None, default_lights=False))
+    f = r.render(s, _facing_camera())
+    assert f.stats["objects"] == 2
+    assert f.stats["visible_objects"] == 1
+
+
+def test_transparent_sorted_back_to_front(gpu):
+    # Two blended quads: red far, green near. Back-to-front gives green on top.
+    s = Scene(name="blend", sky_color=(0, 0, 0), ground_color=(0, 0, 0))
+    for name, z, color in (("green", 0.2, (0, 1, 0)), ("red", -0.2, (1, 0, 0))):
+        m = Material(
+            name=name,
+            base_color_factor=(0, 0, 0, 0.5),
+            alpha_mode="BLEND",
+            emissive_factor=color,
+        )
+        s.add(
+            Node(
+                name=name,
+                translation=(0, 0, z),
+                mesh=Mesh([Primitive(**QUAD, material=m)]),
+            )
+        )
+    r = Renderer(16, 16, View(shadows=None, default_lights=False))
+    f = r.render(s, _facing_camera(2.0))
+    # over(green, over(red, black)): green 0.5, red 0.25 (premultiplied)
+    np.testing.assert_allclose(f.hdr[8, 8, :3], [0.25, 0.5, 0.0], atol=2e-3)
+
+
+def test_size_limits(gpu):
+    from ember.errors import InputError
+
+    with pytest.raises(InputError, match="0x0"):
+        Renderer(0, 0)
+    with pytest.raises(InputError, match="exceeds"):
+        Renderer(gpu.max_texture_2d + 1, 16)

@@ -1,0 +1,413 @@
+"""Write a :class:`~ember.scene.model.Scene` as a binary glTF 2.0 file (``.glb``).
+
+The JSON is built by hand so the output contains exactly what the scene holds:
+one glTF mesh per :class:`Mesh` object (nodes that share a mesh keep sharing it),
+textures embedded as PNG, lights as ``KHR_lights_punctual`` and perspective
+cameras. Reading the file back with :func:`ember.scene.gltf.load_gltf` gives the
+same geometry, materials, lights, cameras and node transforms.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ember.errors import EmberError, InputError
+from ember.scene.images import encode_png
+from ember.scene.model import (
+    Camera,
+    Light,
+    Material,
+    Mesh,
+    Node,
+    Primitive,
+    Sampler,
+    Scene,
+    Texture,
+    TextureRef,
+)
+
+__all__ = ["write_glb"]
+
+_ARRAY_BUFFER = 34962
+_ELEMENT_ARRAY_BUFFER = 34963
+_FLOAT = 5126
+_UINT = 5125
+
+_WRAP = {"repeat": 10497, "clamp-to-edge": 33071, "mirror-repeat": 33648}
+_MAG = {"nearest": 9728, "linear": 9729}
+_MIN = {
+    ("nearest", None): 9728,
+    ("linear", None): 9729,
+    ("nearest", "nearest"): 9984,
+    ("linear", "nearest"): 9985,
+    ("nearest", "linear"): 9986,
+    ("linear", "linear"): 9987,
+}
+
+
+def write_glb(
+    scene: Scene, path: str | os.PathLike[str], *, overwrite: bool = False
+) -> None:
+    """Write ``scene`` to ``path`` as a ``.glb`` file.
+
+    Parameters
+    ----------
+    scene
+        The scene to write. Nodes with a ``matrix`` keep it; others are written
+        as translation/rotation/scale.
+    path
+        Destination; must end in ``.glb``.
+    overwrite
+        Replace an existing file. Without it an existing file is an error.
+
+    Raises
+    ------
+    InputError
+        The file exists (and ``overwrite`` is False), the name does not end in
+        ``.glb`` or its folder does not exist.
+
+    Notes
+    -----
+    glTF has no place for a few model fields, so they do not survive a round
+    trip: ``Texture.srgb`` (a reader infers it from the material slot),
+    ``TextureRef.texcoord`` (always UV set 0), ``Light.cast_shadows``, and the
+    scene's sky and ground colours.
+    """
+    p = Path(path)
+    label = os.fspath(path)
+    if p.suffix.lower() != ".glb":
+        raise InputError(f"{label}: write_glb writes .glb files; use that extension")
+    if p.exists() and not overwrite:
+        raise InputError(f"{label}: file exists; pass overwrite=True to replace it")
+    if p.is_dir():
+        raise InputError(f"{label}: is a folder")
+    if not p.parent.is_dir():
+        raise InputError(f"{label}: folder '{p.parent}' does not exist")
+
+    data = _GlbWriter(scene).build()
+    # Write beside the target and rename, so a failed write never leaves a
+    # half-written file under the final name.
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _floats(values: Any) -> list[float]:
+    return [float(v) for v in values]
+
+
+class _GlbWriter:
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self.bin = bytearray()
+        self.doc: dict[str, Any] = {
+            "asset": {"version": "2.0", "generator": "ember"},
+        }
+        self.nodes: list[dict] = []
+        self.meshes: list[dict] = []
+        self.accessors: list[dict] = []
+        self.views: list[dict] = []
+        self.materials: list[dict] = []
+        self.textures: list[dict] = []
+        self.images: list[dict] = []
+        self.samplers: list[dict] = []
+        self.cameras: list[dict] = []
+        self.lights: list[dict] = []
+        self.extensions_used: set[str] = set()
+        self._mesh_ids: dict[int, int] = {}
+        self._material_ids: dict[int, int] = {}
+        self._texture_ids: dict[int, int] = {}
+        self._image_ids: dict[int, int] = {}
+        self._sampler_ids: dict[tuple, int] = {}
+        self._camera_ids: dict[int, int] = {}
+        self._light_ids: dict[int, int] = {}
+        self._array_ids: dict[tuple, int] = {}
+        self._arrays: list[np.ndarray] = []
+
+    # -- output ------------------------------------------------------------- #
+
+    def build(self) -> bytes:
+        roots = [self._node(n, ()) for n in self.scene.nodes]
+        scene_def: dict[str, Any] = {"name": self.scene.name}
+        if roots:
+            scene_def["nodes"] = roots
+        doc = self.doc
+        doc["scene"] = 0
+        doc["scenes"] = [scene_def]
+        for key, items in (
+            ("nodes", self.nodes),
+            ("meshes", self.meshes),
+            ("materials", self.materials),
+            ("textures", self.textures),
+            ("images", self.images),
+            ("samplers", self.samplers),
+            ("cameras", self.cameras),
+            ("accessors", self.accessors),
+            ("bufferViews", self.views),
+        ):
+            if items:
+                doc[key] = items
+        if self.lights:
+            doc["extensions"] = {"KHR_lights_punctual": {"lights": self.lights}}
+            self.extensions_used.add("KHR_lights_punctual")
+        if self.extensions_used:
+            doc["extensionsUsed"] = sorted(self.extensions_used)
+        if self.bin:
+            doc["buffers"] = [{"byteLength": len(self.bin)}]
+
+        js = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode("utf-8")
+        js += b" " * (-len(js) % 4)  # JSON chunk is padded with spaces
+        binary = bytes(self.bin) + b"\0" * (-len(self.bin) % 4)
+        total = 12 + 8 + len(js) + (8 + len(binary) if binary else 0)
+        out = bytearray(struct.pack("<4sII", b"glTF", 2, total))
+        out += struct.pack("<II", len(js), 0x4E4F534A) + js
+        if binary:
+            out += struct.pack("<II", len(binary), 0x004E4942) + binary
+        return bytes(out)
+
+    def _blob(self, data: bytes, target: int | None = None) -> int:
+        # Every view starts 4-byte aligned, which satisfies all component types.
+        self.bin += b"\0" * (-len(self.bin) % 4)
+        view: dict[str, Any] = {
+            "buffer": 0,
+            "byteOffset": len(self.bin),
+            "byteLength": len(data),
+        }
+        if target is not None:
+            view["target"] = target
+        self.bin += data
+        self.views.append(view)
+        return len(self.views) - 1
+
+    def _accessor(
+        self,
+        arr: np.ndarray,
+        kind: str,
+        ctype: int,
+        target: int,
+        bounds: bool = False,
+    ) -> int:
+        # Primitives that share arrays (as the loader makes them) share accessors.
+        key = (arr.__array_interface__["data"][0], arr.shape, arr.dtype.str, kind)
+        if key in self._array_ids:
+            return self._array_ids[key]
+        view = self._blob(np.ascontiguousarray(arr).tobytes(), target)
+        acc: dict[str, Any] = {
+            "bufferView": view,
+            "componentType": ctype,
+            "count": int(arr.shape[0]),
+            "type": kind,
+        }
+        if bounds:
+            acc["min"] = _floats(arr.min(axis=0))
+            acc["max"] = _floats(arr.max(axis=0))
+        self.accessors.append(acc)
+        # Hold the array so its address cannot be reused by another one while
+        # the address is a cache key.
+        self._arrays.append(arr)
+        self._array_ids[key] = len(self.accessors) - 1
+        return self._array_ids[key]
+
+    # -- nodes -------------------------------------------------------------- #
+
+    def _node(self, node: Node, ancestors: tuple[int, ...]) -> int:
+        if id(node) in ancestors:
+            raise EmberError(f"node {node.name!r} is its own ancestor")
+        out: dict[str, Any] = {"name": node.name}
+        if node.matrix is not None:
+            m = np.asarray(node.matrix, np.float64).reshape(4, 4)
+            out["matrix"] = _floats(m.T.reshape(-1))  # glTF is column-major
+        else:
+            if tuple(node.translation) != (0.0, 0.0, 0.0):
+                out["translation"] = _floats(node.translation)
+            if tuple(node.rotation) != (0.0, 0.0, 0.0, 1.0):
+                out["rotation"] = _floats(node.rotation)
+            if tuple(node.scale) != (1.0, 1.0, 1.0):
+                out["scale"] = _floats(node.scale)
+        if node.mesh is not None:
+            out["mesh"] = self._mesh(node.mesh)
+        if node.camera is not None:
+            out["camera"] = self._camera(node.camera)
+        if node.light is not None:
+            light = self._light(node.light)
+            out["extensions"] = {"KHR_lights_punctual": {"light": light}}
+        # glTF nodes have one parent, so a Node object placed twice in the tree
+        # is written twice; what it holds (mesh, camera, light) stays shared.
+        self.nodes.append(out)
+        index = len(self.nodes) - 1
+        children = [self._node(c, (*ancestors, id(node))) for c in node.children]
+        if children:
+            out["children"] = children
+        return index
+
+    def _mesh(self, mesh: Mesh) -> int:
+        if id(mesh) not in self._mesh_ids:
+            prims = [self._primitive(p) for p in mesh.primitives]
+            self.meshes.append({"name": mesh.name, "primitives": prims})
+            self._mesh_ids[id(mesh)] = len(self.meshes) - 1
+        return self._mesh_ids[id(mesh)]
+
+    def _primitive(self, prim: Primitive) -> dict:
+        f32 = np.float32
+        attrs = {
+            "POSITION": self._accessor(
+                prim.positions.astype(f32, copy=False),
+                "VEC3",
+                _FLOAT,
+                _ARRAY_BUFFER,
+                bounds=True,
+            ),
+            "NORMAL": self._accessor(
+                prim.normals.astype(f32, copy=False), "VEC3", _FLOAT, _ARRAY_BUFFER
+            ),
+            "TANGENT": self._accessor(
+                prim.tangents.astype(f32, copy=False), "VEC4", _FLOAT, _ARRAY_BUFFER
+            ),
+            "TEXCOORD_0": self._accessor(
+                prim.uvs.astype(f32, copy=False), "VEC2", _FLOAT, _ARRAY_BUFFER
+            ),
+        }
+        indices = self._accessor(
+            prim.indices.astype(np.uint32, copy=False).reshape(-1, 1),
+            "SCALAR",
+            _UINT,
+            _ELEMENT_ARRAY_BUFFER,
+        )
+        return {
+            "attributes": attrs,
+            "indices": indices,
+            "material": self._material(prim.material),
+            "mode": 4,
+        }
+
+    # -- materials and textures -------------------------------------------- #
+
+    def _material(self, mat: Material) -> int:
+        if id(mat) in self._material_ids:
+            return self._material_ids[id(mat)]
+        pbr: dict[str, Any] = {
+            "baseColorFactor": _floats(mat.base_color_factor),
+            "metallicFactor": float(mat.metallic_factor),
+            "roughnessFactor": float(mat.roughness_factor),
+        }
+        if mat.base_color_texture is not None:
+            pbr["baseColorTexture"] = self._texture_info(mat.base_color_texture)
+        if mat.metallic_roughness_texture is not None:
+            pbr["metallicRoughnessTexture"] = self._texture_info(
+                mat.metallic_roughness_texture
+            )
+        out: dict[str, Any] = {"name": mat.name, "pbrMetallicRoughness": pbr}
+        if mat.normal_texture is not None:
+            info = self._texture_info(mat.normal_texture)
+            info["scale"] = float(mat.normal_texture.scale)
+            out["normalTexture"] = info
+        if mat.occlusion_texture is not None:
+            info = self._texture_info(mat.occlusion_texture)
+            info["strength"] = float(mat.occlusion_texture.scale)
+            out["occlusionTexture"] = info
+        if any(mat.emissive_factor):
+            out["emissiveFactor"] = _floats(mat.emissive_factor)
+        if mat.emissive_texture is not None:
+            out["emissiveTexture"] = self._texture_info(mat.emissive_texture)
+        if mat.emissive_strength != 1.0:
+            out["extensions"] = {
+                "KHR_materials_emissive_strength": {
+                    "emissiveStrength": float(mat.emissive_strength)
+                }
+            }
+            self.extensions_used.add("KHR_materials_emissive_strength")
+        if mat.alpha_mode != "OPAQUE":
+            out["alphaMode"] = mat.alpha_mode
+        if mat.alpha_mode == "MASK":
+            out["alphaCutoff"] = float(mat.alpha_cutoff)
+        if mat.double_sided:
+            out["doubleSided"] = True
+        self.materials.append(out)
+        self._material_ids[id(mat)] = len(self.materials) - 1
+        return self._material_ids[id(mat)]
+
+    def _texture_info(self, ref: TextureRef) -> dict[str, Any]:
+        # Only UV set 0 is written, so the reference always points at it.
+        return {"index": self._texture(ref.texture)}
+
+    def _texture(self, tex: Texture) -> int:
+        if id(tex) in self._texture_ids:
+            return self._texture_ids[id(tex)]
+        # The sRGB and linear views of one image share its array; embed it once.
+        img_key = id(tex.image)
+        if img_key not in self._image_ids:
+            view = self._blob(encode_png(tex.image))
+            image: dict[str, Any] = {"bufferView": view, "mimeType": "image/png"}
+            if tex.name:
+                image["name"] = tex.name
+            self.images.append(image)
+            self._image_ids[img_key] = len(self.images) - 1
+        out: dict[str, Any] = {
+            "source": self._image_ids[img_key],
+            "sampler": self._sampler(tex.sampler),
+        }
+        if tex.name:
+            out["name"] = tex.name
+        self.textures.append(out)
+        self._texture_ids[id(tex)] = len(self.textures) - 1
+        return self._texture_ids[id(tex)]
+
+    def _sampler(self, s: Sampler) -> int:
+        key = s.key()
+        if key not in self._sampler_ids:
+            self.samplers.append(
+                {
+                    "magFilter": _MAG[s.mag_filter],
+                    "minFilter": _MIN[(s.min_filter, s.mipmap_filter)],
+                    "wrapS": _WRAP[s.wrap_s],
+                    "wrapT": _WRAP[s.wrap_t],
+                }
+            )
+            self._sampler_ids[key] = len(self.samplers) - 1
+        return self._sampler_ids[key]
+
+    # -- cameras and lights ------------------------------------------------- #
+
+    def _camera(self, cam: Camera) -> int:
+        if id(cam) not in self._camera_ids:
+            persp: dict[str, Any] = {"yfov": float(cam.yfov), "znear": float(cam.znear)}
+            if cam.zfar is not None:
+                persp["zfar"] = float(cam.zfar)
+            if cam.aspect is not None:
+                persp["aspectRatio"] = float(cam.aspect)
+            self.cameras.append(
+                {"name": cam.name, "type": "perspective", "perspective": persp}
+            )
+            self._camera_ids[id(cam)] = len(self.cameras) - 1
+        return self._camera_ids[id(cam)]
+
+    def _light(self, light: Light) -> int:
+        if id(light) not in self._light_ids:
+            out: dict[str, Any] = {
+                "name": light.name,
+                "type": light.kind,
+                "color": _floats(light.color),
+                "intensity": float(light.intensity),
+            }
+            if light.range is not None and light.kind != "directional":
+                out["range"] = float(light.range)
+            if light.kind == "spot":
+                out["spot"] = {
+                    "innerConeAngle": float(light.inner_cone_angle),
+                    "outerConeAngle": float(light.outer_cone_angle),
+                }
+            self.lights.append(out)
+            self._light_ids[id(light)] = len(self.lights) - 1
+        return self._light_ids[id(light)]

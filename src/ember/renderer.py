@@ -50,7 +50,11 @@ class Frame:
         Frame-graph counters (passes declared/culled, textures and bytes
         requested vs allocated).
     cpu_ms
-        Python time for the frame: culling, graph build, recording, submit.
+        Wall time from the call to the submit: culling, graph build, recording,
+        submit (excluding the wait for results).
+    python_ms
+        CPU time of the calling thread over the same span: Python's own cost,
+        without waits for the driver.
     adapter
         Adapter name.
     """
@@ -62,6 +66,7 @@ class Frame:
     passes: list[dict]
     graph: dict
     cpu_ms: float
+    python_ms: float
     adapter: str
     size: tuple[int, int]
     stats: dict = field(default_factory=dict)
@@ -121,10 +126,11 @@ def frame_camera(scene: Scene, yfov: float = 0.8) -> CameraSpec:
     return CameraSpec(look_at(eye, center), cam, "auto")
 
 
-def _resolve_camera(scene: Scene, camera) -> CameraSpec:
+def _resolve_camera(scene: Scene, camera, cams=None) -> CameraSpec:
     if isinstance(camera, CameraSpec):
         return camera
-    cams = scene.cameras()
+    if cams is None:
+        cams = scene.cameras()
     if camera is None:
         if cams:
             node, cam, world = cams[0]
@@ -217,6 +223,8 @@ class Renderer:
         self._readbacks: dict[str, TextureReadback] = {}
         self.normal_tap = None
         self.frames = 0
+        #: Replay opaque draws from render bundles with indirect arguments.
+        self.indirect_draws = "indirect-first-instance" in self.ctx.features
 
     # -- helpers used by passes ----------------------------------------------
 
@@ -318,16 +326,31 @@ class Renderer:
     def build(self, scene: Scene, camera=None) -> tuple[FrameGraph, dict]:
         """Cull, write per-frame buffers and build this frame's graph (not run)."""
         sg = self.scene_gpu(scene)
-        spec = _resolve_camera(scene, camera)
+        cacheable = camera is None or isinstance(camera, str)
+        spec = sg.camera_specs.get(camera) if cacheable else None
+        if spec is None:
+            spec = _resolve_camera(scene, camera, sg.cameras)
+            if cacheable:
+                sg.camera_specs[camera] = spec
         cam = spec.camera
         proj = cam.projection(self.width / self.height)
         prep, visible = prepare_frame(
-            sg, spec.view, proj, cam.znear, cam.zfar, self.width, self.height, self.view
+            sg,
+            spec.view,
+            proj,
+            cam.znear,
+            cam.zfar,
+            self.width,
+            self.height,
+            self.view,
+            self.indirect_draws,
         )
         q = self.ctx.device.queue
         q.write_buffer(self.frame_ubo, 0, pack_frame_uniforms(prep, sg, self.view))
         if len(visible):
             q.write_buffer(sg.visible_buffer, 0, visible)
+        if self.indirect_draws and prep.indirect is not None and len(prep.indirect):
+            q.write_buffer(sg.indirect_buffer, 0, prep.indirect)
 
         aovs = self.view.aovs
         fg = FrameGraph("frame")
@@ -361,6 +384,7 @@ class Renderer:
         :class:`CameraSpec`, or None for the scene's first camera / an automatic
         framing) and read the results back."""
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         fg, info = self.build(scene, camera)
         fg.compile()
         timing = self.view.gpu_timing and self.timer.enabled
@@ -371,6 +395,9 @@ class Renderer:
             self.timer.resolve(enc)
         self.ctx.device.queue.submit([enc.finish()])
         cpu_ms = (time.perf_counter() - t0) * 1e3
+        # This thread's own CPU time: on a software adapter the wall time above
+        # also holds waits for the driver's worker threads (the "GPU").
+        python_ms = (time.thread_time() - c0) * 1e3
         gpu = self.timer.read() if timing else {}
         image = self._readbacks["display"].read()
         aovs = self.view.aovs
@@ -406,6 +433,7 @@ class Renderer:
             passes=passes,
             graph=st.as_dict(),
             cpu_ms=cpu_ms,
+            python_ms=python_ms,
             adapter=self.ctx.name,
             size=(self.width, self.height),
             stats={

@@ -45,6 +45,8 @@ class FramePrep:
     shadow_view_proj: np.ndarray = field(default_factory=lambda: np.eye(4))
     shadow_enabled: bool = False
     visible_objects: int = 0
+    indirect: np.ndarray | None = None
+    camera_world: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
 def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
@@ -66,39 +68,20 @@ def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     return m
 
 
-def fit_shadow(
-    prep: FramePrep, sg: SceneGpu, sun_dir: np.ndarray, resolution: int, distance: float
-) -> np.ndarray:
-    """Orthographic sun view-projection around what the camera sees within
-    ``distance`` (or the scene, when smaller), snapped to whole texels so the
-    shadow does not shimmer as the camera moves."""
-    inv = np.linalg.inv(prep.view)
-    # Frustum corners in view space from near to the shadow distance.
-    far = distance if prep.far is None else min(distance, prep.far)
-    p = prep.proj
-    tx, ty = 1.0 / p[0, 0], 1.0 / p[1, 1]
-    corners = []
-    for z in (prep.near, far):
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                corners.append([sx * tx * z, sy * ty * z, -z, 1.0])
-    wc = (np.array(corners) @ inv.T)[:, :3]
-    f_center = wc.mean(axis=0)
-    f_radius = float(np.max(np.linalg.norm(wc - f_center, axis=1)))
-    lo, hi = sg.bounds
-    s_center = 0.5 * (lo + hi)
-    s_radius = float(0.5 * np.linalg.norm(hi - lo))
-    center, radius = (
-        (s_center, s_radius) if s_radius < f_radius else (f_center, f_radius)
-    )
-    radius = max(radius, 1e-3)
-    # A light view anchored at the world origin, so the centre moves through it
-    # continuously and can be snapped to the texel grid.
+_CORNER_SIGNS = np.array(
+    [[sx, sy] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)], np.float64
+)
+
+
+def sun_frame(sg: SceneGpu, sun_dir: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Light view anchored at the world origin and the depth range that holds
+    every caster in the scene bounds; static for a scene version, so cached."""
+    key = tuple(np.round(sun_dir, 12))
+    cached = getattr(sg, "_sun_frame", None)
+    if cached is not None and cached[0] == key:
+        return cached[1]
     light_view = look_at(sun_dir, np.zeros(3))
-    texel = 2.0 * radius / resolution
-    c_ls = light_view[:3, :3] @ center + light_view[:3, 3]
-    snap = np.floor(c_ls[:2] / texel) * texel
-    # Depth range: every caster in the scene bounds, not only the visible ones.
+    lo, hi = sg.bounds
     box = np.array(
         [
             [x, y, z]
@@ -107,9 +90,43 @@ def fit_shadow(
             for z in (lo[2], hi[2])
         ]
     )
-    zs = box @ light_view[:3, :3].T[:, 2] + light_view[2, 3]
-    z_near = -float(zs.max()) - 0.1
-    z_far = -float(zs.min()) + 0.1
+    zs = box @ light_view[2, :3] + light_view[2, 3]
+    out = (light_view, -float(zs.max()) - 0.1, -float(zs.min()) + 0.1)
+    sg._sun_frame = (key, out)
+    return out
+
+
+def fit_shadow(
+    prep: FramePrep, sg: SceneGpu, sun_dir: np.ndarray, resolution: int, distance: float
+) -> np.ndarray:
+    """Orthographic sun view-projection around what the camera sees within
+    ``distance`` (or the scene, when smaller), snapped to whole texels so the
+    shadow does not shimmer as the camera moves."""
+    cam_world = prep.camera_world
+    # Frustum corners from the near plane to the shadow distance, in world space.
+    far = distance if prep.far is None else min(distance, prep.far)
+    p = prep.proj
+    txy = np.array([1.0 / p[0, 0], 1.0 / p[1, 1]])
+    vs = np.empty((8, 3))
+    for k, z in enumerate((prep.near, far)):
+        vs[4 * k : 4 * k + 4, :2] = _CORNER_SIGNS * txy * z
+        vs[4 * k : 4 * k + 4, 2] = -z
+    wc = vs @ cam_world[:3, :3].T + cam_world[:3, 3]
+    f_center = wc.mean(axis=0)
+    f_radius = float(np.sqrt(((wc - f_center) ** 2).sum(axis=1).max()))
+    lo, hi = sg.bounds
+    s_radius = float(0.5 * np.linalg.norm(hi - lo))
+    if s_radius < f_radius:
+        center, radius = 0.5 * (lo + hi), s_radius
+    else:
+        center, radius = f_center, f_radius
+    radius = max(radius, 1e-3)
+    # The light view is anchored at the world origin, so the centre moves through
+    # it continuously and can be snapped to the texel grid.
+    light_view, z_near, z_far = sun_frame(sg, sun_dir)
+    texel = 2.0 * radius / resolution
+    c_ls = light_view[:2, :3] @ center + light_view[:2, 3]
+    snap = np.floor(c_ls / texel) * texel
     ortho = np.eye(4)
     ortho[0, 0] = 1.0 / radius
     ortho[1, 1] = 1.0 / radius
@@ -121,16 +138,33 @@ def fit_shadow(
 
 
 def draws_for(
-    sg: SceneGpu, mask: np.ndarray, offset: int
+    sg: SceneGpu,
+    mask: np.ndarray,
+    offset: int,
+    args: np.ndarray | None = None,
+    want_draws: bool = True,
 ) -> tuple[list[Draw], np.ndarray]:
-    """Group visible items into per-batch draws starting at ``offset`` in the list."""
+    """Group visible items into per-batch draws starting at ``offset`` in the list.
+
+    When ``args`` is given (``(batches, 5)`` uint32), it is filled with the
+    indexed-indirect arguments of every batch, zero instances for hidden ones.
+    """
     ids = np.nonzero(mask)[0]
-    if len(ids) == 0:
-        return [], ids.astype(np.uint32)
-    counts = np.bincount(sg.item_batch[ids], minlength=len(sg.batches))
+    nb = len(sg.batches)
+    counts = (
+        np.bincount(sg.item_batch[ids], minlength=nb)
+        if len(ids)
+        else np.zeros(nb, np.int64)
+    )
     firsts = offset + np.concatenate([[0], np.cumsum(counts)[:-1]])
-    nz = np.nonzero(counts)[0]
-    draws = [Draw(int(b), int(firsts[b]), int(counts[b])) for b in nz]
+    if args is not None:
+        args[:] = sg.static_args
+        args[:, 1] = counts
+        args[:, 4] = firsts
+    draws = []
+    if want_draws:
+        nz = np.nonzero(counts)[0]
+        draws = [Draw(int(b), int(firsts[b]), int(counts[b])) for b in nz]
     return draws, ids.astype(np.uint32)
 
 
@@ -143,15 +177,23 @@ def prepare_frame(
     width: int,
     height: int,
     settings,
+    indirect: bool = False,
 ) -> tuple[FramePrep, np.ndarray]:
-    """Cull and build draw lists; returns the prep and the visible-instance list."""
+    """Cull and build draw lists; returns the prep and the visible-instance list.
+
+    With ``indirect`` the opaque draws live only in ``prep.indirect`` (no Python
+    list per batch)."""
     vp = proj @ view_m
-    cam_pos = np.linalg.inv(view_m)[:3, 3]
-    prep = FramePrep(width, height, view_m, proj, vp, cam_pos, near, far)
+    cam_world = np.linalg.inv(view_m)
+    prep = FramePrep(width, height, view_m, proj, vp, cam_world[:3, 3], near, far)
+    prep.camera_world = cam_world
     vis = sg.cull(vp, settings.frustum_culling)
     lists = []
+    nb = len(sg.batches)
+    # Indexed-indirect arguments: the camera's batches, then the shadow's.
+    prep.indirect = np.zeros((2 * nb, 5), np.uint32)
     opaque_mask = vis & ~sg.item_blend
-    prep.opaque, ids = draws_for(sg, opaque_mask, 0)
+    prep.opaque, ids = draws_for(sg, opaque_mask, 0, prep.indirect[:nb], not indirect)
     lists.append(ids)
     offset = len(ids)
     prep.visible_objects = int(vis.sum())
@@ -165,13 +207,15 @@ def prepare_frame(
         smask = (
             sg.cull(prep.shadow_view_proj, settings.frustum_culling) & ~sg.item_blend
         )
-        prep.shadow, ids = draws_for(sg, smask, offset)
+        prep.shadow, ids = draws_for(
+            sg, smask, offset, prep.indirect[nb:], not indirect
+        )
         lists.append(ids)
         offset += len(ids)
     # Transparent items one by one, farthest first.
     tid = np.nonzero(vis & sg.item_blend)[0]
     if len(tid):
-        depth = (sg.centers[tid] - cam_pos) @ -view_m[2, :3]
+        depth = (sg.centers[tid] - prep.camera_pos) @ -view_m[2, :3]
         tid = tid[np.argsort(-depth, kind="stable")]
         prep.transparent = [
             Draw(int(sg.item_batch[t]), offset + i, 1) for i, t in enumerate(tid)
@@ -327,6 +371,62 @@ def record_draws(rp, sg: SceneGpu, draws: list[Draw], pipeline_for) -> int:
     return len(draws)
 
 
+def draw_opaque(
+    rp,
+    rc,
+    sg: SceneGpu,
+    prep: FramePrep,
+    *,
+    segment: int,
+    bind0,
+    pipeline_for,
+    key: tuple,
+    color_formats: list[str],
+    depth_format: str,
+) -> None:
+    """Draw the opaque/masked batches of ``segment`` (0 camera, 1 shadow).
+
+    With ``indirect-first-instance`` the draws are a render bundle of
+    indexed-indirect calls, recorded once per scene and pipeline set and replayed
+    every frame, while the per-frame instance counts come from the indirect
+    buffer; a steady frame then records one call here instead of one per batch.
+    Without the feature the draws are recorded directly.
+    """
+    if not rc.indirect_draws:
+        rp.set_bind_group(0, bind0)
+        record_draws(rp, sg, prep.opaque if segment == 0 else prep.shadow, pipeline_for)
+        return
+
+    def build():
+        enc = rc.ctx.device.create_render_bundle_encoder(
+            label=f"bundle-{key[0]}",
+            color_formats=color_formats,
+            depth_stencil_format=depth_format,
+            sample_count=1,
+        )
+        enc.set_bind_group(0, bind0)
+        enc.set_vertex_buffer(0, sg.vertex_buffer)
+        enc.set_index_buffer(sg.index_buffer, "uint32")
+        enc.set_bind_group(2, sg.instances_bind_group)
+        nb = len(sg.batches)
+        last_pipe = last_mat = None
+        for i, b in enumerate(sg.batches):
+            if b.blend:
+                continue
+            pipe = pipeline_for(b)
+            if pipe is not last_pipe:
+                enc.set_pipeline(pipe)
+                last_pipe = pipe
+            if b.material_index != last_mat:
+                enc.set_bind_group(1, sg.material_bind_groups[b.material_index])
+                last_mat = b.material_index
+            enc.draw_indexed_indirect(sg.indirect_buffer, 20 * (segment * nb + i))
+        return enc.finish()
+
+    bundle = rc.bind_group_cached(("bundle", *key, id(sg), id(bind0)), build)
+    rp.execute_bundles([bundle])
+
+
 def add_shadow_pass(fg, rc, sg: SceneGpu, prep: FramePrep, settings):
     """The sun's shadow map, or None when there is no shadowed sun."""
     if not prep.shadow_enabled:
@@ -349,18 +449,23 @@ def add_shadow_pass(fg, rc, sg: SceneGpu, prep: FramePrep, settings):
                 "depth_store_op": "store",
             },
         )
-        rp.set_bind_group(0, rc.frame_bind_group(sg))
-        record_draws(
+        draw_opaque(
             rp,
+            rc,
             sg,
-            prep.shadow,
-            lambda bt: prepass_pipeline(
+            prep,
+            segment=1,
+            bind0=rc.frame_bind_group(sg),
+            pipeline_for=lambda bt: prepass_pipeline(
                 rc,
                 alpha_mask=bt.alpha_mask,
                 double_sided=bt.double_sided,
                 normals=False,
                 shadow=True,
             ),
+            key=("shadow",),
+            color_formats=[],
+            depth_format=SHADOW_FORMAT,
         )
         rp.end()
 
@@ -407,18 +512,24 @@ def add_prepass(fg, rc, sg: SceneGpu, prep: FramePrep, *, normals: bool):
                 "depth_store_op": "store",
             },
         )
-        rp.set_bind_group(0, rc.frame_bind_group(sg))
-        record_draws(
+        with_normals = nrm is not None
+        draw_opaque(
             rp,
+            rc,
             sg,
-            prep.opaque,
-            lambda bt: prepass_pipeline(
+            prep,
+            segment=0,
+            bind0=rc.frame_bind_group(sg),
+            pipeline_for=lambda bt: prepass_pipeline(
                 rc,
                 alpha_mask=bt.alpha_mask,
                 double_sided=bt.double_sided,
-                normals=nrm is not None,
+                normals=with_normals,
                 shadow=False,
             ),
+            key=("prepass", with_normals),
+            color_formats=[NORMAL_FORMAT] if with_normals else [],
+            depth_format=DEPTH_FORMAT,
         )
         rp.end()
 

@@ -333,6 +333,15 @@ class SceneGpu:
             )
             vo += n
             io += k
+        self.static_args = np.array(
+            [[b.index_count, 0, b.first_index, b.base_vertex, 0] for b in self.batches],
+            np.uint32,
+        ).reshape(-1, 5)
+        self.indirect_buffer = dev.create_buffer(
+            label="indirect-draws",
+            size=max(2 * len(self.batches), 1) * 20,
+            usage=wgpu.BufferUsage.INDIRECT | wgpu.BufferUsage.COPY_DST,
+        )
         self.triangles = sum(len(p.indices) // 3 for p, _ in items)
         self.vertex_buffer = dev.create_buffer_with_data(
             label="scene-vertices", data=verts, usage=wgpu.BufferUsage.VERTEX
@@ -450,6 +459,10 @@ class SceneGpu:
             usage=wgpu.BufferUsage.STORAGE,
         )
         self.bounds = scene.bounds()
+        # Walking the node tree is the costliest thing a frame could do in
+        # Python; camera transforms only change with the scene version.
+        self.cameras = scene.cameras()
+        self.camera_specs: dict = {}
 
     # -- per frame -----------------------------------------------------------
 

@@ -12,6 +12,7 @@ from ..common import (
     FramePrep,
     add_prepass,
     add_shadow_pass,
+    draw_opaque,
     record_draws,
     sky_pipeline,
 )
@@ -105,15 +106,21 @@ def add_forward(fg, rc, sg: SceneGpu, prep: FramePrep, settings, *, normals: boo
                 "depth_store_op": "store",
             },
         )
-        rp.set_bind_group(0, lit)
-        record_draws(
+        draw_opaque(
             rp,
+            rc,
             sg,
-            prep.opaque,
-            lambda bt: forward_pipeline(
+            prep,
+            segment=0,
+            bind0=lit,
+            pipeline_for=lambda bt: forward_pipeline(
                 rc, alpha_mask=bt.alpha_mask, double_sided=bt.double_sided, blend=False
             ),
+            key=("forward",),
+            color_formats=[HDR_FORMAT],
+            depth_format=DEPTH_FORMAT,
         )
+        rp.set_bind_group(0, lit)
         rp.set_pipeline(sky_pipeline(rc))
         rp.draw(3)
         rp.end()

@@ -1,0 +1,199 @@
+"""Frame benchmark: per-pass GPU and CPU time, and Python's own cost per frame.
+
+Absolute times depend on the device; compare figures measured in one run on one
+device. On a software adapter (lavapipe) the "GPU" shares the CPU cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+from pathlib import Path
+
+from .errors import InputError
+
+__all__ = ["bench_frame", "format_report", "run_cli"]
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else None
+
+
+def bench_frame(
+    scene,
+    *,
+    width: int,
+    height: int,
+    frames: int = 10,
+    warmup: int = 3,
+    view=None,
+    camera=None,
+    progress: bool = True,
+) -> dict:
+    """Render ``warmup + frames`` frames and summarise the measured ones.
+
+    Returns
+    -------
+    dict
+        ``{"adapter", "size", "frames", "passes": [{"name", "gpu_ms", "cpu_ms"}],
+        "gpu_ms_total", "python_ms", "wall_ms", "graph", "scene"}`` with medians
+        over the measured frames; ``python_ms`` is the calling thread's CPU time
+        from the start of the frame to the submit (graph build, culling, buffer
+        updates, recording, submit), which excludes GPU work.
+    """
+    from tqdm import tqdm
+
+    from .renderer import Renderer
+
+    r = Renderer(width, height, view)
+    per_pass: dict[str, dict[str, list]] = {}
+    order: list[str] = []
+    python, wall, gpu_total = [], [], []
+    frame = None
+    bar = tqdm(
+        total=warmup + frames,
+        desc=f"frames {width}x{height}",
+        unit="frame",
+        disable=not progress or not sys.stderr.isatty(),
+        leave=False,
+    )
+    for i in range(warmup + frames):
+        frame = r.render(scene, camera)
+        bar.update(1)
+        if i < warmup:
+            continue
+        python.append(frame.python_ms)
+        wall.append(frame.cpu_ms)
+        total = 0.0
+        have_gpu = False
+        for p in frame.passes:
+            if p["name"] not in per_pass:
+                per_pass[p["name"]] = {"gpu": [], "cpu": []}
+                order.append(p["name"])
+            per_pass[p["name"]]["gpu"].append(p["gpu_ms"])
+            per_pass[p["name"]]["cpu"].append(p["cpu_ms"])
+            if p["gpu_ms"] is not None:
+                total += p["gpu_ms"]
+                have_gpu = True
+        gpu_total.append(total if have_gpu else None)
+    bar.close()
+    assert frame is not None
+    return {
+        "adapter": frame.adapter,
+        "size": [width, height],
+        "frames": frames,
+        "passes": [
+            {
+                "name": n,
+                "gpu_ms": _median(per_pass[n]["gpu"]),
+                "cpu_ms": _median(per_pass[n]["cpu"]),
+            }
+            for n in order
+        ],
+        "gpu_ms_total": _median(gpu_total),
+        "python_ms": _median(python),
+        "python_ms_min": min(python),
+        "python_ms_p90": sorted(python)[int(0.9 * (len(python) - 1))],
+        "wall_ms": _median(wall),
+        "graph": frame.graph,
+        "scene": frame.stats,
+        "machine": {
+            "python": platform.python_version(),
+            "platform": platform.platform(),
+        },
+    }
+
+
+def format_report(res: dict, title: str) -> str:
+    """A text table of a :func:`bench_frame` result."""
+    w, h = res["size"]
+    lines = [
+        f"{title} at {w}x{h} on {res['adapter']} (median of {res['frames']} frames)",
+        f"  {'pass':<22}{'GPU ms':>10}{'CPU ms':>10}",
+    ]
+    for p in res["passes"]:
+        g = "-" if p["gpu_ms"] is None else f"{p['gpu_ms']:.2f}"
+        lines.append(f"  {p['name']:<22}{g:>10}{p['cpu_ms']:>10.3f}")
+    tot = res["gpu_ms_total"]
+    lines.append(f"  {'total':<22}{'-' if tot is None else f'{tot:.2f}':>10}")
+    g = res["graph"]
+    sc = res["scene"]
+    lines += [
+        f"  Python per frame: median {res['python_ms']:.2f} ms "
+        f"(min {res['python_ms_min']:.2f}, p90 {res['python_ms_p90']:.2f}); "
+        f"wall to submit {res['wall_ms']:.2f} ms",
+        f"  scene: {sc['objects']} objects ({sc['visible_objects']} visible), "
+        f"{sc['triangles']} triangles",
+        f"  graph: {g['passes_declared']} passes ({g['passes_culled']} culled), "
+        f"textures {g['textures_allocated']}/{g['textures_requested']}, "
+        f"bytes {g['bytes_allocated']:,}/{g['bytes_requested']:,} allocated/requested",
+    ]
+    return "\n".join(lines)
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    from .cli.main import parse_size
+
+    return parse_size(text)
+
+
+def run_cli(what: str, argv: list[str]) -> int:
+    """``ember bench frame [--scene demo|many|PATH] [--size WxH] ...``."""
+    if what != "frame":
+        raise InputError(f"bench: unknown benchmark {what!r}")
+    p = argparse.ArgumentParser(prog="ember bench frame")
+    p.add_argument(
+        "--scene",
+        default="demo",
+        help="demo, many (1000 objects / 50 meshes / 20 materials) or a file",
+    )
+    p.add_argument("--size", default="1280x720")
+    p.add_argument("--frames", type=int, default=10)
+    p.add_argument("--warmup", type=int, default=3)
+    p.add_argument(
+        "--aovs",
+        default="depth,normal,hdr",
+        help="comma-separated AOVs to read back ('' for none)",
+    )
+    p.add_argument("--demo-lights", type=int, default=0)
+    p.add_argument("--json", metavar="PATH", help="write the result as JSON")
+    p.add_argument("--force", action="store_true", help="overwrite the JSON file")
+    try:
+        args = p.parse_args(argv)
+    except SystemExit as exc:
+        raise InputError("bench frame: bad arguments (see --help)") from exc
+    if args.frames < 1 or args.warmup < 0:
+        raise InputError("bench frame: --frames must be >= 1 and --warmup >= 0")
+    if args.json:
+        from .io import check_writable
+
+        check_writable(args.json, overwrite=args.force, what="benchmark JSON")
+    import ember
+
+    from .view import View
+
+    if args.scene == "demo":
+        scene = ember.demo_scene(point_lights=args.demo_lights)
+    elif args.scene == "many":
+        from .scene.demo import many_objects_scene
+
+        scene = many_objects_scene()
+    else:
+        scene = ember.load(args.scene)
+    aovs = tuple(a for a in args.aovs.split(",") if a)
+    view = View(aovs=aovs)
+    w, h = _parse_size(args.size)
+    res = bench_frame(
+        scene, width=w, height=h, frames=args.frames, warmup=args.warmup, view=view
+    )
+    res["scene_name"] = args.scene
+    res["aovs"] = list(aovs)
+    print(format_report(res, f"scene {args.scene!r}"))
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0

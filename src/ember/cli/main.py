@@ -27,9 +27,14 @@ class _Parser(argparse.ArgumentParser):
 def parse_size(text: str) -> tuple[int, int]:
     """``"1280x720"`` -> ``(1280, 720)``."""
     parts = text.lower().split("x")
-    if len(parts) != 2 or not all(p.strip().lstrip("-").isdigit() for p in parts):
-        raise InputError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1280x720")
-    w, h = (int(p) for p in parts)
+    try:
+        if len(parts) != 2 or not all(p.strip().lstrip("-").isdecimal() for p in parts):
+            raise ValueError(text)
+        w, h = (int(p) for p in parts)
+    except ValueError:
+        raise InputError(
+            f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1280x720"
+        ) from None
     if w < 1 or h < 1:
         raise InputError(f"--size {text}: width and height must be >= 1")
     return w, h
@@ -255,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(_WarningFormatter())
+    saved = (log.propagate, log.level)
     log.addHandler(handler)
     log.propagate = False
     try:
@@ -282,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         log.removeHandler(handler)
+        log.propagate, log.level = saved
 
 
 def _one_line(exc: BaseException) -> str:

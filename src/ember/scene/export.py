@@ -85,7 +85,9 @@ def write_glb(
     if p.suffix.lower() != ".glb":
         raise InputError(f"{label}: write_glb writes .glb files; use that extension")
     if p.exists() and not overwrite:
-        raise InputError(f"{label}: file exists; pass overwrite=True to replace it")
+        raise InputError(
+            f"{label}: file exists (use --force, or overwrite=True, to replace it)"
+        )
     if p.is_dir():
         raise InputError(f"{label}: is a folder")
     if not p.parent.is_dir():
@@ -98,6 +100,11 @@ def write_glb(
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        # mkstemp creates the file owner-only; give it the mode a plain open()
+        # would, i.e. what the umask allows.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -164,7 +164,17 @@ def get_context() -> GpuContext:
             "no GPU adapter found; on Debian/Ubuntu install the software Vulkan "
             "driver: apt-get install mesa-vulkan-drivers"
         )
-    adapter = _choose(adapters, os.environ.get("EMBER_ADAPTER") or None)
+    # wgpu's OpenGL backend lacks depth-texture copies and timestamp queries;
+    # ember needs Vulkan, Metal or D3D12.
+    usable = [a for a in adapters if str(a.info.get("backend_type")) != "OpenGL"]
+    if not usable:
+        names = ", ".join(str(a.info.get("device")) for a in adapters)
+        raise NoAdapterError(
+            f"only OpenGL adapters found ({names}); ember needs Vulkan, Metal or "
+            "D3D12. On Debian/Ubuntu install the software Vulkan driver: "
+            "apt-get install mesa-vulkan-drivers"
+        )
+    adapter = _choose(usable, os.environ.get("EMBER_ADAPTER") or None)
     features = [f for f in _WANTED_FEATURES if f in adapter.features]
     alimits = dict(adapter.limits)
     # Ask for the adapter's own limits where ember can use more than the defaults.

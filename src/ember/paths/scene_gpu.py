@@ -90,7 +90,6 @@ class GpuTextures:
         self._textures: dict[tuple[int, bool], object] = {}
         self._samplers: dict[tuple, object] = {}
         self.defaults: dict[str, object] = {}
-        dev = ctx.device
         for name, rgba, srgb in (
             ("white_srgb", (255, 255, 255, 255), True),
             ("white", (255, 255, 255, 255), False),
@@ -101,7 +100,6 @@ class GpuTextures:
         self.default_sampler = self.sampler(
             ("repeat", "repeat", "linear", "linear", None)
         )
-        del dev
 
     def _upload(self, image: np.ndarray, srgb: bool, label: str, mips: bool = False):
         dev = self.ctx.device

@@ -33,6 +33,7 @@ def bench_frame(
     view=None,
     camera=None,
     progress: bool = True,
+    gc_freeze: bool = False,
 ) -> dict:
     """Render ``warmup + frames`` frames and summarise the measured ones.
 
@@ -44,7 +45,14 @@ def bench_frame(
         over the measured frames; ``python_ms`` is the calling thread's CPU time
         from the start of the frame to the submit (graph build, culling, buffer
         updates, recording, submit), which excludes GPU work.
+
+    With ``gc_freeze`` the objects alive after warm-up (the scene, the uploaded
+    resources) are moved out of the garbage collector's reach with
+    :func:`gc.freeze`, as a real-time loop would do once after loading, so that
+    the collector's passes over them do not land in frame times.
     """
+    import gc
+
     from tqdm import tqdm
 
     from .renderer import Renderer
@@ -65,6 +73,9 @@ def bench_frame(
         frame = r.render(scene, camera)
         bar.update(1)
         if i < warmup:
+            if i == warmup - 1 and gc_freeze:
+                gc.collect()
+                gc.freeze()
             continue
         python.append(frame.python_ms)
         wall.append(frame.cpu_ms)
@@ -81,6 +92,8 @@ def bench_frame(
                 have_gpu = True
         gpu_total.append(total if have_gpu else None)
     bar.close()
+    if gc_freeze:
+        gc.unfreeze()
     assert frame is not None
     return {
         "adapter": frame.adapter,
@@ -101,6 +114,7 @@ def bench_frame(
         "wall_ms": _median(wall),
         "graph": frame.graph,
         "scene": frame.stats,
+        "gc_freeze": gc_freeze,
         "machine": {
             "python": platform.python_version(),
             "platform": platform.platform(),

@@ -220,6 +220,7 @@ class Renderer:
         self._scene_gpu: SceneGpu | None = None
         self._bind_groups: OrderedDict = OrderedDict()
         self._uniforms: dict[str, object] = {}
+        self._uniform_data: dict[str, np.ndarray] = {}
         self._readbacks: dict[str, TextureReadback] = {}
         self.normal_tap = None
         self.frames = 0
@@ -251,8 +252,12 @@ class Renderer:
         return buf
 
     def queue_write(self, name: str, data: np.ndarray) -> None:
-        """Write ``data`` into the named uniform buffer."""
+        """Write ``data`` into the named uniform buffer (skipped when unchanged)."""
+        last = self._uniform_data.get(name)
+        if last is not None and last.shape == data.shape and np.array_equal(last, data):
+            return
         self.ctx.device.queue.write_buffer(self.uniform(name, data.nbytes), 0, data)
+        self._uniform_data[name] = data.copy()
 
     def frame_bind_group(self, sg: SceneGpu):
         """Group 0 without the shadow map (prepass, shadow casters)."""

@@ -39,6 +39,18 @@ VERTEX_BUFFERS = [
 
 KIND_CODE = {"directional": 0, "point": 1, "spot": 2}
 
+# Rows of the clip matrix combined into frustum planes (see SceneGpu.cull).
+_PLANE_COMBOS = np.array(
+    [
+        [1.0, 0.0, 0.0, 1.0],
+        [-1.0, 0.0, 0.0, 1.0],
+        [0.0, 1.0, 0.0, 1.0],
+        [0.0, -1.0, 0.0, 1.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, -1.0, 1.0],
+    ]
+)
+
 
 @dataclass
 class Batch:
@@ -468,17 +480,14 @@ class SceneGpu:
         """Boolean mask of items whose bounds intersect the clip volume."""
         if not enabled or self.n_items == 0:
             return np.ones(self.n_items, bool)
-        m = view_proj
-        # Clip planes (Gribb & Hartmann 2001) for WebGPU's 0 <= z <= w.
-        planes = np.stack(
-            [m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[2], m[3] - m[2]]
-        )
-        # Drop degenerate planes (the infinite far plane).
-        norms = np.linalg.norm(planes[:, :3], axis=1)
-        planes = planes[norms > 1e-9] / norms[norms > 1e-9, None]
+        # Clip planes (Gribb & Hartmann 2001) for WebGPU's 0 <= z <= w, as one
+        # matrix product: rows are left, right, bottom, top, near, far. An
+        # infinite far plane has a zero normal and passes everything, so it
+        # needs no special case; the test is scale-free, so no normalisation.
+        planes = _PLANE_COMBOS @ view_proj
         d = self.centers @ planes[:, :3].T + planes[:, 3]
         r = self.extents @ np.abs(planes[:, :3]).T
-        return np.all(d + r >= 0.0, axis=1)
+        return ((d + r) >= 0.0).all(axis=1)
 
 
 def _quat_toward(direction: np.ndarray) -> tuple[float, float, float, float]:

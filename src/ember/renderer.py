@@ -17,6 +17,7 @@ from .gpu.resources import GpuTimer, PipelineCache, TextureReadback, make_pool
 from .graph import FrameGraph
 from .paths.common import DEPTH_FORMAT, HDR_FORMAT, NORMAL_FORMAT, prepare_frame
 from .paths.common import frame_uniforms as pack_frame_uniforms
+from .paths.culling import add_gpu_culling, cull_params
 from .paths.forward import add_forward
 from .paths.scene_gpu import GpuTextures, Layouts, SceneGpu
 from .scene.model import Camera, Node, Scene
@@ -226,6 +227,11 @@ class Renderer:
         self.frames = 0
         #: Replay opaque draws from render bundles with indirect arguments.
         self.indirect_draws = "indirect-first-instance" in self.ctx.features
+        #: Cull on the GPU (needs indirect draws with a first instance).
+        self.gpu_culling = self.indirect_draws
+        #: Read back how many instances the GPU culling kept (frame stats).
+        self.count_visible = True
+        self._counts_staging = None
 
     # -- helpers used by passes ----------------------------------------------
 
@@ -310,6 +316,34 @@ class Renderer:
 
         fg.add_pass(f"readback_{name}", setup, execute, kind="transfer")
 
+    def _tap_counts(self, fg: FrameGraph, args_handle, gc) -> None:
+        """Copy the culling pass's per-batch counts for the frame stats."""
+        size = 4 * max(gc.n_batches, 1)
+        if self._counts_staging is None or self._counts_staging.size < size:
+            self._counts_staging = self.ctx.device.create_buffer(
+                label="visible-counts",
+                size=size,
+                usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ,
+            )
+        staging = self._counts_staging
+
+        def setup(b):
+            b.read(args_handle, "storage")
+            b.side_effect()
+
+        def execute(ctx, _):
+            ctx.encoder.copy_buffer_to_buffer(gc.counts, 0, staging, 0, size)
+
+        fg.add_pass("readback_visible_counts", setup, execute, kind="transfer")
+
+    def _read_counts(self, n: int) -> int:
+        buf = self._counts_staging
+        buf.map_sync(wgpu.MapMode.READ, 0, 4 * n)
+        try:
+            return int(np.frombuffer(buf.read_mapped(0, 4 * n), np.uint32).sum())
+        finally:
+            buf.unmap()
+
     # -- the frame -------------------------------------------------------------
 
     def scene_gpu(self, scene: Scene) -> SceneGpu:
@@ -339,7 +373,8 @@ class Renderer:
                 sg.camera_specs[camera] = spec
         cam = spec.camera
         proj = cam.projection(self.width / self.height)
-        prep, visible = prepare_frame(
+        gpu_cull = self.gpu_culling and sg.n_items > 0
+        prep = prepare_frame(
             sg,
             spec.view,
             proj,
@@ -348,14 +383,18 @@ class Renderer:
             self.width,
             self.height,
             self.view,
-            self.indirect_draws,
+            gpu_cull,
         )
         q = self.ctx.device.queue
         q.write_buffer(self.frame_ubo, 0, pack_frame_uniforms(prep, sg, self.view))
-        if len(visible):
-            q.write_buffer(sg.visible_buffer, 0, visible)
-        if self.indirect_draws and prep.indirect is not None and len(prep.indirect):
+        if prep.visible is not None and len(prep.visible):
+            q.write_buffer(sg.visible_buffer, 0, prep.visible)
+        if prep.indirect is not None and self.indirect_draws and len(prep.indirect):
             q.write_buffer(sg.indirect_buffer, 0, prep.indirect)
+        if prep.transparent_visible is not None:
+            q.write_buffer(
+                sg.visible_buffer, 4 * sg.transparent_base, prep.transparent_visible
+            )
 
         aovs = self.view.aovs
         fg = FrameGraph("frame")
@@ -364,6 +403,21 @@ class Renderer:
             if "normal" in aovs
             else None
         )
+        if gpu_cull:
+            gc = sg.gpu_culling(self)
+            q.write_buffer(
+                gc.params,
+                0,
+                cull_params(
+                    sg,
+                    prep.view_proj,
+                    prep.shadow_view_proj if prep.shadow_enabled else None,
+                    self.view.frustum_culling,
+                ),
+            )
+            prep.draw_inputs = add_gpu_culling(fg, self, sg, prep)
+            if self.count_visible:
+                self._tap_counts(fg, prep.draw_inputs[0], gc)
         if self.view.path == "forward":
             hdr, depth, _nrm = add_forward(
                 fg, self, sg, prep, self.view, normals="normal" in aovs
@@ -381,7 +435,7 @@ class Renderer:
             self._tap(fg, hdr, "hdr", HDR_FORMAT)
         self._tap(fg, display, "display", DISPLAY_FORMAT)
         fg.mark_output(display)
-        info = {"prep": prep, "camera": spec, "scene_gpu": sg}
+        info = {"prep": prep, "camera": spec, "scene_gpu": sg, "gpu_cull": gpu_cull}
         return fg, info
 
     def render(self, scene: Scene, camera=None) -> Frame:
@@ -430,6 +484,9 @@ class Renderer:
         ]
         self.frames += 1
         prep = info["prep"]
+        sgpu = info["scene_gpu"]
+        if info.get("gpu_cull") and self.count_visible and sgpu.batches:
+            prep.visible_objects += self._read_counts(len(sgpu.batches))
         return Frame(
             image=image,
             hdr=hdr,

@@ -46,6 +46,9 @@ class FramePrep:
     shadow_enabled: bool = False
     visible_objects: int = 0
     indirect: np.ndarray | None = None
+    visible: np.ndarray | None = None
+    transparent_visible: np.ndarray | None = None
+    draw_inputs: tuple = ()
     camera_world: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
@@ -142,7 +145,6 @@ def draws_for(
     mask: np.ndarray,
     offset: int,
     args: np.ndarray | None = None,
-    want_draws: bool = True,
 ) -> tuple[list[Draw], np.ndarray]:
     """Group visible items into per-batch draws starting at ``offset`` in the list.
 
@@ -161,10 +163,8 @@ def draws_for(
         args[:] = sg.static_args
         args[:, 1] = counts
         args[:, 4] = firsts
-    draws = []
-    if want_draws:
-        nz = np.nonzero(counts)[0]
-        draws = [Draw(int(b), int(firsts[b]), int(counts[b])) for b in nz]
+    nz = np.nonzero(counts)[0]
+    draws = [Draw(int(b), int(firsts[b]), int(counts[b])) for b in nz]
     return draws, ids.astype(np.uint32)
 
 
@@ -177,26 +177,20 @@ def prepare_frame(
     width: int,
     height: int,
     settings,
-    indirect: bool = False,
-) -> tuple[FramePrep, np.ndarray]:
-    """Cull and build draw lists; returns the prep and the visible-instance list.
+    gpu_culling: bool = False,
+) -> FramePrep:
+    """Camera and shadow matrices, and the draw lists.
 
-    With ``indirect`` the opaque draws live only in ``prep.indirect`` (no Python
-    list per batch)."""
+    With ``gpu_culling`` the opaque and shadow lists are left to the culling
+    compute pass; otherwise they are computed here (``prep.visible`` from index
+    0, ``prep.indirect`` with the same arguments the GPU pass would write).
+    Blended instances are always culled and sorted here, far to near, and listed
+    from ``sg.transparent_base``.
+    """
     vp = proj @ view_m
     cam_world = np.linalg.inv(view_m)
     prep = FramePrep(width, height, view_m, proj, vp, cam_world[:3, 3], near, far)
     prep.camera_world = cam_world
-    vis = sg.cull(vp, settings.frustum_culling)
-    lists = []
-    nb = len(sg.batches)
-    # Indexed-indirect arguments: the camera's batches, then the shadow's.
-    prep.indirect = np.zeros((2 * nb, 5), np.uint32)
-    opaque_mask = vis & ~sg.item_blend
-    prep.opaque, ids = draws_for(sg, opaque_mask, 0, prep.indirect[:nb], not indirect)
-    lists.append(ids)
-    offset = len(ids)
-    prep.visible_objects = int(vis.sum())
     if sg.sun is not None and settings.shadows is not None and sg.sun[0].cast_shadows:
         # Toward the sun: the light shines down its node's -Z.
         sun_dir = sg.sun[1][:3, 2] / np.linalg.norm(sg.sun[1][:3, 2])
@@ -204,25 +198,33 @@ def prepare_frame(
             prep, sg, sun_dir, settings.shadows.resolution, settings.shadows.distance
         )
         prep.shadow_enabled = True
-        smask = (
-            sg.cull(prep.shadow_view_proj, settings.frustum_culling) & ~sg.item_blend
-        )
-        prep.shadow, ids = draws_for(
-            sg, smask, offset, prep.indirect[nb:], not indirect
-        )
-        lists.append(ids)
-        offset += len(ids)
-    # Transparent items one by one, farthest first.
-    tid = np.nonzero(vis & sg.item_blend)[0]
-    if len(tid):
+    culling = settings.frustum_culling
+    if not gpu_culling:
+        nb = len(sg.batches)
+        # Indexed-indirect arguments: the camera's batches, then the shadow's.
+        prep.indirect = np.zeros((2 * nb, 5), np.uint32)
+        vis = sg.cull(vp, culling) & ~sg.item_blend
+        prep.opaque, ids = draws_for(sg, vis, 0, prep.indirect[:nb])
+        lists = [ids]
+        prep.visible_objects = len(ids)
+        if prep.shadow_enabled:
+            smask = sg.cull(prep.shadow_view_proj, culling) & ~sg.item_blend
+            prep.shadow, ids = draws_for(sg, smask, len(lists[0]), prep.indirect[nb:])
+            lists.append(ids)
+        prep.visible = np.concatenate(lists)
+    # Blended instances one by one, farthest first.
+    blend = sg.blend_items
+    if len(blend):
+        tid = blend[sg.cull(vp, culling, blend)]
         depth = (sg.centers[tid] - prep.camera_pos) @ -view_m[2, :3]
         tid = tid[np.argsort(-depth, kind="stable")]
+        base = sg.transparent_base
         prep.transparent = [
-            Draw(int(sg.item_batch[t]), offset + i, 1) for i, t in enumerate(tid)
+            Draw(int(sg.item_batch[t]), base + i, 1) for i, t in enumerate(tid)
         ]
-        lists.append(tid.astype(np.uint32))
-    visible = np.concatenate(lists) if lists else np.zeros(1, np.uint32)
-    return prep, visible
+        prep.transparent_visible = tid.astype(np.uint32)
+        prep.visible_objects += len(tid)
+    return prep
 
 
 def frame_uniforms(prep: FramePrep, sg: SceneGpu, settings) -> np.ndarray:
@@ -371,6 +373,12 @@ def record_draws(rp, sg: SceneGpu, draws: list[Draw], pipeline_for) -> int:
     return len(draws)
 
 
+def read_draw_inputs(b, prep: FramePrep) -> None:
+    """Declare the culling pass's outputs as inputs of a drawing pass."""
+    for h in prep.draw_inputs:
+        b.read(h, "indirect" if h.name == "draw_args" else "storage")
+
+
 def draw_opaque(
     rp,
     rc,
@@ -437,6 +445,7 @@ def add_shadow_pass(fg, rc, sg: SceneGpu, prep: FramePrep, settings):
         t = b.create_texture(
             "shadow_map", TextureDesc(width=res, height=res, format=SHADOW_FORMAT)
         )
+        read_draw_inputs(b, prep)
         return b.write(t)
 
     def execute(ctx, shadow):
@@ -477,6 +486,7 @@ def add_prepass(fg, rc, sg: SceneGpu, prep: FramePrep, *, normals: bool):
     w, h = prep.width, prep.height
 
     def setup(b):
+        read_draw_inputs(b, prep)
         depth = b.write(
             b.create_texture(
                 "depth", TextureDesc(width=w, height=h, format=DEPTH_FORMAT)

@@ -17,6 +17,7 @@ import wgpu
 
 from ..gpu.context import GpuContext
 from ..scene.model import Light, Material, Scene, Texture
+from .culling import PLANE_COMBOS
 
 log = logging.getLogger("ember")
 
@@ -38,18 +39,6 @@ VERTEX_BUFFERS = [
 ]
 
 KIND_CODE = {"directional": 0, "point": 1, "spot": 2}
-
-# Rows of the clip matrix combined into frustum planes (see SceneGpu.cull).
-_PLANE_COMBOS = np.array(
-    [
-        [1.0, 0.0, 0.0, 1.0],
-        [-1.0, 0.0, 0.0, 1.0],
-        [0.0, 1.0, 0.0, 1.0],
-        [0.0, -1.0, 0.0, 1.0],
-        [0.0, 0.0, 1.0, 0.0],
-        [0.0, 0.0, -1.0, 1.0],
-    ]
-)
 
 
 @dataclass
@@ -350,7 +339,10 @@ class SceneGpu:
         self.indirect_buffer = dev.create_buffer(
             label="indirect-draws",
             size=max(2 * len(self.batches), 1) * 20,
-            usage=wgpu.BufferUsage.INDIRECT | wgpu.BufferUsage.COPY_DST,
+            usage=wgpu.BufferUsage.INDIRECT
+            | wgpu.BufferUsage.COPY_DST
+            | wgpu.BufferUsage.COPY_SRC
+            | wgpu.BufferUsage.STORAGE,
         )
         self.triangles = sum(len(p.indices) // 3 for p, _ in items)
         self.vertex_buffer = dev.create_buffer_with_data(
@@ -392,11 +384,17 @@ class SceneGpu:
         self.item_blend = blend[self.item_batch] if n_items else np.zeros(0, bool)
         self.n_items = n_items
         # Visible-instance list: camera + shadow segments + sorted transparent.
-        self.visible_capacity = max(2 * n_items, 1)
+        # Camera and shadow lists take up to n_items each; blended instances
+        # (sorted on the CPU) follow at a fixed base.
+        self.blend_items = np.nonzero(self.item_blend)[0]
+        self.transparent_base = 2 * n_items
+        self.visible_capacity = max(2 * n_items + len(self.blend_items), 1)
         self.visible_buffer = dev.create_buffer(
             label="visible-instances",
             size=4 * self.visible_capacity,
-            usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_DST,
+            usage=wgpu.BufferUsage.STORAGE
+            | wgpu.BufferUsage.COPY_DST
+            | wgpu.BufferUsage.COPY_SRC,
         )
         self.instances_bind_group = dev.create_bind_group(
             layout=layouts.instances,
@@ -473,20 +471,36 @@ class SceneGpu:
         # Python; camera transforms only change with the scene version.
         self.cameras = scene.cameras()
         self.camera_specs: dict = {}
+        self._gpu_culling = None
 
     # -- per frame -----------------------------------------------------------
 
-    def cull(self, view_proj: np.ndarray, enabled: bool = True) -> np.ndarray:
-        """Boolean mask of items whose bounds intersect the clip volume."""
-        if not enabled or self.n_items == 0:
-            return np.ones(self.n_items, bool)
+    def gpu_culling(self, rc):
+        """The culling pass's buffers for this scene (made on first use)."""
+        if self._gpu_culling is None:
+            from .culling import GpuCulling
+
+            self._gpu_culling = GpuCulling(rc, self)
+        return self._gpu_culling
+
+    def cull(
+        self,
+        view_proj: np.ndarray,
+        enabled: bool = True,
+        subset: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Boolean mask of items (or of ``subset``) inside the clip volume."""
+        centers = self.centers if subset is None else self.centers[subset]
+        extents = self.extents if subset is None else self.extents[subset]
+        if not enabled or len(centers) == 0:
+            return np.ones(len(centers), bool)
         # Clip planes (Gribb & Hartmann 2001) for WebGPU's 0 <= z <= w, as one
         # matrix product: rows are left, right, bottom, top, near, far. An
         # infinite far plane has a zero normal and passes everything, so it
         # needs no special case; the test is scale-free, so no normalisation.
-        planes = _PLANE_COMBOS @ view_proj
-        d = self.centers @ planes[:, :3].T + planes[:, 3]
-        r = self.extents @ np.abs(planes[:, :3]).T
+        planes = PLANE_COMBOS @ view_proj
+        d = centers @ planes[:, :3].T + planes[:, 3]
+        r = extents @ np.abs(planes[:, :3]).T
         return ((d + r) >= 0.0).all(axis=1)
 
 

@@ -13,6 +13,7 @@ from ..common import (
     add_prepass,
     add_shadow_pass,
     draw_opaque,
+    read_draw_inputs,
     record_draws,
     sky_pipeline,
 )
@@ -84,6 +85,7 @@ def add_forward(fg, rc, sg: SceneGpu, prep: FramePrep, settings, *, normals: boo
             )
         )
         d = b.write(depth)
+        read_draw_inputs(b, prep)
         if shadow is not None:
             b.sample(shadow)
         return hdr, d
@@ -132,6 +134,7 @@ def add_forward(fg, rc, sg: SceneGpu, prep: FramePrep, settings, *, normals: boo
         def setup_transparent(b):
             out = b.write(hdr)
             b.read(depth, "attachment")
+            read_draw_inputs(b, prep)
             if shadow is not None:
                 b.sample(shadow)
             return out

@@ -1,0 +1,185 @@
+"""GPU-driven frustum culling shared by every path.
+
+A compute pass tests every opaque instance against the camera's and the sun's
+frusta and writes, per batch and view, the indexed-indirect draw arguments and
+the list of visible instances, in item order (deterministic). The render passes
+replay render bundles that read those buffers, so a frame's draws cost Python
+nothing per object. :func:`ember.paths.common.prepare_frame` computes the same
+lists on the CPU; it is the fallback without ``indirect-first-instance`` and the
+reference the tests compare against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import wgpu
+
+from ...gpu.shaders import load_wgsl
+from ...graph import BufferDesc
+
+__all__ = ["GpuCulling", "add_gpu_culling", "cull_params"]
+
+WG = 64
+# Rows of the clip matrix combined into frustum planes (Gribb & Hartmann 2001)
+# for WebGPU's 0 <= z <= w: left, right, bottom, top, near, far.
+PLANE_COMBOS = np.array(
+    [
+        [1.0, 0.0, 0.0, 1.0],
+        [-1.0, 0.0, 0.0, 1.0],
+        [0.0, 1.0, 0.0, 1.0],
+        [0.0, -1.0, 0.0, 1.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, -1.0, 1.0],
+    ]
+)
+
+
+def cull_params(
+    sg, view_proj: np.ndarray, shadow_view_proj: np.ndarray | None, enabled: bool = True
+) -> np.ndarray:
+    """The CullParams block of ``culling.wgsl`` (64 floats)."""
+    u = np.zeros(52, np.float32)
+    if enabled:
+        u[0:24] = (PLANE_COMBOS @ view_proj).ravel()
+        if shadow_view_proj is not None:
+            u[24:48] = (PLANE_COMBOS @ shadow_view_proj).ravel()
+    else:
+        # Planes that pass everything: 0*x + 1 >= 0.
+        u[3:48:4] = 1.0
+    views = 2 if shadow_view_proj is not None else 1
+    u[48:52] = np.array([len(sg.batches), views, sg.n_items, 0], np.uint32).view(
+        np.float32
+    )
+    return u
+
+
+class GpuCulling:
+    """Per-scene buffers and pipelines of the culling pass."""
+
+    def __init__(self, rc, sg) -> None:
+        dev = rc.ctx.device
+        nb = max(len(sg.batches), 1)
+        items = np.zeros((max(sg.n_items, 1), 8), np.float32)
+        if sg.n_items:
+            items[:, 0:3] = sg.centers
+            items[:, 4:7] = sg.extents
+        first = np.searchsorted(sg.item_batch, np.arange(len(sg.batches)))
+        count = np.bincount(sg.item_batch, minlength=len(sg.batches))
+        batches = np.zeros((nb, 8), np.uint32)
+        for i, b in enumerate(sg.batches):
+            batches[i] = (
+                first[i],
+                count[i],
+                b.index_count,
+                b.first_index,
+                np.int32(b.base_vertex).view(np.uint32),
+                int(b.blend),
+                0,
+                0,
+            )
+        self.items = dev.create_buffer_with_data(
+            label="cull-items", data=items, usage=wgpu.BufferUsage.STORAGE
+        )
+        self.batches = dev.create_buffer_with_data(
+            label="cull-batches", data=batches, usage=wgpu.BufferUsage.STORAGE
+        )
+        self.counts = dev.create_buffer(
+            label="cull-counts",
+            size=8 * nb,
+            usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC,
+        )
+        self.firsts = dev.create_buffer(
+            label="cull-firsts", size=8 * nb, usage=wgpu.BufferUsage.STORAGE
+        )
+        self.params = dev.create_buffer(
+            label="cull-params",
+            size=52 * 4,
+            usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
+        )
+        self.n_batches = len(sg.batches)
+
+        def build():
+            mod = rc.cache.module(
+                load_wgsl("ember.paths.culling", "culling.wgsl"), "culling"
+            )
+            layout = dev.create_bind_group_layout(
+                label="culling",
+                entries=[
+                    {
+                        "binding": 0,
+                        "visibility": wgpu.ShaderStage.COMPUTE,
+                        "buffer": {"type": "uniform"},
+                    },
+                    *[
+                        {
+                            "binding": i,
+                            "visibility": wgpu.ShaderStage.COMPUTE,
+                            "buffer": {"type": "read-only-storage"},
+                        }
+                        for i in (1, 2)
+                    ],
+                    *[
+                        {
+                            "binding": i,
+                            "visibility": wgpu.ShaderStage.COMPUTE,
+                            "buffer": {"type": "storage"},
+                        }
+                        for i in (3, 4, 5, 6)
+                    ],
+                ],
+            )
+            pl = dev.create_pipeline_layout(bind_group_layouts=[layout])
+            pipes = {
+                name: dev.create_compute_pipeline(
+                    label=f"culling-{name}",
+                    layout=pl,
+                    compute={"module": mod, "entry_point": f"cs_{name}"},
+                )
+                for name in ("count", "scan", "compact")
+            }
+            return layout, pipes
+
+        self.layout, self.pipelines = rc.cache.get(("culling",), build)
+        self.bind_group = dev.create_bind_group(
+            layout=self.layout,
+            entries=[
+                {"binding": 0, "resource": {"buffer": self.params}},
+                {"binding": 1, "resource": {"buffer": self.items}},
+                {"binding": 2, "resource": {"buffer": self.batches}},
+                {"binding": 3, "resource": {"buffer": self.counts}},
+                {"binding": 4, "resource": {"buffer": self.firsts}},
+                {"binding": 5, "resource": {"buffer": sg.indirect_buffer}},
+                {"binding": 6, "resource": {"buffer": sg.visible_buffer}},
+            ],
+        )
+
+
+def add_gpu_culling(fg, rc, sg, prep):
+    """The culling compute pass; returns ``(draw_args, visible)`` buffer handles
+    that the render passes read."""
+    gc = sg.gpu_culling(rc)
+    views = 2 if prep.shadow_enabled else 1
+    args_h = fg.import_buffer(
+        "draw_args", sg.indirect_buffer, BufferDesc(size=sg.indirect_buffer.size)
+    )
+    vis_h = fg.import_buffer(
+        "visible_instances", sg.visible_buffer, BufferDesc(size=sg.visible_buffer.size)
+    )
+
+    def setup(b):
+        return b.write(args_h, "storage"), b.write(vis_h, "storage")
+
+    def execute(ctx, _handles):
+        if gc.n_batches == 0:
+            return
+        cp = ctx.begin_compute_pass()
+        cp.set_bind_group(0, gc.bind_group)
+        cp.set_pipeline(gc.pipelines["count"])
+        cp.dispatch_workgroups(gc.n_batches, views)
+        cp.set_pipeline(gc.pipelines["scan"])
+        cp.dispatch_workgroups(1)
+        cp.set_pipeline(gc.pipelines["compact"])
+        cp.dispatch_workgroups(gc.n_batches, views)
+        cp.end()
+
+    return fg.add_pass("gpu_culling", setup, execute, kind="compute")

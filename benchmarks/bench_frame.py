@@ -34,20 +34,16 @@ def main() -> None:
     results["demo"] = demo
     # Python's own cost: 1000 objects, 50 meshes, 20 materials, display only
     # (a real-time loop reads no AOVs back).
-    scene = many_objects_scene()
-    for freeze in (False, True):
-        many = bench_frame(
-            scene,
-            width=size[0],
-            height=size[1],
-            frames=5 * frames,
-            view=View(aovs=()),
-            gc_freeze=freeze,
-        )
-        print()
-        title = "1000 objects / 50 meshes / 20 materials"
-        print(format_report(many, title + (", gc frozen" if freeze else "")))
-        results["many_objects_gc_frozen" if freeze else "many_objects"] = many
+    many = bench_frame(
+        many_objects_scene(),
+        width=size[0],
+        height=size[1],
+        frames=5 * frames,
+        view=View(aovs=()),
+    )
+    print()
+    print(format_report(many, "1000 objects / 50 meshes / 20 materials"))
+    results["many_objects"] = many
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     # The results file is the benchmark's own output; it is replaced each run.

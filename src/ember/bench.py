@@ -33,7 +33,6 @@ def bench_frame(
     view=None,
     camera=None,
     progress: bool = True,
-    gc_freeze: bool = False,
 ) -> dict:
     """Render ``warmup + frames`` frames and summarise the measured ones.
 
@@ -46,12 +45,7 @@ def bench_frame(
         from the start of the frame to the submit (graph build, culling, buffer
         updates, recording, submit), which excludes GPU work.
 
-    With ``gc_freeze`` the objects alive after warm-up (the scene, the uploaded
-    resources) are moved out of the garbage collector's reach with
-    :func:`gc.freeze`, as a real-time loop would do once after loading, so that
-    the collector's passes over them do not land in frame times.
     """
-    import gc
 
     from tqdm import tqdm
 
@@ -73,9 +67,6 @@ def bench_frame(
         frame = r.render(scene, camera)
         bar.update(1)
         if i < warmup:
-            if i == warmup - 1 and gc_freeze:
-                gc.collect()
-                gc.freeze()
             continue
         python.append(frame.python_ms)
         wall.append(frame.cpu_ms)
@@ -92,8 +83,6 @@ def bench_frame(
                 have_gpu = True
         gpu_total.append(total if have_gpu else None)
     bar.close()
-    if gc_freeze:
-        gc.unfreeze()
     assert frame is not None
     return {
         "adapter": frame.adapter,
@@ -114,7 +103,6 @@ def bench_frame(
         "wall_ms": _median(wall),
         "graph": frame.graph,
         "scene": frame.stats,
-        "gc_freeze": gc_freeze,
         "machine": {
             "python": platform.python_version(),
             "platform": platform.platform(),

@@ -9,16 +9,18 @@
 from __future__ import annotations
 
 from .errors import EmberError, InputError
-from .view import Shadows, View
+from .view import Clusters, Shadows, Tiles, View
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Clusters",
     "EmberError",
     "Frame",
     "InputError",
     "Renderer",
     "Shadows",
+    "Tiles",
     "View",
     "demo_scene",
     "load",

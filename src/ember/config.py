@@ -23,7 +23,7 @@ import typing
 from pathlib import Path
 
 from .errors import InputError
-from .view import Shadows, View
+from .view import Clusters, Shadows, Tiles, View
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -33,7 +33,7 @@ else:  # pragma: no cover
 __all__ = ["load_view", "view_from_dict"]
 
 #: Nested settings tables: View field -> dataclass.
-_NESTED = {"shadows": Shadows}
+_NESTED = {"shadows": Shadows, "tiles": Tiles, "clusters": Clusters}
 
 
 def _build(cls, data: dict, where: str, origin: str):

@@ -18,7 +18,7 @@ from .graph import FrameGraph
 from .paths.common import DEPTH_FORMAT, HDR_FORMAT, NORMAL_FORMAT, prepare_frame
 from .paths.common import frame_uniforms as pack_frame_uniforms
 from .paths.culling import add_gpu_culling, cull_params
-from .paths.forward import add_forward
+from .paths import path_builder
 from .paths.scene_gpu import GpuTextures, Layouts, SceneGpu
 from .scene.model import Camera, Node, Scene
 from .view import View
@@ -222,6 +222,7 @@ class Renderer:
         self._bind_groups: OrderedDict = OrderedDict()
         self._uniforms: dict[str, object] = {}
         self._uniform_data: dict[str, np.ndarray] = {}
+        self._after_frame: list = []
         self._readbacks: dict[str, TextureReadback] = {}
         self.normal_tap = None
         self.frames = 0
@@ -256,6 +257,24 @@ class Renderer:
             )
             self._uniforms[name] = buf
         return buf
+
+    def staging_buffer(self, name: str, size: int):
+        """A named MAP_READ buffer owned by the renderer, for small readbacks."""
+        key = f"staging:{name}"
+        buf = self._uniforms.get(key)
+        if buf is None or buf.size < size:
+            buf = self.ctx.device.create_buffer(
+                label=name,
+                size=size,
+                usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ,
+            )
+            self._uniforms[key] = buf
+        return buf
+
+    def after_frame(self, fn) -> None:
+        """Run ``fn()`` once this frame's GPU work is done; the dict it returns is
+        merged into the frame's stats (e.g. light-list overflow counts)."""
+        self._after_frame.append(fn)
 
     def queue_write(self, name: str, data: np.ndarray) -> None:
         """Write ``data`` into the named uniform buffer (skipped when unchanged)."""
@@ -365,6 +384,7 @@ class Renderer:
     def build(self, scene: Scene, camera=None) -> tuple[FrameGraph, dict]:
         """Cull, write per-frame buffers and build this frame's graph (not run)."""
         sg = self.scene_gpu(scene)
+        self._after_frame = []
         cacheable = camera is None or isinstance(camera, str)
         spec = sg.camera_specs.get(camera) if cacheable else None
         if spec is None:
@@ -418,14 +438,9 @@ class Renderer:
             prep.draw_inputs = add_gpu_culling(fg, self, sg, prep)
             if self.count_visible:
                 self._tap_counts(fg, prep.draw_inputs[0], gc)
-        if self.view.path == "forward":
-            hdr, depth, _nrm = add_forward(
-                fg, self, sg, prep, self.view, normals="normal" in aovs
-            )
-        else:  # View validates the name; other paths arrive with their modules.
-            raise InputError(
-                f"View.path: rendering path {self.view.path!r} is not available"
-            )
+        hdr, depth, _nrm = path_builder(self.view.path)(
+            fg, self, sg, prep, self.view, normals="normal" in aovs
+        )
         if "depth" in aovs:
             self._tap(fg, depth, "depth", DEPTH_FORMAT)
         display = add_display_transform(
@@ -482,6 +497,10 @@ class Renderer:
             }
             for p in st.passes
         ]
+        extra_stats = {}
+        for fn in self._after_frame:
+            extra_stats.update(fn())
+        self._after_frame = []
         self.frames += 1
         prep = info["prep"]
         sgpu = info["scene_gpu"]
@@ -503,6 +522,7 @@ class Renderer:
                 "objects": info["scene_gpu"].n_items,
                 "triangles": info["scene_gpu"].triangles,
                 "camera": info["camera"].name,
+                **extra_stats,
             },
         )
 

@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 
 from .errors import InputError
 
-__all__ = ["AOVS", "PATHS", "Shadows", "View"]
+__all__ = ["AOVS", "PATHS", "Clusters", "Shadows", "Tiles", "View"]
 
-#: Rendering paths a view can select (later ones arrive with their issues).
-PATHS = ("forward",)
+#: Rendering paths a view can select.
+PATHS = ("forward", "deferred", "tiled", "forward_plus", "clustered", "visibility")
 
 #: Arbitrary output variables a frame can return beside the image.
 AOVS = ("depth", "normal", "hdr")
@@ -67,6 +67,71 @@ class Shadows:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Tiles:
+    """Screen-tile light culling for the tiled and forward+ paths.
+
+    Attributes
+    ----------
+    size
+        Tile side in pixels, 8-64. Default 16.
+    capacity
+        Most lights one tile's list holds, 1-4096. Lights beyond it are counted
+        in the frame stats and logged, not dropped silently. Default 256.
+    """
+
+    size: int = 16
+    capacity: int = 256
+
+    def __post_init__(self) -> None:
+        _check_range("Tiles", "size", self.size, 8, 64, integer=True)
+        _check_range("Tiles", "capacity", self.capacity, 1, 4096, integer=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Clusters:
+    """Froxel light culling for the clustered and visibility-buffer paths.
+
+    Attributes
+    ----------
+    tiles_x, tiles_y
+        Screen tiles across and down, 1-256. Default 16 x 9.
+    slices
+        Exponential depth slices, 1-256. Default 24.
+    near, far
+        View depth in metres covered by the slices, 0 < near < far. Fragments
+        nearer than ``near`` use the first slice, beyond ``far`` the last.
+        Defaults 0.1 and 500.
+    capacity
+        Most lights one cluster's list holds, 1-4096. Lights beyond it are
+        counted in the frame stats and logged. Default 128.
+    """
+
+    tiles_x: int = 16
+    tiles_y: int = 9
+    slices: int = 24
+    near: float = 0.1
+    far: float = 500.0
+    capacity: int = 128
+
+    def __post_init__(self) -> None:
+        _check_range("Clusters", "tiles_x", self.tiles_x, 1, 256, integer=True)
+        _check_range("Clusters", "tiles_y", self.tiles_y, 1, 256, integer=True)
+        _check_range("Clusters", "slices", self.slices, 1, 256, integer=True)
+        _check_range("Clusters", "near", self.near, 1e-4, 1e6)
+        _check_range("Clusters", "far", self.far, 1e-3, 1e7)
+        if not self.far > self.near:
+            raise InputError(
+                f"Clusters.far must be > Clusters.near, got {self.far} <= {self.near}"
+            )
+        _check_range("Clusters", "capacity", self.capacity, 1, 4096, integer=True)
+
+    @property
+    def cells(self) -> int:
+        """Number of clusters."""
+        return self.tiles_x * self.tiles_y * self.slices
+
+
+@dataclass(frozen=True, kw_only=True)
 class View:
     """What to render and how.
 
@@ -89,6 +154,11 @@ class View:
     gpu_timing
         Measure per-pass GPU time with timestamp queries where the adapter has
         them. Default True.
+    tiles
+        Tile light culling (tiled and forward+ paths). Default :class:`Tiles`.
+    clusters
+        Cluster light culling (clustered and visibility paths). Default
+        :class:`Clusters`.
     """
 
     path: str = "forward"
@@ -98,6 +168,8 @@ class View:
     frustum_culling: bool = True
     default_lights: bool = True
     gpu_timing: bool = True
+    tiles: Tiles = field(default_factory=Tiles)
+    clusters: Clusters = field(default_factory=Clusters)
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -115,3 +187,7 @@ class View:
         object.__setattr__(self, "aovs", aovs)
         if self.shadows is not None and not isinstance(self.shadows, Shadows):
             raise InputError("View.shadows must be a Shadows or None")
+        if not isinstance(self.tiles, Tiles):
+            raise InputError("View.tiles must be a Tiles")
+        if not isinstance(self.clusters, Clusters):
+            raise InputError("View.clusters must be a Clusters")

@@ -263,7 +263,7 @@ def frame_uniforms(prep: FramePrep, sg: SceneGpu, settings) -> np.ndarray:
         u[102] = sh.normal_bias * texel_world
         u[103] = sh.pcf_radius
     u[104:108] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
-    counts = np.array([sg.light_count, 0, 0, 0], np.uint32)
+    counts = np.array([sg.light_count, sg.global_light_count, 0, 0], np.uint32)
     u[108:112] = counts.view(np.float32)
     return u
 
@@ -391,6 +391,7 @@ def draw_opaque(
     key: tuple,
     color_formats: list[str],
     depth_format: str,
+    bind3=None,
 ) -> None:
     """Draw the opaque/masked batches of ``segment`` (0 camera, 1 shadow).
 
@@ -398,10 +399,13 @@ def draw_opaque(
     indexed-indirect calls, recorded once per scene and pipeline set and replayed
     every frame, while the per-frame instance counts come from the indirect
     buffer; a steady frame then records one call here instead of one per batch.
-    Without the feature the draws are recorded directly.
+    Without the feature the draws are recorded directly. ``bind3`` is the light
+    grid group of the paths that have one.
     """
     if not rc.indirect_draws:
         rp.set_bind_group(0, bind0)
+        if bind3 is not None:
+            rp.set_bind_group(3, bind3)
         record_draws(rp, sg, prep.opaque if segment == 0 else prep.shadow, pipeline_for)
         return
 
@@ -413,6 +417,8 @@ def draw_opaque(
             sample_count=1,
         )
         enc.set_bind_group(0, bind0)
+        if bind3 is not None:
+            enc.set_bind_group(3, bind3)
         enc.set_vertex_buffer(0, sg.vertex_buffer)
         enc.set_index_buffer(sg.index_buffer, "uint32")
         enc.set_bind_group(2, sg.instances_bind_group)
@@ -431,7 +437,7 @@ def draw_opaque(
             enc.draw_indexed_indirect(sg.indirect_buffer, 20 * (segment * nb + i))
         return enc.finish()
 
-    bundle = rc.bind_group_cached(("bundle", *key, id(sg), id(bind0)), build)
+    bundle = rc.bind_group_cached(("bundle", *key, id(sg), id(bind0), id(bind3)), build)
     rp.execute_bundles([bundle])
 
 
@@ -544,3 +550,127 @@ def add_prepass(fg, rc, sg: SceneGpu, prep: FramePrep, *, normals: bool):
         rp.end()
 
     return fg.add_pass("depth_prepass", setup, execute)
+
+
+def add_lit_opaque_pass(
+    fg,
+    rc,
+    sg: SceneGpu,
+    prep: FramePrep,
+    depth,
+    shadow,
+    *,
+    name: str,
+    pipeline_for,
+    key: tuple,
+    bind3=None,
+    reads=(),
+):
+    """Shade the prepass's surfaces (depth test ``equal``) into a new HDR target
+    and draw the sky behind them; returns ``(hdr, depth)``.
+
+    ``pipeline_for(batch)`` gives the path's lit pipeline, ``bind3`` its light
+    grid bind group (or a callable taking the pass context, when it binds graph
+    resources) and ``reads`` the handles it samples (light lists).
+    """
+    w, h = prep.width, prep.height
+
+    def setup(b):
+        hdr = b.write(
+            b.create_texture(
+                "hdr_color", TextureDesc(width=w, height=h, format=HDR_FORMAT)
+            )
+        )
+        d = b.write(depth)
+        read_draw_inputs(b, prep)
+        if shadow is not None:
+            b.sample(shadow)
+        for r in reads:
+            b.read(r, "storage")
+        return hdr, d
+
+    def execute(ctx, res):
+        hdr, d = res
+        lit = rc.lit_bind_group(sg, ctx.view(shadow) if shadow is not None else None)
+        g3 = bind3(ctx) if callable(bind3) else bind3
+        rp = ctx.begin_render_pass(
+            color_attachments=[
+                {
+                    "view": ctx.view(hdr),
+                    "load_op": "clear",
+                    "store_op": "store",
+                    "clear_value": (0, 0, 0, 1),
+                }
+            ],
+            depth_stencil_attachment={
+                "view": ctx.view(d),
+                "depth_load_op": "load",
+                "depth_store_op": "store",
+            },
+        )
+        draw_opaque(
+            rp,
+            rc,
+            sg,
+            prep,
+            segment=0,
+            bind0=lit,
+            pipeline_for=pipeline_for,
+            key=key,
+            color_formats=[HDR_FORMAT],
+            depth_format=DEPTH_FORMAT,
+            bind3=g3,
+        )
+        rp.set_bind_group(0, lit)
+        rp.set_pipeline(sky_pipeline(rc))
+        rp.draw(3)
+        rp.end()
+
+    return fg.add_pass(name, setup, execute)
+
+
+def add_transparent_pass(
+    fg,
+    rc,
+    sg: SceneGpu,
+    prep: FramePrep,
+    hdr,
+    depth,
+    shadow,
+    *,
+    pipeline_for,
+    bind3=None,
+    reads=(),
+):
+    """Blend the transparent instances, sorted far to near, over ``hdr``; every
+    path shades them forward after its opaque surfaces. Returns the new ``hdr``
+    (unchanged when nothing is transparent)."""
+    if not prep.transparent:
+        return hdr
+
+    def setup(b):
+        out = b.write(hdr)
+        b.read(depth, "attachment")
+        read_draw_inputs(b, prep)
+        if shadow is not None:
+            b.sample(shadow)
+        for r in reads:
+            b.read(r, "storage")
+        return out
+
+    def execute(ctx, out):
+        lit = rc.lit_bind_group(sg, ctx.view(shadow) if shadow is not None else None)
+        rp = ctx.begin_render_pass(
+            color_attachments=[
+                {"view": ctx.view(out), "load_op": "load", "store_op": "store"}
+            ],
+            depth_stencil_attachment={"view": ctx.view(depth), "depth_read_only": True},
+        )
+        rp.set_bind_group(0, lit)
+        g3 = bind3(ctx) if callable(bind3) else bind3
+        if g3 is not None:
+            rp.set_bind_group(3, g3)
+        record_draws(rp, sg, prep.transparent, pipeline_for)
+        rp.end()
+
+    return fg.add_pass("forward_transparent", setup, execute)

@@ -460,10 +460,25 @@ class SceneGpu:
         others = [
             (lt, w) for lt, w in lights if self.sun is None or lt is not self.sun[0]
         ]
-        self.light_count = len(others)
+        # Lights without a finite range (directional, or point/spot with no
+        # range) reach every pixel and cannot be culled: they come first, and
+        # every path loops over them; the bounded ones follow for the light
+        # grids of the tiled and clustered paths to cull.
+        unbounded = [
+            (lt, w) for lt, w in others if lt.kind == "directional" or lt.range is None
+        ]
+        bounded = [
+            (lt, w)
+            for lt, w in others
+            if not (lt.kind == "directional" or lt.range is None)
+        ]
+        self.lights = unbounded + bounded
+        self.light_count = len(self.lights)
+        self.global_light_count = len(unbounded)
+        self.light_data = pack_lights(self.lights)
         self.light_buffer = dev.create_buffer_with_data(
             label="scene-lights",
-            data=pack_lights(others),
+            data=self.light_data,
             usage=wgpu.BufferUsage.STORAGE,
         )
         self.bounds = scene.bounds()

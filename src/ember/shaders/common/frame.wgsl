@@ -15,7 +15,7 @@ struct FrameUniforms {
     ground_color: vec4f,   // rgb nadir radiance
     shadow_params: vec4f,  // x: 1/resolution, y: depth bias, z: normal bias (m), w: PCF radius (texels)
     viewport: vec4f,       // width, height, 1/width, 1/height
-    counts: vec4u,         // x: light count
+    counts: vec4u,         // x: light count, y: lights [0, y) are unbounded (every pixel)
 };
 
 // A punctual light. 64 bytes; filled by ember.paths.common.pack_lights.

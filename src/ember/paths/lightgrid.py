@@ -1,0 +1,225 @@
+"""Light grids: per-tile or per-cluster light lists, shared by the tiled,
+forward+, clustered and visibility-buffer paths.
+
+A grid is ``tiles_x * tiles_y * slices`` cells (a tile grid has one slice), each
+holding up to ``capacity`` light indices at ``cell * capacity`` in
+``cell_lights`` and its count in ``cell_counts``. The culling pass of each path
+fills them; ``common/light_grid.wgsl`` reads them (bind group 3). Lights that do
+not fit a cell are counted in ``overflow`` (one u32 the culling pass adds to
+atomically), read back after the frame into the frame stats and logged.
+
+Only bounded lights (points and spots with a range) are culled; the unbounded
+ones come first in the light buffer and every fragment loops over them.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import wgpu
+
+from ..errors import InputError
+from ..graph import BufferDesc
+
+log = logging.getLogger("ember")
+
+__all__ = ["GridSpec", "LightGridHandles", "add_grid_buffers", "grid_bind_group"]
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """The shape of one frame's light grid."""
+
+    tiles_x: int
+    tiles_y: int
+    slices: int
+    capacity: int
+    tile_w: float  # pixels
+    tile_h: float
+    z_near: float = 0.1  # metres; slice 0 starts here
+    z_far: float = 1000.0
+    transparent_lists: bool = False  # a second set of cells for blended surfaces
+
+    @property
+    def cells(self) -> int:
+        """Cells of one list set."""
+        return self.tiles_x * self.tiles_y * self.slices
+
+    @property
+    def total_cells(self) -> int:
+        """Cells including the transparent set."""
+        return self.cells * (2 if self.transparent_lists else 1)
+
+    @property
+    def log_scale(self) -> float:
+        """Slices per natural-log unit of depth."""
+        if self.slices <= 1:
+            return 0.0
+        return self.slices / float(np.log(self.z_far / self.z_near))
+
+    def slice_bounds(self) -> np.ndarray:
+        """View-depth bounds of each slice, ``(slices + 1,)`` metres."""
+        k = np.arange(self.slices + 1, dtype=np.float64)
+        return self.z_near * (self.z_far / self.z_near) ** (k / self.slices)
+
+    def params(self) -> np.ndarray:
+        """The LightGridParams block of ``common/light_grid.wgsl``."""
+        u = np.zeros(12, np.float32)
+        u[0:4] = np.array(
+            [self.tiles_x, self.tiles_y, self.slices, self.capacity], np.uint32
+        ).view(np.float32)
+        u[4:8] = (self.tile_w, self.tile_h, self.z_near, self.log_scale)
+        offset = self.cells if self.transparent_lists else 0
+        u[8:12] = np.array([offset, 0, 0, 0], np.uint32).view(np.float32)
+        return u
+
+    def check_limits(self, ctx, what: str) -> None:
+        """Refuse a grid the device cannot hold, naming the setting."""
+        size = 4 * self.total_cells * self.capacity
+        limit = int(ctx.limits.get("max-storage-buffer-binding-size", 1 << 27))
+        if size > limit:
+            raise InputError(
+                f"{what}: {self.total_cells} cells x {self.capacity} lights needs a "
+                f"{size:,}-byte light list, beyond this device's storage-buffer "
+                f"limit of {limit:,} bytes; use fewer cells or a smaller capacity"
+            )
+        dims = int(ctx.limits.get("max-compute-workgroups-per-dimension", 65535))
+        if max(self.tiles_x, self.tiles_y, self.slices) > dims:
+            raise InputError(
+                f"{what}: grid of {self.cells} cells exceeds device limits"
+            )
+
+
+@dataclass
+class LightGridHandles:
+    """Frame-graph handles of one frame's light grid."""
+
+    spec: GridSpec
+    params: object  # the wgpu uniform buffer (owned by the renderer)
+    counts: object  # BufferHandle, u32 per cell
+    lights: object  # BufferHandle, capacity u32 per cell
+    overflow: object  # BufferHandle, one u32
+
+    @property
+    def reads(self) -> tuple:
+        """Handles a shading pass reads."""
+        return (self.counts, self.lights)
+
+
+def add_grid_buffers(b, rc, spec: GridSpec, name: str) -> LightGridHandles:
+    """Inside a culling pass's setup: create and write the grid's buffers, and
+    upload the grid parameters. Call from ``setup``."""
+    params = rc.uniform(f"{name}-params", 48)
+    rc.queue_write(f"{name}-params", spec.params())
+    counts = b.write(
+        b.create_buffer(
+            f"{name}_counts", BufferDesc(size=4 * max(spec.total_cells, 1))
+        ),
+        "storage",
+    )
+    lights = b.write(
+        b.create_buffer(
+            f"{name}_lights",
+            BufferDesc(size=4 * max(spec.total_cells * spec.capacity, 1)),
+        ),
+        "storage",
+    )
+    overflow = b.write(
+        b.create_buffer(f"{name}_overflow", BufferDesc(size=4)), "storage"
+    )
+    return LightGridHandles(spec, params, counts, lights, overflow)
+
+
+def grid_layout(rc):
+    """Bind group layout of group 3 (``common/light_grid.wgsl``)."""
+
+    def build():
+        vis = wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE
+        return rc.ctx.device.create_bind_group_layout(
+            label="light-grid",
+            entries=[
+                {"binding": 0, "visibility": vis, "buffer": {"type": "uniform"}},
+                {
+                    "binding": 1,
+                    "visibility": vis,
+                    "buffer": {"type": "read-only-storage"},
+                },
+                {
+                    "binding": 2,
+                    "visibility": vis,
+                    "buffer": {"type": "read-only-storage"},
+                },
+            ],
+        )
+
+    return rc.cache.get(("layout", "light-grid"), build)
+
+
+def mesh_grid_layout(rc):
+    """Pipeline layout for mesh passes that shade with a light grid."""
+
+    def build():
+        return rc.ctx.device.create_pipeline_layout(
+            label="mesh-lit-grid",
+            bind_group_layouts=[
+                rc.layouts.frame_lit,
+                rc.layouts.material,
+                rc.layouts.instances,
+                grid_layout(rc),
+            ],
+        )
+
+    return rc.cache.get(("layout", "mesh-lit-grid"), build)
+
+
+def grid_bind_group(rc, ctx, grid: LightGridHandles):
+    """Group 3 for a pass that declared ``grid.reads`` (call from ``execute``)."""
+    counts = ctx.buffer(grid.counts)
+    lights = ctx.buffer(grid.lights)
+    return rc.bind_group_cached(
+        ("light-grid", id(grid.params), id(counts), id(lights)),
+        lambda: rc.ctx.device.create_bind_group(
+            label="light-grid",
+            layout=grid_layout(rc),
+            entries=[
+                {"binding": 0, "resource": {"buffer": grid.params}},
+                {"binding": 1, "resource": {"buffer": counts}},
+                {"binding": 2, "resource": {"buffer": lights}},
+            ],
+        ),
+    )
+
+
+def add_overflow_readback(fg, rc, grid: LightGridHandles, what: str) -> None:
+    """Copy the overflow counter out after the frame; the renderer adds it to the
+    frame stats as ``light_list_overflow`` and logs a warning when it is not 0."""
+    staging = rc.staging_buffer(f"{what}-overflow", 4)
+
+    def setup(b):
+        b.read(grid.overflow, "copy_src")
+        b.side_effect()
+
+    def execute(ctx, _):
+        ctx.encoder.copy_buffer_to_buffer(ctx.buffer(grid.overflow), 0, staging, 0, 4)
+
+    def after():
+        staging.map_sync(wgpu.MapMode.READ, 0, 4)
+        try:
+            n = int(np.frombuffer(staging.read_mapped(0, 4), np.uint32)[0])
+        finally:
+            staging.unmap()
+        if n:
+            log.warning(
+                "%s: %d light references did not fit their cells (capacity %d); "
+                "those lights are missing from the image where they overflowed - "
+                "raise the capacity",
+                what,
+                n,
+                grid.spec.capacity,
+            )
+        return {"light_list_overflow": n}
+
+    fg.add_pass(f"readback_{what}_overflow", setup, execute, kind="transfer")
+    rc.after_frame(after)

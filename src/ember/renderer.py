@@ -192,6 +192,8 @@ class Renderer:
                 f"({limit}x{limit} on {self.ctx.name})"
             )
         self.width, self.height = int(width), int(height)
+        if view is not None and not isinstance(view, View):
+            raise InputError(f"view must be an ember.View, got {type(view).__name__}")
         self.view = view or View()
         dev = self.ctx.device
         self.cache = PipelineCache(self.ctx)
@@ -232,12 +234,17 @@ class Renderer:
         self.gpu_culling = self.indirect_draws
         #: Read back how many instances the GPU culling kept (frame stats).
         self.count_visible = True
-        self._counts_staging = None
 
     # -- helpers used by passes ----------------------------------------------
 
     def bind_group_cached(self, key, build):
-        """A bind group cached by ``key`` (which must name what it binds)."""
+        """A bind group (or bundle) cached by ``key``.
+
+        The key must hold the GPU objects it binds themselves, not their
+        ``id()``: pooled objects are destroyed when idle, and an id can be
+        reused by a new object, which would hit a stale entry that binds a
+        destroyed texture. Holding the object in the key keeps its id taken.
+        """
         bg = self._bind_groups.get(key)
         if bg is None:
             bg = build()
@@ -287,7 +294,7 @@ class Renderer:
     def frame_bind_group(self, sg: SceneGpu):
         """Group 0 without the shadow map (prepass, shadow casters)."""
         return self.bind_group_cached(
-            ("frame", id(sg)),
+            ("frame", sg),
             lambda: self.ctx.device.create_bind_group(
                 label="frame",
                 layout=self.layouts.frame,
@@ -302,7 +309,7 @@ class Renderer:
         """Group 0 with the shadow map, for lit passes."""
         view = shadow_view if shadow_view is not None else self._dummy_shadow
         return self.bind_group_cached(
-            ("frame-lit", id(sg), id(view)),
+            ("frame-lit", sg, view),
             lambda: self.ctx.device.create_bind_group(
                 label="frame-lit",
                 layout=self.layouts.frame_lit,
@@ -336,32 +343,30 @@ class Renderer:
         fg.add_pass(f"readback_{name}", setup, execute, kind="transfer")
 
     def _tap_counts(self, fg: FrameGraph, args_handle, gc) -> None:
-        """Copy the culling pass's per-batch counts for the frame stats."""
-        size = 4 * max(gc.n_batches, 1)
-        if self._counts_staging is None or self._counts_staging.size < size:
-            self._counts_staging = self.ctx.device.create_buffer(
-                label="visible-counts",
-                size=size,
-                usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ,
-            )
-        staging = self._counts_staging
+        """Copy the camera's draw arguments written by the culling pass; their
+        instance counts give the frame's visible-object count."""
+        size = 20 * max(gc.n_batches, 1)
+        staging = self.staging_buffer("visible-counts", size)
 
         def setup(b):
-            b.read(args_handle, "storage")
+            b.read(args_handle, "copy_src")
             b.side_effect()
 
         def execute(ctx, _):
-            ctx.encoder.copy_buffer_to_buffer(gc.counts, 0, staging, 0, size)
+            ctx.encoder.copy_buffer_to_buffer(
+                ctx.buffer(args_handle), 0, staging, 0, size
+            )
+
+        def after():
+            staging.map_sync(wgpu.MapMode.READ, 0, size)
+            try:
+                args = np.frombuffer(staging.read_mapped(0, size), np.uint32)
+                return {"_visible_opaque": int(args[1::5].sum())}
+            finally:
+                staging.unmap()
 
         fg.add_pass("readback_visible_counts", setup, execute, kind="transfer")
-
-    def _read_counts(self, n: int) -> int:
-        buf = self._counts_staging
-        buf.map_sync(wgpu.MapMode.READ, 0, 4 * n)
-        try:
-            return int(np.frombuffer(buf.read_mapped(0, 4 * n), np.uint32).sum())
-        finally:
-            buf.unmap()
+        self.after_frame(after)
 
     # -- the frame -------------------------------------------------------------
 
@@ -411,7 +416,7 @@ class Renderer:
             q.write_buffer(sg.visible_buffer, 0, prep.visible)
         if prep.indirect is not None and self.indirect_draws and len(prep.indirect):
             q.write_buffer(sg.indirect_buffer, 0, prep.indirect)
-        if prep.transparent_visible is not None:
+        if prep.transparent_visible is not None and len(prep.transparent_visible):
             q.write_buffer(
                 sg.visible_buffer, 4 * sg.transparent_base, prep.transparent_visible
             )
@@ -501,11 +506,9 @@ class Renderer:
         for fn in self._after_frame:
             extra_stats.update(fn())
         self._after_frame = []
-        self.frames += 1
         prep = info["prep"]
-        sgpu = info["scene_gpu"]
-        if info.get("gpu_cull") and self.count_visible and sgpu.batches:
-            prep.visible_objects += self._read_counts(len(sgpu.batches))
+        prep.visible_objects += extra_stats.pop("_visible_opaque", 0)
+        self.frames += 1
         return Frame(
             image=image,
             hdr=hdr,

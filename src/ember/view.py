@@ -178,6 +178,11 @@ class View:
                 f"(choose from {', '.join(PATHS)})"
             )
         _check_range("View", "exposure", self.exposure, -20.0, 20.0)
+        if isinstance(self.aovs, str):
+            raise InputError(
+                f"View.aovs must be a list of outputs, e.g. [{self.aovs!r}], "
+                f"got the string {self.aovs!r}"
+            )
         aovs = tuple(self.aovs)
         for a in aovs:
             if a not in AOVS:

@@ -1,6 +1,7 @@
 """WGSL composition: includes, conditionals and strict template values."""
 
 from importlib import resources
+from pathlib import Path
 
 import pytest
 
@@ -41,30 +42,49 @@ def test_strict_errors_name_the_problem(src, values, message):
 
 
 def _shipped():
-    root = resources.files("ember")
-    for pkg_dir in ("shaders/common", "paths/forward", "effects/display"):
-        for f in root.joinpath(pkg_dir).iterdir():
-            if f.name.endswith(".wgsl"):
-                pkg = "ember." + pkg_dir.replace("/", ".")
-                if pkg_dir.startswith("shaders/"):
-                    yield "ember.shaders", f"common/{f.name}"
-                else:
-                    yield pkg, f.name
+    """Every .wgsl file in the package, as (package, name) for load_wgsl."""
+    base = Path(str(resources.files("ember")))
+    for f in sorted(base.rglob("*.wgsl")):
+        rel = f.relative_to(base)
+        if rel.parts[0] == "shaders":
+            yield "ember.shaders", "/".join(rel.parts[1:])
+        else:
+            yield "ember." + ".".join(rel.parts[:-1]), rel.name
 
 
-VARIANTS = {
-    "common/mesh.wgsl": [{"ALPHA_MASK": False}, {"ALPHA_MASK": True}],
-    "common/prepass.wgsl": [
-        {"ALPHA_MASK": a, "WRITE_NORMALS": n}
-        for a in (False, True)
-        for n in (False, True)
-    ],
-    "forward.wgsl": [{"ALPHA_MASK": False}, {"ALPHA_MASK": True}],
-}
+def _template_names(package: str, name: str, seen=None) -> tuple[set, set]:
+    """The ``#if`` and ``{{...}}`` names a shader and its includes use."""
+    import re
+
+    from ember.gpu.shaders import _read
+
+    seen = set() if seen is None else seen
+    if (package, name) in seen:
+        return set(), set()
+    seen.add((package, name))
+    text = _read(package, name)
+    flags = set(re.findall(r"^\s*#if\s+!?(\w+)", text, re.M))
+    values = set(re.findall(r"\{\{\s*(\w+)\s*\}\}", text))
+    for angle, quoted in re.findall(
+        r'^\s*#include\s+(?:<([^>]+)>|"([^"]+)")', text, re.M
+    ):
+        sub = ("ember.shaders", angle) if angle else (package, quoted)
+        f, v = _template_names(*sub, seen)
+        flags |= f
+        values |= v
+    return flags, values
 
 
 @pytest.mark.parametrize(("package", "name"), sorted(set(_shipped())))
 def test_every_shipped_shader_compiles(gpu, package, name):
-    for values in VARIANTS.get(name, [{}]):
-        code = load_wgsl(package, name, values)
+    import itertools
+
+    flags, values = _template_names(package, name)
+    if values:
+        pytest.skip(
+            f"{name} needs template values {sorted(values)}; its path compiles it"
+        )
+    flags = sorted(flags)
+    for combo in itertools.product((False, True), repeat=len(flags)):
+        code = load_wgsl(package, name, dict(zip(flags, combo, strict=True)))
         gpu.device.create_shader_module(code=code)

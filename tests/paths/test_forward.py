@@ -79,16 +79,66 @@ def test_range_window_cuts_light_to_zero(gpu):
     assert np.all(f.hdr[8, 8, :3] == 0.0)
 
 
-def test_alpha_mask_cuts_out(gpu):
+@pytest.mark.parametrize(("alpha", "kept"), [(0.2, False), (0.8, True)])
+def test_alpha_mask_cuts_out(gpu, alpha, kept):
     mat = Material(
         name="cut",
-        base_color_factor=(1, 1, 1, 0.2),
+        base_color_factor=(1, 1, 1, alpha),
         alpha_mode="MASK",
         emissive_factor=(1, 1, 1),
     )
     r = Renderer(8, 8, View(shadows=None, default_lights=False))
     f = r.render(_dark_scene(mat), _facing_camera())
-    assert np.isinf(f.depth).all()  # every fragment was discarded
+    # Below the cut-off every fragment is discarded; above it all are kept.
+    assert np.isfinite(f.depth).all() == kept
+    assert np.isinf(f.depth).all() != kept
+
+
+def test_spot_cone(gpu):
+    # A spot 0.5 m above the quad, pointing at it, with a 0.1-0.2 rad cone.
+    d, intensity = 0.5, 2.0
+    mat = Material(name="white", metallic_factor=0.0, roughness_factor=1.0)
+    spot = Node(
+        name="spot",
+        translation=(0, 0, d),
+        light=Light(
+            kind="spot", intensity=intensity, inner_cone_angle=0.1, outer_cone_angle=0.2
+        ),
+    )
+    r = Renderer(32, 32, View(shadows=None, default_lights=False))
+    f = r.render(_dark_scene(mat, [spot]), _facing_camera(1.0, yfov=0.5))
+    lum = f.hdr[..., :3].mean(axis=2)
+    # Pixel centres map to offsets on the quad; the angle from the spot's axis
+    # decides inside (full), the falloff ring, or outside (exactly dark).
+    half = np.tan(0.25) * 1.0
+    xs = ((np.arange(32) + 0.5) / 16 - 1) * half
+    off = np.hypot(xs[None, :], xs[:, None])
+    angle = np.arctan2(off, d)
+    inside, outside = angle < 0.09, angle > 0.21
+    point = (1 / np.pi + 0.04 / (4 * np.pi)) * intensity / d**2
+    assert lum[inside].min() > 0.9 * point
+    assert np.all(lum[outside] == 0.0)
+    ring = (angle > 0.12) & (angle < 0.18)
+    assert np.all((lum[ring] > 0) & (lum[ring] < lum[inside].min()))
+
+
+def test_blended_objects_out_of_view(gpu):
+    import ember
+
+    scene = ember.demo_scene()
+    cam = CameraSpec(look_at((0, 3, 14), (0, 3, 40)), Camera(yfov=0.6), "away")
+    f = Renderer(64, 36).render(scene, cam)  # the glass pane is behind the camera
+    assert f.stats["visible_objects"] < f.stats["objects"]
+
+
+def test_target_aspect_wins_over_camera_aspect(gpu):
+    mat = Material(name="m", emissive_factor=(1, 1, 1))
+    s = _dark_scene(mat)
+    wide = CameraSpec(look_at((0, 0, 3), (0, 0, 0)), Camera(yfov=0.8, aspect=4.0), "w")
+    plain = CameraSpec(look_at((0, 0, 3), (0, 0, 0)), Camera(yfov=0.8), "p")
+    r = Renderer(64, 32, View(shadows=None, default_lights=False))
+    a, b = r.render(s, wide).depth, r.render(s, plain).depth
+    np.testing.assert_array_equal(np.isfinite(a), np.isfinite(b))
 
 
 def test_demo_scene_golden(assert_golden):

@@ -25,6 +25,7 @@ _WANTED_FEATURES = (
     "rg11b10ufloat-renderable",
     "shader-f16",
     "indirect-first-instance",
+    "primitive-index",
 )
 
 

@@ -118,6 +118,18 @@ class PipelineCache:
         return len(self._pipelines)
 
 
+def _timestamp_period(ctx: GpuContext) -> float:
+    """Nanoseconds per timestamp tick: resolved queries are raw ticks, which are
+    1 ns on some adapters (lavapipe, NVIDIA) and tens of ns on others."""
+    try:
+        from wgpu.backends.wgpu_native._api import libf
+
+        period = float(libf.wgpuQueueGetTimestampPeriod(ctx.device.queue._internal))
+    except Exception:  # not exposed by this wgpu build: assume nanoseconds
+        return 1.0
+    return period if period > 0 else 1.0
+
+
 class GpuTimer:
     """GPU timestamps for every render/compute pass a frame begins.
 
@@ -146,7 +158,7 @@ class GpuTimer:
                 size=16 * capacity,
                 usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ,
             )
-            self.period_ns = 1.0  # wgpu reports timestamps in nanoseconds
+            self.period_ns = _timestamp_period(ctx)
 
     def begin_frame(self) -> None:
         """Forget the previous frame's queries."""

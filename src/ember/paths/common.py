@@ -249,15 +249,12 @@ def frame_uniforms(prep: FramePrep, sg: SceneGpu, settings) -> np.ndarray:
     if settings.shadows is not None and prep.shadow_enabled:
         sh = settings.shadows
         res = sh.resolution
-        radius = (
-            1.0 / prep.shadow_view_proj[0, 0] if prep.shadow_view_proj[0, 0] else 1.0
-        )
+        svp = prep.shadow_view_proj
+        # The orthographic scale is along the light's rows, so read it as the
+        # length of each row's 3x3 part, not one entry of the rotated matrix.
+        radius = 1.0 / max(float(np.linalg.norm(svp[0, :3])), 1e-12)
+        depth_range = 1.0 / max(float(np.linalg.norm(svp[2, :3])), 1e-12)
         texel_world = 2.0 * radius / res
-        depth_range = (
-            1.0 / abs(prep.shadow_view_proj[2, 2])
-            if prep.shadow_view_proj[2, 2]
-            else 1.0
-        )
         u[100] = 1.0 / res
         u[101] = sh.depth_bias * texel_world / depth_range
         u[102] = sh.normal_bias * texel_world
@@ -437,7 +434,7 @@ def draw_opaque(
             enc.draw_indexed_indirect(sg.indirect_buffer, 20 * (segment * nb + i))
         return enc.finish()
 
-    bundle = rc.bind_group_cached(("bundle", *key, id(sg), id(bind0), id(bind3)), build)
+    bundle = rc.bind_group_cached(("bundle", *key, sg, bind0, bind3), build)
     rp.execute_bundles([bundle])
 
 

@@ -179,7 +179,7 @@ def grid_bind_group(rc, ctx, grid: LightGridHandles):
     counts = ctx.buffer(grid.counts)
     lights = ctx.buffer(grid.lights)
     return rc.bind_group_cached(
-        ("light-grid", id(grid.params), id(counts), id(lights)),
+        ("light-grid", grid.params, counts, lights),
         lambda: rc.ctx.device.create_bind_group(
             label="light-grid",
             layout=grid_layout(rc),

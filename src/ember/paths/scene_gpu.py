@@ -104,6 +104,21 @@ class GpuTextures:
 
     def _upload(self, image: np.ndarray, srgb: bool, label: str, mips: bool = False):
         dev = self.ctx.device
+        limit = self.ctx.max_texture_2d
+        if max(image.shape[:2]) > limit:
+            # Larger than the device can hold: halve until it fits, and say so.
+            h0, w0 = image.shape[:2]
+            while max(image.shape[:2]) > limit:
+                image = mip_chain(image, srgb)[1]
+            log.warning(
+                "texture %r is %dx%d, beyond this device's %d limit: using %dx%d",
+                label,
+                w0,
+                h0,
+                limit,
+                image.shape[1],
+                image.shape[0],
+            )
         levels = mip_chain(image, srgb) if mips else [image]
         h, w = image.shape[:2]
         tex = dev.create_texture(
@@ -346,10 +361,14 @@ class SceneGpu:
         )
         self.triangles = sum(len(p.indices) // 3 for p, _ in items)
         self.vertex_buffer = dev.create_buffer_with_data(
-            label="scene-vertices", data=verts, usage=wgpu.BufferUsage.VERTEX
+            label="scene-vertices",
+            data=verts,
+            usage=wgpu.BufferUsage.VERTEX | wgpu.BufferUsage.STORAGE,
         )
         self.index_buffer = dev.create_buffer_with_data(
-            label="scene-indices", data=idx, usage=wgpu.BufferUsage.INDEX
+            label="scene-indices",
+            data=idx,
+            usage=wgpu.BufferUsage.INDEX | wgpu.BufferUsage.STORAGE,
         )
 
         # Instances, sorted by batch so a batch's visible instances are contiguous.

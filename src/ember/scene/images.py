@@ -45,6 +45,8 @@ def decode_image(data: bytes) -> np.ndarray:
             with Image.open(io.BytesIO(data)) as img:
                 img.load()
                 return _to_rgba8(img)
+    except Image.DecompressionBombError as e:
+        raise ImageDecodeError(f"image too large to decode safely ({e})") from e
     except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as e:
         raise ImageDecodeError(str(e) or type(e).__name__) from e
 

@@ -376,7 +376,10 @@ class Camera:
     zfar
         Far plane in metres, or None for an infinite far plane (the default).
     aspect
-        Width / height; None to follow the render target.
+        Width / height the camera was authored for (glTF ``aspectRatio``), or
+        None. Images always use the render target's aspect with this vertical
+        field of view, so nothing is stretched; the value is kept for tools that
+        pick an output size.
     """
 
     yfov: float = 0.8
@@ -402,7 +405,7 @@ class Camera:
     def projection(self, aspect: float) -> np.ndarray:
         """Reversed-Z perspective matrix (near -> depth 1, far -> depth 0), WebGPU
         clip space (depth in [0, 1])."""
-        a = self.aspect or aspect
+        a = aspect
         f = 1.0 / np.tan(self.yfov / 2)
         n = self.znear
         m = np.zeros((4, 4), np.float64)

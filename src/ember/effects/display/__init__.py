@@ -50,7 +50,7 @@ def add_display_transform(fg, rc, hdr, width: int, height: int, exposure_ev: flo
             "display-params", np.array([2.0**exposure_ev, 0, 0, 0], np.float32)
         )
         bg = rc.bind_group_cached(
-            ("display", id(ctx.texture(hdr))),
+            ("display", ctx.texture(hdr)),
             lambda: rc.ctx.device.create_bind_group(
                 layout=pipe.get_bind_group_layout(0),
                 entries=[

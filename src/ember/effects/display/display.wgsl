@@ -34,8 +34,10 @@ fn aces_fitted(c: vec3f) -> vec3f {
 @fragment
 fn fs_display(in: FullscreenOut) -> @location(0) vec4f {
     let c = textureLoad(hdr, vec2i(in.position.xy), 0).rgb;
-    // NaN/Inf never reach the display: they would poison neighbouring filters later.
-    let safe = select(c, vec3f(0.0), (c != c) | (abs(c) > vec3f(65504.0)));
+    // NaN/Inf never reach the display. Tested on the bits: WGSL lets compilers
+    // assume floats are finite, so `c != c` may be folded away.
+    let exp_bits = bitcast<vec3u>(c) & vec3u(0x7f800000u);
+    let safe = select(c, vec3f(0.0), exp_bits == vec3u(0x7f800000u));
     let mapped = aces_fitted(max(safe, vec3f(0.0)) * params.exposure.x);
     return vec4f(srgb_encode(mapped), 1.0);
 }

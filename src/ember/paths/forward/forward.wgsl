@@ -15,7 +15,7 @@ fn shade_fragment(in: VertexOut, front: bool) -> vec4f {
     let v = normalize(frame.camera_pos.xyz - in.world_pos);
     let s = make_surface(in.world_pos, n, v, m.base_color, m.metallic, m.roughness,
                          m.occlusion, m.emissive, m.alpha);
-    let shadow = sun_shadow(in.world_pos, normalize(in.normal));
+    let shadow = sun_shadow(in.world_pos, geometric_normal(in, front));
     var c = shade_sun(s, shadow) + shade_all_lights(s) + shade_ambient(s) + s.emissive;
     return vec4f(c, m.alpha);
 }

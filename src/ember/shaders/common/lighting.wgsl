@@ -49,6 +49,21 @@ fn sky_radiance(dir: vec3f) -> vec3f {
     return mix(horizon * 0.5, frame.ground_color.rgb, clamp(-y * 4.0, 0.0, 1.0));
 }
 
+// The background seen through normalized device coordinates `ndc` where nothing
+// was drawn: the sky hemisphere plus a sun disc of about half a degree with a
+// soft rim. The sky pass and the compute resolves share it.
+fn sky_background(ndc: vec2f) -> vec3f {
+    let far = frame.inv_view_proj * vec4f(ndc, 1e-4, 1.0);
+    let dir = normalize(far.xyz / far.w - frame.camera_pos.xyz);
+    var c = sky_radiance(dir);
+    if (frame.sun_dir.w > 0.5) {
+        let cos_sun = dot(dir, frame.sun_dir.xyz);
+        let disc = smoothstep(0.99996, 0.99999, cos_sun);
+        c += frame.sun_color.rgb * disc * 20.0;
+    }
+    return c;
+}
+
 // Hemisphere ambient: irradiance blends ground and sky by the normal's
 // elevation; specular reads the same hemisphere along the reflection, widened
 // toward the irradiance as roughness grows.

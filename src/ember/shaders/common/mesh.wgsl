@@ -86,14 +86,23 @@ fn alpha_test(uv: vec2f) {
 #endif
 }
 
-// Shading normal with the tangent-space normal map applied; flipped on back
-// faces of double-sided materials.
+// The interpolated vertex normal, facing the viewer on back faces of
+// double-sided materials (glTF 2.0: back faces use the reversed normal).
+fn geometric_normal(in: VertexOut, front: bool) -> vec3f {
+    let n = normalize(in.normal);
+    return select(n, -n, !front && material.alpha.z > 0.5);
+}
+
+// Shading normal with the tangent-space normal map applied. On back faces of
+// double-sided materials the whole tangent frame is reversed, as the Khronos
+// sample viewer does, so the map tilts the reversed normal the mirrored way.
 fn material_normal(in: VertexOut, front: bool) -> vec3f {
     var n = normalize(in.normal);
     var t = in.tangent.xyz - n * dot(n, in.tangent.xyz);
     let tl = length(t);
     if (!front && material.alpha.z > 0.5) {
         n = -n;
+        t = -t;
     }
     let sample = textureSample(normal_tex, normal_smp, in.uv).xyz * 2.0 - 1.0;
     if (tl > 1e-6) {
@@ -127,4 +136,44 @@ fn sample_material(uv: vec2f) -> MaterialSample {
     m.occlusion = 1.0 + material.params.w * (ao - 1.0);
     m.emissive = material.emissive.rgb * em;
     return m;
+}
+
+// Explicit-gradient variants of sample_material and material_normal, for passes
+// that rebuild a surface's attributes themselves and have no hardware
+// derivatives (the visibility buffer's resolve). duv_dx and duv_dy are the uv
+// derivatives per pixel; the results match the implicit ones for equal gradients.
+fn sample_material_grad(uv: vec2f, duv_dx: vec2f, duv_dy: vec2f) -> MaterialSample {
+    var m: MaterialSample;
+    let bc = material.base_color
+        * textureSampleGrad(base_color_tex, base_color_smp, uv, duv_dx, duv_dy);
+    let mr = textureSampleGrad(metallic_roughness_tex, metallic_roughness_smp, uv,
+                               duv_dx, duv_dy);
+    let ao = textureSampleGrad(occlusion_tex, occlusion_smp, uv, duv_dx, duv_dy).r;
+    let em = textureSampleGrad(emissive_tex, emissive_smp, uv, duv_dx, duv_dy).rgb;
+    m.base_color = bc.rgb;
+    m.alpha = bc.a;
+    m.roughness = material.params.y * mr.g;
+    m.metallic = material.params.x * mr.b;
+    m.occlusion = 1.0 + material.params.w * (ao - 1.0);
+    m.emissive = material.emissive.rgb * em;
+    return m;
+}
+
+fn material_normal_grad(in: VertexOut, front: bool, duv_dx: vec2f,
+                        duv_dy: vec2f) -> vec3f {
+    var n = normalize(in.normal);
+    var t = in.tangent.xyz - n * dot(n, in.tangent.xyz);
+    let tl = length(t);
+    if (!front && material.alpha.z > 0.5) {
+        n = -n;
+    }
+    let sample = textureSampleGrad(normal_tex, normal_smp, in.uv, duv_dx, duv_dy).xyz
+        * 2.0 - 1.0;
+    if (tl > 1e-6) {
+        t = t / tl;
+        let b = cross(n, t) * in.tangent.w;
+        let ts = vec3f(sample.xy * material.params.z, sample.z);
+        n = normalize(t * ts.x + b * ts.y + n * ts.z);
+    }
+    return n;
 }

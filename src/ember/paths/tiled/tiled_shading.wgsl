@@ -1,0 +1,54 @@
+// Tiled deferred shading: one compute workgroup per screen tile decodes the
+// G-buffer of the tile's pixels and shades each with the unbounded lights and
+// the tile's culled list ("Tiled Shading", Olsson & Assarsson, JGT 2011; the
+// compute formulation of "DirectX 11 Rendering in Battlefield 3", Andersson,
+// GDC 2011), using the forward path's BRDF, shadow and ambient terms.
+// Pixels where nothing was drawn (depth 0) get the sky pass's background.
+#include <common/lighting.wgsl>
+#include <common/shadow.wgsl>
+#include <common/light_grid.wgsl>
+#include <common/gbuffer.wgsl>
+
+// The G-buffer (ember.paths.deferred.gbuffer_bind_group_layout).
+@group(1) @binding(0) var gb0: texture_2d<f32>;
+@group(1) @binding(1) var gb1: texture_2d<f32>;
+@group(1) @binding(2) var gb2: texture_2d<f32>;
+@group(1) @binding(3) var gb3: texture_2d<f32>;
+@group(1) @binding(4) var gb_depth: texture_depth_2d;
+
+@group(2) @binding(0) var hdr_out: texture_storage_2d<rgba16float, write>;
+
+const WG_SIDE = 16u;
+
+@compute @workgroup_size(16, 16)
+fn cs_shade(
+    @builtin(workgroup_id) wg: vec3u,
+    @builtin(local_invocation_id) lid: vec3u,
+) {
+    let size = vec2u(grid.tile.xy);
+    let screen = vec2u(frame.viewport.xy);
+    let origin = wg.xy * size;
+    let end_px = min(origin + size, screen);
+    // The tile's opaque list: the cell of this workgroup (one slice).
+    let cell = wg.y * grid.dims.x + wg.x;
+    for (var y = origin.y + lid.y; y < end_px.y; y += WG_SIDE) {
+        for (var x = origin.x + lid.x; x < end_px.x; x += WG_SIDE) {
+            let p = vec2u(x, y);
+            let frag_xy = vec2f(p) + 0.5;
+            let depth = textureLoad(gb_depth, p, 0);
+            var c: vec3f;
+            if (depth <= 0.0) {
+                let uv = frag_xy * frame.viewport.zw;
+                c = sky_background(vec2f(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0));
+            } else {
+                let t2 = textureLoad(gb2, p, 0);
+                let s = gbuffer_decode(textureLoad(gb0, p, 0), textureLoad(gb1, p, 0),
+                                       t2, textureLoad(gb3, p, 0), depth, frag_xy);
+                let shadow = sun_shadow(s.position, gbuffer_geometric_normal(t2));
+                c = shade_sun(s, shadow) + shade_grid_lights(s, cell) + shade_ambient(s)
+                    + s.emissive;
+            }
+            textureStore(hdr_out, p, vec4f(c, 1.0));
+        }
+    }
+}

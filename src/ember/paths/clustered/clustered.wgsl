@@ -18,7 +18,7 @@ fn shade_fragment(in: VertexOut, front: bool) -> vec4f {
     let v = normalize(frame.camera_pos.xyz - in.world_pos);
     let s = make_surface(in.world_pos, n, v, m.base_color, m.metallic, m.roughness,
                          m.occlusion, m.emissive, m.alpha);
-    let shadow = sun_shadow(in.world_pos, normalize(in.normal));
+    let shadow = sun_shadow(in.world_pos, geometric_normal(in, front));
     // The froxel lists cover every depth, so blended surfaces use them too.
     let view_z = -(frame.view * vec4f(in.world_pos, 1.0)).z;
     let cell = light_cell(in.clip.xy, view_z, false);

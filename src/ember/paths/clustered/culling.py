@@ -170,7 +170,7 @@ def add_cluster_culling(fg, rc, sg, prep, view) -> LightGridHandles:
         lights = ctx.buffer(grid.lights)
         overflow = ctx.buffer(grid.overflow)
         bg = rc.bind_group_cached(
-            ("cluster-culling", id(counts), id(lights), id(overflow)),
+            ("cluster-culling", counts, lights, overflow),
             lambda: rc.ctx.device.create_bind_group(
                 label="cluster-culling",
                 layout=layout,

@@ -19,7 +19,9 @@ struct MaterialUniforms {
     base_color: vec4f,
     emissive: vec4f,        // rgb: factor * strength
     params: vec4f,          // metallic, roughness, normal scale, occlusion strength
-    alpha: vec4f,           // x: cutoff, y: 1 for BLEND, z: 1 when double-sided
+    alpha: vec4f,           // x: cutoff, y: 1 for BLEND, z: 1 when double-sided,
+                            // w: bit mask of the texture slots (bit i: binding i + 1)
+                            //    that the *_grad functions filter anisotropically
 };
 
 @group(1) @binding(0) var<uniform> material: MaterialUniforms;
@@ -142,14 +144,41 @@ fn sample_material(uv: vec2f) -> MaterialSample {
 // that rebuild a surface's attributes themselves and have no hardware
 // derivatives (the visibility buffer's resolve). duv_dx and duv_dy are the uv
 // derivatives per pixel; the results match the implicit ones for equal gradients.
+// Slots flagged in material.alpha.w are filtered anisotropically here, with the
+// footprint of EXT_texture_filter_anisotropic (N = min(ceil(Pmax / Pmin), 8)
+// trilinear taps along the major axis at the LOD of Pmax / N), and must be bound
+// with isotropic samplers: some drivers (lavapipe) ignore explicit gradients on
+// anisotropic samplers.
+const MAX_ANISOTROPY = 8.0;
+
+fn texture_grad(t: texture_2d<f32>, s: sampler, uv: vec2f, dx: vec2f, dy: vec2f,
+                slot: u32) -> vec4f {
+    if ((u32(material.alpha.w) & (1u << slot)) == 0u) {
+        return textureSampleGrad(t, s, uv, dx, dy);
+    }
+    let size = vec2f(textureDimensions(t, 0));
+    let px = length(dx * size);
+    let py = length(dy * size);
+    let x_major = px >= py;
+    let major = select(dy, dx, x_major);
+    let minor = select(dx, dy, x_major);
+    let n = clamp(ceil(max(px, py) / max(min(px, py), 1e-6)), 1.0, MAX_ANISOTROPY);
+    var sum = vec4f(0.0);
+    for (var i = 0.0; i < n; i += 1.0) {
+        let o = major * ((i + 0.5) / n - 0.5);
+        sum += textureSampleGrad(t, s, uv + o, major / n, minor);
+    }
+    return sum / n;
+}
+
 fn sample_material_grad(uv: vec2f, duv_dx: vec2f, duv_dy: vec2f) -> MaterialSample {
     var m: MaterialSample;
     let bc = material.base_color
-        * textureSampleGrad(base_color_tex, base_color_smp, uv, duv_dx, duv_dy);
-    let mr = textureSampleGrad(metallic_roughness_tex, metallic_roughness_smp, uv,
-                               duv_dx, duv_dy);
-    let ao = textureSampleGrad(occlusion_tex, occlusion_smp, uv, duv_dx, duv_dy).r;
-    let em = textureSampleGrad(emissive_tex, emissive_smp, uv, duv_dx, duv_dy).rgb;
+        * texture_grad(base_color_tex, base_color_smp, uv, duv_dx, duv_dy, 0u);
+    let mr = texture_grad(metallic_roughness_tex, metallic_roughness_smp, uv,
+                          duv_dx, duv_dy, 1u);
+    let ao = texture_grad(occlusion_tex, occlusion_smp, uv, duv_dx, duv_dy, 3u).r;
+    let em = texture_grad(emissive_tex, emissive_smp, uv, duv_dx, duv_dy, 4u).rgb;
     m.base_color = bc.rgb;
     m.alpha = bc.a;
     m.roughness = material.params.y * mr.g;
@@ -166,8 +195,9 @@ fn material_normal_grad(in: VertexOut, front: bool, duv_dx: vec2f,
     let tl = length(t);
     if (!front && material.alpha.z > 0.5) {
         n = -n;
+        t = -t;
     }
-    let sample = textureSampleGrad(normal_tex, normal_smp, in.uv, duv_dx, duv_dy).xyz
+    let sample = texture_grad(normal_tex, normal_smp, in.uv, duv_dx, duv_dy, 2u).xyz
         * 2.0 - 1.0;
     if (tl > 1e-6) {
         t = t / tl;

@@ -1,0 +1,865 @@
+"""Visibility-buffer path: rasterize triangle IDs, then shade each pixel once.
+
+1. **Visibility** — the opaque and alpha-masked batches are drawn into an ID
+   target and a reversed-Z depth buffer. A pixel's ID packs the visible-instance
+   slot (the draw's ``instance_index``, which indexes the visible list) and the
+   triangle within its batch into one ``r32uint``; the split between the two is
+   chosen per scene from its largest triangle count and its instance capacity
+   (:func:`id_layout`). When both do not fit in 32 bits the target is
+   ``rg32uint``, one word each. The triangle comes from
+   ``@builtin(primitive_index)`` where the device has ``primitive-index``;
+   elsewhere the draws read an identity index buffer and pull their vertices
+   from the pool, so that ``vertex_index`` gives the triangle.
+2. **Classification** — a compute pass lists, for every material, the 16x16
+   screen tiles that show it, with the indirect draw arguments that shade them
+   (six vertices per tile, addressed by ``vertex_index``, so that the draws
+   need no ``indirect-first-instance``).
+3. **Resolve** — each material draws its tiles with its own material bind
+   group (WGSL has no bindless texture arrays); a fragment of another material
+   is discarded. A fragment fetches its instance and triangle, rebuilds the
+   barycentrics and their screen-space derivatives analytically, evaluates the
+   glTF material with explicit gradients and shades with the same BRDF, shadow,
+   ambient and cluster light lists as every path, then the sky fills the
+   pixels that hold no ID. Anisotropic filtering is done in the shader from
+   those gradients, over isotropic samplers: lavapipe ignores explicit
+   gradients on anisotropic samplers and falls back to quad differences, which
+   neighbouring pixels of other triangles or materials make wrong.
+
+Transparent surfaces are shaded forward afterwards over the visibility depth.
+At 4 bytes of ID and 4 of depth a pixel costs 8 bytes, against about 20 for a
+G-buffer (:func:`visibility_bytes_per_pixel`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import wgpu
+
+from ...errors import InputError
+from ...gpu.shaders import load_wgsl
+from ...graph import BufferDesc, TextureDesc
+from ...graph.resources import FORMAT_BYTES
+from ...scene.model import Scene
+from ..common import (
+    DEPTH_FORMAT,
+    HDR_FORMAT,
+    NORMAL_FORMAT,
+    FramePrep,
+    add_shadow_pass,
+    add_transparent_pass,
+    draw_opaque,
+    read_draw_inputs,
+    sky_pipeline,
+)
+from ..clustered import add_cluster_culling
+from ..forward import forward_pipeline
+from ..lightgrid import LightGridHandles, grid_bind_group, grid_layout
+from ..scene_gpu import VERTEX_BUFFERS, SceneGpu, material_uniforms
+
+__all__ = [
+    "TILE",
+    "IdLayout",
+    "add_path",
+    "id_layout",
+    "pack_ids",
+    "scene_id_layout",
+    "unpack_ids",
+    "visibility_bytes_per_pixel",
+]
+
+#: Side of a classification tile in pixels.
+TILE = 16
+
+_PKG = "ember.paths.visibility"
+_DEPTH_BYTES = FORMAT_BYTES[DEPTH_FORMAT]
+
+
+# -- ID layout -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class IdLayout:
+    """How one pixel's visibility ID is stored.
+
+    Attributes
+    ----------
+    triangle_bits
+        Low bits of a packed ID that hold the triangle within its batch, 1-31
+        (unused when ``wide``).
+    wide
+        True when the slot and the triangle do not fit one 32-bit word together:
+        the target is then ``rg32uint`` with one word each.
+    """
+
+    triangle_bits: int
+    wide: bool = False
+
+    @property
+    def slot_bits(self) -> int:
+        """Bits that hold ``slot + 1`` (0 marks a pixel where nothing was drawn)."""
+        return 32 if self.wide else 32 - self.triangle_bits
+
+    @property
+    def format(self) -> str:
+        """Texture format of the ID target."""
+        return "rg32uint" if self.wide else "r32uint"
+
+    @property
+    def id_bytes(self) -> int:
+        """Bytes of ID per pixel."""
+        return FORMAT_BYTES[self.format]
+
+    @property
+    def bytes_per_pixel(self) -> int:
+        """Bytes per pixel of the visibility pass: ID plus depth."""
+        return self.id_bytes + _DEPTH_BYTES
+
+    def params(self) -> tuple[int, int]:
+        """The ``ids.xy`` words of ``VisParams`` in ``geometry.wgsl``."""
+        return self.triangle_bits, int(self.wide)
+
+
+def id_layout(instances: int, max_triangles: int) -> IdLayout:
+    """The ID layout for a scene of ``instances`` visible-list slots whose
+    largest batch has ``max_triangles`` triangles.
+
+    The triangle takes the fewest bits that count ``max_triangles`` values and
+    ``slot + 1`` the rest; when ``instances`` does not fit those, the layout is
+    wide (``rg32uint``).
+
+    Raises
+    ------
+    InputError
+        For a negative count, or more than 2**32 - 1 of either.
+    """
+    for name, v in (("instances", instances), ("max_triangles", max_triangles)):
+        if v < 0 or v > 0xFFFFFFFF:
+            raise InputError(f"id_layout: {name} must be in [0, 2**32 - 1], got {v}")
+    tri_bits = max(1, (max(int(max_triangles), 1) - 1).bit_length())
+    if tri_bits <= 31 and int(instances) <= (1 << (32 - tri_bits)) - 1:
+        return IdLayout(tri_bits, False)
+    return IdLayout(min(tri_bits, 31), True)
+
+
+def pack_ids(slot, triangle, layout: IdLayout) -> np.ndarray:
+    """IDs as the visibility pass writes them: ``(..., 2)`` uint32 words (the
+    second is 0 for a packed layout). Mirrors ``pack_id`` in ``geometry.wgsl``."""
+    s = np.asarray(slot, np.uint64) + 1
+    t = np.asarray(triangle, np.uint64)
+    s, t = np.broadcast_arrays(s, t)
+    out = np.zeros((*s.shape, 2), np.uint32)
+    if layout.wide:
+        out[..., 0] = s
+        out[..., 1] = t
+    else:
+        out[..., 0] = (s << np.uint64(layout.triangle_bits)) | t
+    return out
+
+
+def unpack_ids(words, layout: IdLayout) -> tuple[np.ndarray, np.ndarray]:
+    """``(slot, triangle)`` from ``(..., 2)`` (or packed ``(...)``) uint32 IDs;
+    the slot is -1 where nothing was drawn. Mirrors ``unpack_id``."""
+    w = np.asarray(words, np.uint32)
+    if w.ndim == 0 or w.shape[-1] != 2 or (not layout.wide and w.ndim == 1):
+        w = np.stack([w, np.zeros_like(w)], axis=-1)
+    w0 = w[..., 0].astype(np.int64)
+    if layout.wide:
+        slot, tri = w0 - 1, w[..., 1].astype(np.int64)
+    else:
+        slot = (w0 >> layout.triangle_bits) - 1
+        tri = w0 & ((1 << layout.triangle_bits) - 1)
+    empty = w0 == 0
+    return np.where(empty, -1, slot), np.where(empty, 0, tri)
+
+
+def scene_id_layout(scene: SceneGpu | Scene) -> IdLayout:
+    """The ID layout of a scene (uploaded or not): its instance capacity is the
+    number of scene items (primitive instances), its triangle count the largest
+    primitive's."""
+    if isinstance(scene, SceneGpu):
+        tris = max((b.index_count // 3 for b in scene.batches), default=1)
+        return id_layout(scene.n_items, tris)
+    if isinstance(scene, Scene):
+        items, tris = 0, 1
+        for _node, mesh, _world in scene.mesh_instances():
+            for prim in mesh.primitives:
+                items += 1
+                tris = max(tris, len(prim.indices) // 3)
+        return id_layout(items, tris)
+    raise InputError(f"scene_id_layout: expected a Scene or SceneGpu, got {scene!r}")
+
+
+def visibility_bytes_per_pixel(ctx_or_scene=None) -> int:
+    """Bytes per pixel of the visibility pass (ID target plus depth).
+
+    Parameters
+    ----------
+    ctx_or_scene
+        A :class:`~ember.scene.model.Scene` or an uploaded scene: its own ID
+        layout (8 bytes packed, 12 wide). Anything else (a GPU context, a
+        renderer, None): the packed layout every scene of fewer than about
+        2**32 / triangles-per-primitive instances gets, 8 bytes.
+    """
+    if isinstance(ctx_or_scene, (Scene, SceneGpu)):
+        return scene_id_layout(ctx_or_scene).bytes_per_pixel
+    return IdLayout(16).bytes_per_pixel
+
+
+# -- per-scene GPU data ----------------------------------------------------------
+
+
+def _use_primitive_index(rc) -> bool:
+    return "primitive-index" in rc.ctx.features
+
+
+class _SceneData:
+    """What the visibility passes add to one uploaded scene."""
+
+    def __init__(self, rc, sg: SceneGpu) -> None:
+        dev = rc.ctx.device
+        self.layout = scene_id_layout(sg)
+        self.n_materials = len(sg.materials)
+        # Opaque materials are the only ones the resolve draws.
+        self.materials = sorted({b.material_index for b in sg.batches if not b.blend})
+        self.mask_words = max(1, (self.n_materials + 31) // 32)
+        info = np.zeros((max(sg.n_items, 1), 4), np.uint32)
+        for i, bi in enumerate(sg.item_batch):
+            b = sg.batches[int(bi)]
+            info[i] = (
+                b.first_index,
+                b.base_vertex,
+                b.material_index,
+                int(b.double_sided) | (int(b.alpha_mask) << 1),
+            )
+        self.item_info = dev.create_buffer_with_data(
+            label="visibility-items", data=info, usage=wgpu.BufferUsage.STORAGE
+        )
+        self.params = rc.uniform("visibility-params", 32)
+        self.index_buffer = sg.index_buffer
+        self.draw_scene = sg
+        if not _use_primitive_index(rc):
+            # The identity index buffer turns each indexed draw into a walk over
+            # its own index range: vertex_index = pool position + base vertex.
+            n = max(int(sg.index_buffer.size) // 4, 3)
+            self.draw_scene = _WithIndices(
+                sg,
+                dev.create_buffer_with_data(
+                    label="visibility-identity-indices",
+                    data=np.arange(n, dtype=np.uint32),
+                    usage=wgpu.BufferUsage.INDEX,
+                ),
+            )
+        self.material_groups = [_resolve_material_group(rc, m) for m in sg.materials]
+        self.geometry_group = dev.create_bind_group(
+            label="visibility-geometry",
+            layout=_geometry_layout(rc),
+            entries=[
+                {"binding": 2, "resource": {"buffer": sg.vertex_buffer}},
+                {"binding": 3, "resource": {"buffer": sg.index_buffer}},
+                {"binding": 4, "resource": {"buffer": self.item_info}},
+                {"binding": 7, "resource": {"buffer": self.params}},
+            ],
+        )
+
+
+def _anisotropic(sampler_key: tuple) -> bool:
+    # GpuTextures.sampler's rule: trilinear samplers are anisotropic.
+    _ws, _wt, mag, mn, mip = sampler_key
+    return mag == mn == "linear" and mip == "linear"
+
+
+def _isotropic_sampler(rc, key: tuple):
+    def build():
+        ws, wt, mag, mn, mip = key
+        return rc.ctx.device.create_sampler(
+            label="visibility-isotropic",
+            address_mode_u=ws,
+            address_mode_v=wt,
+            mag_filter=mag,
+            min_filter=mn,
+            mipmap_filter=mip or "nearest",
+            lod_max_clamp=32.0 if mip else 0.0,
+        )
+
+    return rc.cache.get(("visibility-sampler", key), build)
+
+
+def _resolve_material_group(rc, m):
+    """Material ``m`` for the resolve: its textures with isotropic samplers and
+    the anisotropic slots flagged, so that the shader filters them itself from
+    the analytic gradients (explicit gradients on an anisotropic sampler are
+    ignored by some drivers, lavapipe among them)."""
+    tex = rc.textures
+    slots = (
+        (m.base_color_texture, "white_srgb"),
+        (m.metallic_roughness_texture, "white"),
+        (m.normal_texture, "normal"),
+        (m.occlusion_texture, "white"),
+        (m.emissive_texture, "white_srgb"),
+    )
+    u = material_uniforms(m)
+    mask = 0
+    entries = []
+    for i, (ref, default) in enumerate(slots):
+        view = tex.view(ref.texture) if ref else tex.defaults[default]
+        if ref:
+            key = ref.texture.sampler.key()
+            smp = _isotropic_sampler(rc, key)
+            mask |= int(_anisotropic(key)) << i
+        else:
+            smp = tex.default_sampler
+        entries.append({"binding": 1 + i, "resource": view})
+        entries.append({"binding": 6 + i, "resource": smp})
+    u[15] = mask
+    dev = rc.ctx.device
+    ub = dev.create_buffer_with_data(
+        label=f"visibility-material-{m.name}", data=u, usage=wgpu.BufferUsage.UNIFORM
+    )
+    return dev.create_bind_group(
+        label=f"visibility-material-{m.name}",
+        layout=rc.layouts.material,
+        entries=[{"binding": 0, "resource": {"buffer": ub}}, *entries],
+    )
+
+
+class _WithIndices:
+    """A scene seen through another index buffer (the vertex-pulling draws)."""
+
+    def __init__(self, sg: SceneGpu, index_buffer) -> None:
+        self._sg = sg
+        self.index_buffer = index_buffer
+
+    def __getattr__(self, name):
+        return getattr(self._sg, name)
+
+
+def _scene_data(rc, sg: SceneGpu) -> _SceneData:
+    return rc.bind_group_cached(("visibility-scene", sg), lambda: _SceneData(rc, sg))
+
+
+def _frame_params(data: _SceneData, width: int, height: int) -> np.ndarray:
+    tiles_x = -(-width // TILE)
+    tiles_y = -(-height // TILE)
+    tri_bits, wide = data.layout.params()
+    return np.array(
+        [
+            tri_bits,
+            wide,
+            tiles_x,
+            tiles_x * tiles_y,
+            width,
+            height,
+            TILE,
+            data.n_materials,
+        ],
+        np.uint32,
+    )
+
+
+# -- layouts and pipelines -------------------------------------------------------
+
+
+def _buffer_entry(binding: int, visibility: int, kind: str = "read-only-storage"):
+    return {"binding": binding, "visibility": visibility, "buffer": {"type": kind}}
+
+
+def _uint_texture_entry(binding: int, visibility: int):
+    return {
+        "binding": binding,
+        "visibility": visibility,
+        "texture": {"sample_type": "uint", "view_dimension": "2d"},
+    }
+
+
+def _geometry_layout(rc):
+    """Group 3 of the visibility pass: geometry pool, item table, parameters."""
+
+    def build():
+        v = wgpu.ShaderStage.VERTEX
+        return rc.ctx.device.create_bind_group_layout(
+            label="visibility-geometry",
+            entries=[
+                _buffer_entry(2, v),
+                _buffer_entry(3, v),
+                _buffer_entry(4, v),
+                _buffer_entry(7, v | wgpu.ShaderStage.FRAGMENT, "uniform"),
+            ],
+        )
+
+    return rc.cache.get(("layout", "visibility-geometry"), build)
+
+
+def _classify_layout(rc):
+    def build():
+        c = wgpu.ShaderStage.COMPUTE
+        return rc.ctx.device.create_bind_group_layout(
+            label="visibility-classify",
+            entries=[
+                _uint_texture_entry(1, c),
+                _buffer_entry(4, c),
+                _buffer_entry(5, c, "storage"),
+                _buffer_entry(6, c, "storage"),
+                _buffer_entry(7, c, "uniform"),
+                _buffer_entry(8, c),
+            ],
+        )
+
+    return rc.cache.get(("layout", "visibility-classify"), build)
+
+
+def _resolve_layout(rc):
+    """Group 2 of the resolve: instances, geometry, tile lists, IDs, parameters."""
+
+    def build():
+        f = wgpu.ShaderStage.FRAGMENT
+        v = wgpu.ShaderStage.VERTEX
+        return rc.ctx.device.create_bind_group_layout(
+            label="visibility-resolve",
+            entries=[
+                *[_buffer_entry(b, f) for b in (0, 1, 2, 3, 4)],
+                _buffer_entry(5, v),
+                _uint_texture_entry(6, f),
+                _buffer_entry(7, v | f, "uniform"),
+            ],
+        )
+
+    return rc.cache.get(("layout", "visibility-resolve"), build)
+
+
+def visibility_pipeline(
+    rc, *, alpha_mask: bool, double_sided: bool, wide: bool, primitive_index: bool
+):
+    """The ID pipeline of the visibility pass for one batch kind."""
+    key = ("visibility", alpha_mask, double_sided, wide, primitive_index)
+
+    def build():
+        code = load_wgsl(
+            _PKG,
+            "visibility.wgsl",
+            {
+                "PRIMITIVE_INDEX": primitive_index,
+                "ALPHA_MASK": alpha_mask,
+                "WIDE_IDS": wide,
+                "ID_TYPE": "vec2u" if wide else "u32",
+                "GEOMETRY_GROUP": 3,
+            },
+        )
+        mod = rc.cache.module(code, "visibility")
+        fmt = "rg32uint" if wide else "r32uint"
+        layout = rc.cache.get(
+            ("layout", "visibility-pass"),
+            lambda: rc.ctx.device.create_pipeline_layout(
+                label="visibility-pass",
+                bind_group_layouts=[
+                    rc.layouts.frame,
+                    rc.layouts.material,
+                    rc.layouts.instances,
+                    _geometry_layout(rc),
+                ],
+            ),
+        )
+        return rc.ctx.device.create_render_pipeline(
+            label="visibility-ids",
+            layout=layout,
+            vertex={
+                "module": mod,
+                "entry_point": "vs_vis",
+                "buffers": VERTEX_BUFFERS if primitive_index else [],
+            },
+            primitive={
+                "topology": "triangle-list",
+                "front_face": "ccw",
+                "cull_mode": "none" if double_sided else "back",
+            },
+            depth_stencil={
+                "format": DEPTH_FORMAT,
+                "depth_write_enabled": True,
+                "depth_compare": "greater",
+            },
+            fragment={
+                "module": mod,
+                "entry_point": "fs_vis",
+                "targets": [{"format": fmt}],
+            },
+        )
+
+    return rc.cache.get(key, build)
+
+
+def _classify_pipelines(rc, mask_words: int):
+    """The clearing and the classifying compute pipelines."""
+
+    def build():
+        code = load_wgsl(
+            _PKG,
+            "classify.wgsl",
+            {"TILE": TILE, "MASK_WORDS": mask_words, "GEOMETRY_GROUP": 0},
+        )
+        mod = rc.cache.module(code, "visibility-classify")
+        dev = rc.ctx.device
+        layout = dev.create_pipeline_layout(
+            label="visibility-classify", bind_group_layouts=[_classify_layout(rc)]
+        )
+        return tuple(
+            dev.create_compute_pipeline(
+                label=f"visibility-{name}",
+                layout=layout,
+                compute={"module": mod, "entry_point": f"cs_{name}"},
+            )
+            for name in ("clear", "classify")
+        )
+
+    return rc.cache.get(("visibility-classify", mask_words), build)
+
+
+def _resolve_pipeline(rc, *, normals: bool):
+    def build():
+        code = load_wgsl(
+            _PKG,
+            "resolve.wgsl",
+            {
+                "WRITE_NORMALS": normals,
+                "ALPHA_MASK": False,
+                "GEOMETRY_GROUP": 2,
+            },
+        )
+        mod = rc.cache.module(code, "visibility-resolve")
+        dev = rc.ctx.device
+        groups = [
+            rc.layouts.frame_lit,
+            rc.layouts.material,
+            _resolve_layout(rc),
+            grid_layout(rc),
+        ]
+        targets = [{"format": HDR_FORMAT}]
+        if normals:
+            targets.append({"format": NORMAL_FORMAT})
+        return dev.create_render_pipeline(
+            label="visibility-resolve",
+            layout=dev.create_pipeline_layout(
+                label="visibility-resolve", bind_group_layouts=groups
+            ),
+            vertex={"module": mod, "entry_point": "vs_tile", "buffers": []},
+            primitive={"topology": "triangle-list", "cull_mode": "none"},
+            depth_stencil={
+                "format": DEPTH_FORMAT,
+                "depth_write_enabled": False,
+                # Tiles lie on the far plane (0): covered pixels pass, sky fails.
+                "depth_compare": "less",
+            },
+            fragment={"module": mod, "entry_point": "fs_resolve", "targets": targets},
+        )
+
+    return rc.cache.get(("visibility-resolve", normals), build)
+
+
+def _sky_pipeline_with_normals(rc):
+    """The common sky, in a pass that also holds the normals target."""
+
+    def build():
+        mod = rc.cache.module(load_wgsl("ember.shaders", "common/sky.wgsl"), "sky")
+        return rc.ctx.device.create_render_pipeline(
+            label="sky",
+            layout=rc.layouts.sky,
+            vertex={"module": mod, "entry_point": "vs_sky", "buffers": []},
+            primitive={"topology": "triangle-list"},
+            depth_stencil={
+                "format": DEPTH_FORMAT,
+                "depth_write_enabled": False,
+                "depth_compare": "equal",
+            },
+            fragment={
+                "module": mod,
+                "entry_point": "fs_sky",
+                "targets": [
+                    {"format": HDR_FORMAT},
+                    {"format": NORMAL_FORMAT, "write_mask": 0},
+                ],
+            },
+        )
+
+    return rc.cache.get(("sky", HDR_FORMAT, "with-normals"), build)
+
+
+# -- passes ----------------------------------------------------------------------
+
+
+def add_visibility_pass(fg, rc, sg: SceneGpu, prep: FramePrep):
+    """Draw the opaque batches' IDs and depth; returns ``(ids, depth)``."""
+    data = _scene_data(rc, sg)
+    lay = data.layout
+    w, h = prep.width, prep.height
+    prim = _use_primitive_index(rc)
+
+    def setup(b):
+        read_draw_inputs(b, prep)
+        ids = b.write(
+            b.create_texture(
+                "visibility_ids", TextureDesc(width=w, height=h, format=lay.format)
+            )
+        )
+        depth = b.write(
+            b.create_texture(
+                "depth", TextureDesc(width=w, height=h, format=DEPTH_FORMAT)
+            )
+        )
+        return ids, depth
+
+    def execute(ctx, res):
+        ids, depth = res
+        rp = ctx.begin_render_pass(
+            color_attachments=[
+                {
+                    "view": ctx.view(ids),
+                    "load_op": "clear",
+                    "store_op": "store",
+                    "clear_value": (0, 0, 0, 0),
+                }
+            ],
+            depth_stencil_attachment={
+                "view": ctx.view(depth),
+                "depth_clear_value": 0.0,
+                "depth_load_op": "clear",
+                "depth_store_op": "store",
+            },
+        )
+        draw_opaque(
+            rp,
+            rc,
+            data.draw_scene,
+            prep,
+            segment=0,
+            bind0=rc.frame_bind_group(sg),
+            pipeline_for=lambda bt: visibility_pipeline(
+                rc,
+                alpha_mask=bt.alpha_mask,
+                double_sided=bt.double_sided,
+                wide=lay.wide,
+                primitive_index=prim,
+            ),
+            key=("visibility", lay.wide, prim),
+            color_formats=[lay.format],
+            depth_format=DEPTH_FORMAT,
+            bind3=data.geometry_group,
+        )
+        rp.end()
+
+    return fg.add_pass("visibility", setup, execute)
+
+
+def add_classify_pass(fg, rc, sg: SceneGpu, prep: FramePrep, ids):
+    """Per material, the tiles that show it and their indirect draw arguments;
+    returns ``(tile_lists, material_draws)`` buffer handles."""
+    data = _scene_data(rc, sg)
+    w, h = prep.width, prep.height
+    tiles_x, tiles_y = -(-w // TILE), -(-h // TILE)
+    n_mat = max(data.n_materials, 1)
+    list_bytes = 4 * n_mat * tiles_x * tiles_y
+    limit = int(rc.ctx.limits.get("max-storage-buffer-binding-size", 1 << 27))
+    if list_bytes > limit:
+        raise InputError(
+            f"visibility path: {data.n_materials} materials x {tiles_x * tiles_y} "
+            f"tiles of {TILE} px need {list_bytes:,} bytes of tile lists, beyond "
+            f"this device's storage-buffer limit of {limit:,}; render smaller or "
+            "use another View.path"
+        )
+    rc.queue_write("visibility-params", _frame_params(data, w, h))
+
+    def setup(b):
+        b.sample(ids)
+        read_draw_inputs(b, prep)
+        lists = b.write(
+            b.create_buffer("visibility_tile_lists", BufferDesc(size=list_bytes)),
+            "storage",
+        )
+        draws = b.create_buffer(
+            "visibility_material_draws", BufferDesc(size=16 * n_mat)
+        )
+        draws = b.write(draws, "storage")
+        return lists, draws
+
+    def execute(ctx, res):
+        lists, draws = res
+        lbuf, dbuf = ctx.buffer(lists), ctx.buffer(draws)
+        ids_view = ctx.view(ids)
+        group = rc.bind_group_cached(
+            ("visibility-classify", sg, lbuf, dbuf, ids_view),
+            lambda: rc.ctx.device.create_bind_group(
+                label="visibility-classify",
+                layout=_classify_layout(rc),
+                entries=[
+                    {"binding": 1, "resource": ids_view},
+                    {"binding": 4, "resource": {"buffer": data.item_info}},
+                    {"binding": 5, "resource": {"buffer": lbuf}},
+                    {"binding": 6, "resource": {"buffer": dbuf}},
+                    {"binding": 7, "resource": {"buffer": data.params}},
+                    {"binding": 8, "resource": {"buffer": sg.visible_buffer}},
+                ],
+            ),
+        )
+        clear, classify = _classify_pipelines(rc, data.mask_words)
+        cp = ctx.begin_compute_pass()
+        cp.set_bind_group(0, group)
+        cp.set_pipeline(clear)
+        cp.dispatch_workgroups(-(-4 * n_mat // 64))
+        cp.set_pipeline(classify)
+        cp.dispatch_workgroups(tiles_x, tiles_y)
+        cp.end()
+
+    return fg.add_pass("visibility_classify", setup, execute, kind="compute")
+
+
+def add_resolve_pass(
+    fg,
+    rc,
+    sg: SceneGpu,
+    prep: FramePrep,
+    ids,
+    depth,
+    tiles,
+    shadow,
+    *,
+    grid: LightGridHandles,
+    normals: bool,
+):
+    """Shade every covered pixel from its ID, material by material, then the
+    sky; returns ``(hdr, normals_or_None)``."""
+    data = _scene_data(rc, sg)
+    w, h = prep.width, prep.height
+    lists, draws = tiles
+
+    def setup(b):
+        hdr = b.write(
+            b.create_texture(
+                "hdr_color", TextureDesc(width=w, height=h, format=HDR_FORMAT)
+            )
+        )
+        nrm = None
+        if normals:
+            nrm = b.write(
+                b.create_texture(
+                    "normals", TextureDesc(width=w, height=h, format=NORMAL_FORMAT)
+                )
+            )
+        b.read(depth, "attachment")
+        b.sample(ids)
+        b.read(lists, "storage")
+        b.read(draws, "indirect")
+        read_draw_inputs(b, prep)
+        if shadow is not None:
+            b.sample(shadow)
+        for r in grid.reads:
+            b.read(r, "storage")
+        return hdr, nrm
+
+    def execute(ctx, res):
+        hdr, nrm = res
+        lit = rc.lit_bind_group(sg, ctx.view(shadow) if shadow is not None else None)
+        lbuf, dbuf = ctx.buffer(lists), ctx.buffer(draws)
+        ids_view = ctx.view(ids)
+        g2 = rc.bind_group_cached(
+            ("visibility-resolve", sg, lbuf, ids_view),
+            lambda: rc.ctx.device.create_bind_group(
+                label="visibility-resolve",
+                layout=_resolve_layout(rc),
+                entries=[
+                    {"binding": 0, "resource": {"buffer": sg.instance_buffer}},
+                    {"binding": 1, "resource": {"buffer": sg.visible_buffer}},
+                    {"binding": 2, "resource": {"buffer": sg.vertex_buffer}},
+                    {"binding": 3, "resource": {"buffer": sg.index_buffer}},
+                    {"binding": 4, "resource": {"buffer": data.item_info}},
+                    {"binding": 5, "resource": {"buffer": lbuf}},
+                    {"binding": 6, "resource": ids_view},
+                    {"binding": 7, "resource": {"buffer": data.params}},
+                ],
+            ),
+        )
+        g3 = grid_bind_group(rc, ctx, grid)
+        formats = [HDR_FORMAT] + ([NORMAL_FORMAT] if normals else [])
+
+        def build_bundle():
+            enc = rc.ctx.device.create_render_bundle_encoder(
+                label="bundle-visibility-resolve",
+                color_formats=formats,
+                depth_stencil_format=DEPTH_FORMAT,
+                depth_read_only=True,
+                stencil_read_only=True,
+            )
+            enc.set_pipeline(_resolve_pipeline(rc, normals=normals))
+            enc.set_bind_group(0, lit)
+            enc.set_bind_group(2, g2)
+            enc.set_bind_group(3, g3)
+            for m in data.materials:
+                enc.set_bind_group(1, data.material_groups[m])
+                enc.draw_indirect(dbuf, 16 * m)
+            return enc.finish()
+
+        bundle = rc.bind_group_cached(
+            (
+                "bundle",
+                "visibility-resolve",
+                sg,
+                dbuf,
+                lit,
+                g2,
+                g3,
+                normals,
+            ),
+            build_bundle,
+        )
+        colors = [
+            {
+                "view": ctx.view(hdr),
+                "load_op": "clear",
+                "store_op": "store",
+                "clear_value": (0, 0, 0, 1),
+            }
+        ]
+        if nrm is not None:
+            colors.append(
+                {
+                    "view": ctx.view(nrm),
+                    "load_op": "clear",
+                    "store_op": "store",
+                    "clear_value": (0, 0, 0, 0),
+                }
+            )
+        rp = ctx.begin_render_pass(
+            color_attachments=colors,
+            depth_stencil_attachment={"view": ctx.view(depth), "depth_read_only": True},
+        )
+        rp.execute_bundles([bundle])
+        rp.set_bind_group(0, lit)
+        rp.set_pipeline(_sky_pipeline_with_normals(rc) if normals else sky_pipeline(rc))
+        rp.draw(3)
+        rp.end()
+
+    return fg.add_pass("visibility_resolve", setup, execute)
+
+
+def add_path(fg, rc, sg: SceneGpu, prep: FramePrep, settings, *, normals: bool):
+    """Add the visibility-buffer path's passes; returns ``(hdr, depth, normals)``."""
+    shadow = add_shadow_pass(fg, rc, sg, prep, settings)
+    ids, depth = add_visibility_pass(fg, rc, sg, prep)
+    tiles = add_classify_pass(fg, rc, sg, prep, ids)
+    grid = add_cluster_culling(fg, rc, sg, prep, settings)
+    hdr, nrm = add_resolve_pass(
+        fg, rc, sg, prep, ids, depth, tiles, shadow, grid=grid, normals=normals
+    )
+    if nrm is not None and rc.normal_tap is not None:
+        rc.normal_tap(fg, nrm)
+    hdr = add_transparent_pass(
+        fg,
+        rc,
+        sg,
+        prep,
+        hdr,
+        depth,
+        shadow,
+        pipeline_for=lambda bt: forward_pipeline(
+            rc, alpha_mask=False, double_sided=bt.double_sided, blend=True
+        ),
+    )
+    return hdr, depth, nrm

@@ -247,3 +247,36 @@ def test_size_limits(gpu):
         Renderer(0, 0)
     with pytest.raises(InputError, match="exceeds"):
         Renderer(gpu.max_texture_2d + 1, 16)
+
+
+@pytest.mark.parametrize("path", ["forward", "deferred", "visibility", "clustered"])
+def test_mirrored_node_is_drawn_like_its_mirror_image(gpu, path):
+    # A quad mirrored in x by a negative scale must still be drawn (its winding
+    # flips) and look like the plain quad flipped left to right.
+    mat = Material(
+        name="m",
+        base_color_factor=(0.8, 0.2, 0.2, 1),
+        metallic_factor=0.0,
+        roughness_factor=0.5,
+    )
+    lamp = Node(
+        name="lamp",
+        translation=(0.4, 0.2, 0.6),
+        light=Light(kind="point", intensity=1.0),
+    )
+
+    def scene(sx):
+        s = Scene(name="m", sky_color=(0.1, 0.1, 0.1), ground_color=(0, 0, 0))
+        s.add(
+            Node(
+                name="q", scale=(sx, 1, 1), mesh=Mesh([Primitive(**QUAD, material=mat)])
+            )
+        )
+        s.add(Node(name="lamp", translation=(0.4 * sx, 0.2, 0.6), light=lamp.light))
+        return s
+
+    r = Renderer(32, 32, View(path=path, shadows=None, default_lights=False))
+    plain = r.render(scene(1.0), _facing_camera(3.0)).hdr[..., :3]
+    mirrored = r.render(scene(-1.0), _facing_camera(3.0)).hdr[..., :3]
+    assert np.isfinite(r.render(scene(-1.0), _facing_camera(3.0)).depth).mean() > 0.2
+    np.testing.assert_allclose(mirrored, plain[:, ::-1], atol=2e-3)

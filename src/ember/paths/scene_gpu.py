@@ -307,29 +307,44 @@ class SceneGpu:
             for prim in mesh.primitives:
                 items.append((prim, world))
 
-        # Geometry pool: each distinct primitive once.
-        prim_index: dict[int, int] = {}
-        prims = []
-        for prim, _ in items:
-            if prim.id not in prim_index:
-                prim_index[prim.id] = len(prims)
-                prims.append(prim)
+        # A world transform with a negative determinant mirrors the mesh and so
+        # reverses its triangles' winding (glTF 2.0, 3.7.4). Such instances get
+        # their own batch whose index range holds the triangles reversed, so every
+        # pipeline keeps one front-face rule.
+        item_mirrored = [bool(np.linalg.det(w[:3, :3]) < 0) for _, w in items]
+
+        # Geometry pool: each distinct primitive's vertices once; its indices once
+        # per winding in use.
+        batch_index: dict[tuple[int, bool], int] = {}
+        keys: list[tuple] = []
+        for (prim, _), mirrored in zip(items, item_mirrored, strict=True):
+            key = (prim.id, mirrored)
+            if key not in batch_index:
+                batch_index[key] = len(keys)
+                keys.append((prim, mirrored))
+        prims = list({p.id: p for p, _ in keys}.values())
         vcount = sum(len(p.positions) for p in prims)
-        icount = sum(len(p.indices) for p in prims)
+        icount = sum(len(p.indices) for p, _ in keys)
         verts = np.zeros((max(vcount, 1), 12), np.float32)
         idx = np.zeros(max(icount, 3), np.uint32)
         self.batches: list[Batch] = []
         materials: dict[int, int] = {}
         self.materials: list[Material] = []
-        vo = io = 0
+        base_vertex: dict[int, int] = {}
+        vo = 0
         for p in prims:
             n = len(p.positions)
             verts[vo : vo + n, 0:3] = p.positions
             verts[vo : vo + n, 3:6] = p.normals
             verts[vo : vo + n, 6:10] = p.tangents
             verts[vo : vo + n, 10:12] = p.uvs
+            base_vertex[p.id] = vo
+            vo += n
+        io = 0
+        for p, mirrored in keys:
             k = len(p.indices)
-            idx[io : io + k] = p.indices
+            tri = p.indices.reshape(-1, 3)
+            idx[io : io + k] = (tri[:, [0, 2, 1]] if mirrored else tri).reshape(-1)
             m = p.material
             if m.id not in materials:
                 materials[m.id] = len(self.materials)
@@ -338,14 +353,13 @@ class SceneGpu:
                 Batch(
                     k,
                     io,
-                    vo,
+                    base_vertex[p.id],
                     materials[m.id],
                     m.alpha_mode == "MASK",
                     m.double_sided,
                     m.alpha_mode == "BLEND",
                 )
             )
-            vo += n
             io += k
         self.static_args = np.array(
             [[b.index_count, 0, b.first_index, b.base_vertex, 0] for b in self.batches],
@@ -373,7 +387,13 @@ class SceneGpu:
 
         # Instances, sorted by batch so a batch's visible instances are contiguous.
         n_items = len(items)
-        batch_of = np.array([prim_index[p.id] for p, _ in items], np.int64)
+        batch_of = np.array(
+            [
+                batch_index[(p.id, m)]
+                for (p, _), m in zip(items, item_mirrored, strict=True)
+            ],
+            np.int64,
+        )
         order = np.argsort(batch_of, kind="stable")
         self.item_batch = batch_of[order]
         worlds = np.array([w for _, w in items], np.float64).reshape(-1, 4, 4)[order]
@@ -387,6 +407,9 @@ class SceneGpu:
             inst[:, 16:19] = nm[:, 0]
             inst[:, 20:23] = nm[:, 1]
             inst[:, 24:27] = nm[:, 2]
+            # Mirroring also flips the bitangent: w carries the sign for the
+            # tangent frame (mesh.wgsl multiplies the tangent's w by it).
+            inst[:, 19] = np.where(det < 0, -1.0, 1.0)
         self.instance_buffer = dev.create_buffer_with_data(
             label="scene-instances", data=inst, usage=wgpu.BufferUsage.STORAGE
         )

@@ -68,7 +68,8 @@ fn rebuild(frag_xy: vec2f, item: u32, info: vec4u, triangle: u32) -> Rebuilt {
         clip[k] = frame.view_proj * w;
         world[k] = w.xyz;
         nrm[k] = pv.normal * nm;
-        tan[k] = vec4f((inst.model * vec4f(pv.tangent.xyz, 0.0)).xyz, pv.tangent.w);
+        tan[k] = vec4f((inst.model * vec4f(pv.tangent.xyz, 0.0)).xyz,
+                       pv.tangent.w * inst.normal0.w);
         uv[k] = pv.uv;
     }
     // Edge functions of the triangle in 2D homogeneous coordinates (x, y, w):

@@ -6,7 +6,8 @@
 
 struct Instance {
     model: mat4x4f,
-    normal0: vec4f,  // rows of the inverse-transpose of the model's 3x3
+    normal0: vec4f,  // rows of the inverse-transpose of the model's 3x3;
+                     // normal0.w: -1 when the model mirrors (det < 0), else 1
     normal1: vec4f,
     normal2: vec4f,
 };
@@ -60,7 +61,9 @@ fn transform_vertex(v: VertexIn, instance_index: u32, view_proj: mat4x4f) -> Ver
     out.world_pos = world.xyz;
     // nm holds rows; v * nm multiplies by the transpose, i.e. the normal matrix.
     out.normal = v.normal * nm;
-    out.tangent = vec4f((inst.model * vec4f(v.tangent.xyz, 0.0)).xyz, v.tangent.w);
+    // normal0.w is -1 for mirroring transforms, whose bitangent flips.
+    out.tangent = vec4f((inst.model * vec4f(v.tangent.xyz, 0.0)).xyz,
+                        v.tangent.w * inst.normal0.w);
     out.uv = v.uv;
     return out;
 }

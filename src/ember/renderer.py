@@ -376,6 +376,7 @@ class Renderer:
         if sg is None or sg.scene is not scene or sg.version != scene.version:
             if sg is not None:
                 self._bind_groups.clear()
+            self.textures.begin_scene()
             sg = SceneGpu(
                 self.ctx,
                 scene,
@@ -383,6 +384,7 @@ class Renderer:
                 self.layouts,
                 default_lights=self.view.default_lights,
             )
+            self.textures.end_scene()
             self._scene_gpu = sg
         return sg
 

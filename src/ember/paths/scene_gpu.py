@@ -138,9 +138,25 @@ class GpuTextures:
             )
         return tex.create_view()
 
+    def begin_scene(self) -> None:
+        """Start tracking which textures the next scene upload uses."""
+        self._used: set = set()
+
+    def end_scene(self) -> None:
+        """Release the textures the last uploaded scene no longer uses, so a
+        renderer that moves from scene to scene does not keep them all."""
+        used = getattr(self, "_used", None)
+        if used is None:
+            return
+        for key in [k for k in self._textures if k not in used]:
+            del self._textures[key]
+        self._used = None
+
     def view(self, texture: Texture):
         """The GPU view of ``texture`` (uploaded with mips on first use)."""
         key = (texture.id, texture.srgb)
+        if getattr(self, "_used", None) is not None:
+            self._used.add(key)
         v = self._textures.get(key)
         if v is None:
             mips = texture.sampler.mipmap_filter is not None

@@ -34,11 +34,15 @@ def load(path, *, strict: bool = False, allow_external: bool = False):
     return load_gltf(path, strict=strict, allow_external=allow_external)
 
 
-def demo_scene(*, point_lights: int = 0, seed: int = 0):
+def demo_scene(
+    *, point_lights: int = 0, seed: int = 0, point_light_range: float | None = None
+):
     """The built-in demo scene (see :func:`ember.scene.demo.demo_scene`)."""
     from .scene.demo import demo_scene as _demo
 
-    return _demo(point_lights=point_lights, seed=seed)
+    return _demo(
+        point_lights=point_lights, seed=seed, point_light_range=point_light_range
+    )
 
 
 def __getattr__(name: str):

@@ -144,7 +144,12 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 
 def run_cli(what: str, argv: list[str]) -> int:
-    """``ember bench frame [--scene demo|many|PATH] [--size WxH] ...``."""
+    """``ember bench frame [--scene demo|many|PATH] [--size WxH] ...``; ``ember
+    bench lights ...`` runs :func:`ember.bench_lights.run_cli`."""
+    if what == "lights":
+        from .bench_lights import run_cli as run_lights
+
+        return run_lights(argv)
     if what != "frame":
         raise InputError(f"bench: unknown benchmark {what!r}")
     p = argparse.ArgumentParser(prog="ember bench frame")
@@ -167,6 +172,8 @@ def run_cli(what: str, argv: list[str]) -> int:
     try:
         args = p.parse_args(argv)
     except SystemExit as exc:
+        if exc.code == 0:  # --help
+            return 0
         raise InputError("bench frame: bad arguments (see --help)") from exc
     if args.frames < 1 or args.warmup < 0:
         raise InputError("bench frame: --frames must be >= 1 and --warmup >= 0")

@@ -94,24 +94,30 @@ class Clusters:
     Attributes
     ----------
     tiles_x, tiles_y
-        Screen tiles across and down, 1-256. Default 16 x 9.
+        Screen tiles across and down, 1-256. Default 32 x 18 (40 px tiles at
+        1280x720).
     slices
-        Exponential depth slices, 1-256. Default 24.
+        Exponential depth slices, 1-256. Default 32.
     near, far
         View depth in metres covered by the slices, 0 < near < far. Fragments
         nearer than ``near`` use the first slice, beyond ``far`` the last.
         Defaults 0.1 and 500.
     capacity
         Most lights one cluster's list holds, 1-4096. Lights beyond it are
-        counted in the frame stats and logged. Default 128.
+        counted in the frame stats and logged. Default 256.
+
+    The defaults keep clusters small enough (about 0.6 x 0.6 x 3 m at 20 m)
+    that a cluster's list stays close to the lights that really reach its
+    pixels when thousands of small lights fill a courtyard; the grid's lists
+    take ``tiles_x * tiles_y * slices * capacity * 4`` bytes (19 MB here).
     """
 
-    tiles_x: int = 16
-    tiles_y: int = 9
-    slices: int = 24
+    tiles_x: int = 32
+    tiles_y: int = 18
+    slices: int = 32
     near: float = 0.1
     far: float = 500.0
-    capacity: int = 128
+    capacity: int = 256
 
     def __post_init__(self) -> None:
         _check_range("Clusters", "tiles_x", self.tiles_x, 1, 256, integer=True)

@@ -57,7 +57,7 @@ def _render_pair(scene, width, height, camera=None, **view):
 
 
 def test_grid_spec_tiles_cover_the_frame():
-    spec = cluster_grid_spec(Clusters(), 1280, 720)
+    spec = cluster_grid_spec(Clusters(tiles_x=16, tiles_y=9, slices=24), 1280, 720)
     assert (spec.tile_w, spec.tile_h) == (80.0, 80.0)
     assert (spec.z_near, spec.z_far, spec.cells) == (0.1, 500.0, 16 * 9 * 24)
     # Sizes that do not divide round the tiles up, so the tiles cover the frame

@@ -238,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_demo_scene)
 
     b = sub.add_parser("bench", help="benchmarks (see benchmarks/)")
-    b.add_argument("what", choices=("frame",), help="which benchmark")
+    b.add_argument("what", choices=("frame", "lights"), help="which benchmark")
     b.add_argument("rest", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
     return p

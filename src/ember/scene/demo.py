@@ -184,7 +184,7 @@ def _hsv_to_rgb(h: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
     )
 
 
-def _point_lights(count: int, seed: int) -> Node:
+def _point_lights(count: int, seed: int, reach: float | None = None) -> Node:
     """``count`` small coloured point lights scattered through the courtyard.
 
     All random numbers come from one ``(count, 8)`` draw so that light ``i`` is
@@ -206,11 +206,11 @@ def _point_lights(count: int, seed: int) -> Node:
     y = 0.25 + 1.25 * u[:, 3]
     rgb = _hsv_to_rgb(u[:, 4], 0.75 + 0.25 * u[:, 5], np.ones(count))
     intensity = 2.0 + 4.0 * u[:, 6]
-    reach = 1.5 + 2.5 * u[:, 7]
+    reaches = (1.5 + 2.5 * u[:, 7]) if reach is None else np.full(count, float(reach))
     pos = np.stack([x, y, z], -1).tolist()
     cols = rgb.tolist()
     ints = intensity.tolist()
-    reaches = reach.tolist()
+    reaches = reaches.tolist()
     group.children = [
         Node(
             name=f"point_light_{i}",
@@ -229,7 +229,9 @@ def _point_lights(count: int, seed: int) -> Node:
     return group
 
 
-def demo_scene(*, point_lights: int = 0, seed: int = 0) -> Scene:
+def demo_scene(
+    *, point_lights: int = 0, seed: int = 0, point_light_range: float | None = None
+) -> Scene:
     """The arcade courtyard: one scene that exercises every renderer feature.
 
     Coordinates are glTF's (+Y up, metres); the main camera stands at
@@ -289,6 +291,9 @@ def demo_scene(*, point_lights: int = 0, seed: int = 0) -> Scene:
     seed
         Seed for the random parts (the point lights and small variations in
         the distant columns).
+    point_light_range
+        One range in metres for every point light (> 0), as the many-light
+        benchmark uses; None (the default) gives each a range of 1.5-4 m.
 
     Returns
     -------
@@ -297,6 +302,8 @@ def demo_scene(*, point_lights: int = 0, seed: int = 0) -> Scene:
     """
     if point_lights < 0:
         raise ValueError(f"point_lights must be >= 0, got {point_lights}")
+    if point_light_range is not None and not point_light_range > 0:
+        raise ValueError(f"point_light_range must be > 0, got {point_light_range}")
     rng = np.random.default_rng([seed, 0])
 
     # Materials.
@@ -645,7 +652,7 @@ def demo_scene(*, point_lights: int = 0, seed: int = 0) -> Scene:
         railing,
         panels,
         _sun_node(_sun_direction(40.0, -45.0)),
-        _point_lights(point_lights, seed),
+        _point_lights(point_lights, seed, point_light_range),
         _camera_node("main", MAIN_CAMERA_EYE, MAIN_CAMERA_TARGET, 0.9),
         _camera_node("overview", (24.0, 30.0, 32.0), (0.0, 0.0, -6.0), 0.9),
         _camera_node("spheres", (-4.0, 2.4, 8.0), (-4.0, 0.7, 1.8), 0.7),

@@ -1052,16 +1052,25 @@ def test_punctual_lights(tmp_path):
     assert lights[4] is sun
 
 
-def test_invalid_light_skipped(tmp_path, caplog):
+@pytest.mark.parametrize(
+    ("light", "field"),
+    [
+        ({"type": "point", "intensity": -4}, "intensity"),
+        ({"type": "point", "range": -1.0}, "range"),
+        (
+            {"type": "spot", "spot": {"innerConeAngle": 1.0, "outerConeAngle": 0.5}},
+            "cone",
+        ),
+        ({"type": "laser"}, "kind"),
+    ],
+)
+def test_invalid_light_is_an_error_naming_it(tmp_path, light, field):
     doc, blob = _base()
-    doc["extensions"] = {
-        "KHR_lights_punctual": {"lights": [{"type": "point", "intensity": -4}]}
-    }
+    light = {**light, "name": "lamp"}
+    doc["extensions"] = {"KHR_lights_punctual": {"lights": [light]}}
     doc["nodes"][0]["extensions"] = {"KHR_lights_punctual": {"light": 0}}
-    with caplog.at_level(logging.WARNING, logger="ember"):
-        scene = load_gltf(_write_gltf(tmp_path, doc, blob))
-    assert scene.lights() == []
-    assert any("light 0" in m and "skipped" in m for m in _messages(caplog))
+    with pytest.raises(InputError, match=rf"light 0 \('lamp'\).*{field}"):
+        load_gltf(_write_gltf(tmp_path, doc, blob))
 
 
 def test_skins_and_animations_logged_once(tmp_path, caplog):

@@ -1173,14 +1173,12 @@ class _Loader:
             if len(result.color) != 3:
                 raise ValueError(f"color needs 3 numbers, got {result.color}")
         except (TypeError, ValueError, AttributeError) as e:
-            log.warning(
-                "%s: light %d ('%s') is invalid (%s), skipped",
-                self.label,
-                index,
-                name,
-                e,
-            )
-            result = None
+            # A negative intensity or range has no meaning to fall back from:
+            # refuse the file and say which light, rather than drop it.
+            raise InputError(
+                f"{self.label}: KHR_lights_punctual light {index} ('{name}') is "
+                f"invalid: {e}"
+            ) from None
         self._lights[index] = result
         return result
 

@@ -437,7 +437,8 @@ class _Loader:
         if external and not self.allow_external:
             raise InputError(
                 f"{self.label}: {what} URI '{uri}' is not inside the asset's folder; "
-                "refusing to read it (pass allow_external=True to allow)"
+                "refusing to read it (--allow-external or allow_external=True "
+                "allows it)"
             )
         try:
             return target.read_bytes()

@@ -505,7 +505,9 @@ class SceneGpu:
             from ..scene.model import trs_matrix
 
             log.info("scene %r has no lights: adding a default sun", scene.name)
-            q = _quat_toward(np.array([-0.45, -0.75, -0.5]))
+            from ..scene.shapes import look_at_rotation
+
+            q = look_at_rotation((0.0, 0.0, 0.0), (-0.45, -0.75, -0.5))
             self.sun = (
                 Light(
                     kind="directional",
@@ -575,23 +577,3 @@ class SceneGpu:
         d = centers @ planes[:, :3].T + planes[:, 3]
         r = extents @ np.abs(planes[:, :3]).T
         return ((d + r) >= 0.0).all(axis=1)
-
-
-def _quat_toward(direction: np.ndarray) -> tuple[float, float, float, float]:
-    """Quaternion turning -Z to ``direction``."""
-    d = direction / np.linalg.norm(direction)
-    src = np.array([0.0, 0.0, -1.0])
-    axis = np.cross(src, d)
-    s = np.linalg.norm(axis)
-    c = float(np.dot(src, d))
-    if s < 1e-9:
-        return (0.0, 0.0, 0.0, 1.0) if c > 0 else (0.0, 1.0, 0.0, 0.0)
-    axis /= s
-    ang = np.arctan2(s, c)
-    h = np.sin(ang / 2)
-    return (
-        float(axis[0] * h),
-        float(axis[1] * h),
-        float(axis[2] * h),
-        float(np.cos(ang / 2)),
-    )

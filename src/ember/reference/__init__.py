@@ -1,0 +1,1 @@
+"""CPU ground truths and metrics that the GPU effects are tested against."""

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import wgpu
 
-from .effects.display import DISPLAY_FORMAT, add_display_transform
+from .effects.tonemap import Tonemap, add_tonemap
 from .errors import InputError
 from .gpu.context import GpuContext, get_context
 from .gpu.resources import GpuTimer, PipelineCache, TextureReadback, make_pool
@@ -450,12 +450,11 @@ class Renderer:
         )
         if "depth" in aovs:
             self._tap(fg, depth, "depth", DEPTH_FORMAT)
-        display = add_display_transform(
-            fg, self, hdr, self.width, self.height, self.view.exposure
-        )
+        tonemap = Tonemap(operator=self.view.tonemap, exposure_ev=self.view.exposure)
+        display = add_tonemap(fg, self, hdr, tonemap, name="display_transform")
         if "hdr" in aovs:
             self._tap(fg, hdr, "hdr", HDR_FORMAT)
-        self._tap(fg, display, "display", DISPLAY_FORMAT)
+        self._tap(fg, display, "display", tonemap.target_format)
         fg.mark_output(display)
         info = {"prep": prep, "camera": spec, "scene_gpu": sg, "gpu_cull": gpu_cull}
         return fg, info

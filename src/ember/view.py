@@ -165,6 +165,10 @@ class View:
     clusters
         Cluster light culling (clustered and visibility paths). Default
         :class:`Clusters`.
+    tonemap
+        The display transform's tone-mapping operator, one of
+        ``ember.effects.tonemap.OPERATORS`` (``aces`` is the ACES 1.x reference
+        RRT+ODT). Default ``"aces_hill"`` (Hill's fit of it).
     """
 
     path: str = "forward"
@@ -176,6 +180,7 @@ class View:
     gpu_timing: bool = True
     tiles: Tiles = field(default_factory=Tiles)
     clusters: Clusters = field(default_factory=Clusters)
+    tonemap: str = "aces_hill"
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -198,6 +203,13 @@ class View:
         object.__setattr__(self, "aovs", aovs)
         if self.shadows is not None and not isinstance(self.shadows, Shadows):
             raise InputError("View.shadows must be a Shadows or None")
+        from .reference.tonemap import OPERATORS
+
+        if self.tonemap not in OPERATORS:
+            raise InputError(
+                f"View.tonemap: unknown operator {self.tonemap!r} "
+                f"(choose from {', '.join(OPERATORS)})"
+            )
         if not isinstance(self.tiles, Tiles):
             raise InputError("View.tiles must be a Tiles")
         if not isinstance(self.clusters, Clusters):

@@ -247,7 +247,7 @@ def _pipeline(rc, settings: Tonemap):
     return rc.cache.get(key, build)
 
 
-def add_tonemap(fg, rc, hdr, settings: Tonemap):
+def add_tonemap(fg, rc, hdr, settings: Tonemap, *, name: str | None = None):
     """Add the tone-mapping pass: scene-linear ``hdr`` -> display-encoded image.
 
     Parameters
@@ -260,6 +260,9 @@ def add_tonemap(fg, rc, hdr, settings: Tonemap):
         Texture handle of scene-linear Rec.709 colour (any float format).
     settings
         A :class:`Tonemap`.
+    name
+        The pass's name (default ``tonemap_<operator>``); the renderer calls
+        its display pass ``display_transform``.
 
     Returns
     -------
@@ -273,9 +276,10 @@ def add_tonemap(fg, rc, hdr, settings: Tonemap):
         )
     width, height = rc.width, rc.height
     fmt = settings.target_format
-    # One uniform block per renderer: uniforms are written while recording, so
-    # two tone-map passes in one frame share the last settings written.
-    name = "tonemap-params"
+    pass_name = name or f"tonemap_{settings.operator}"
+    # One uniform block per pass name: two tone-map passes in one frame need
+    # different names to keep their own settings.
+    name = f"{pass_name}-params"
 
     def setup(b):
         b.sample(hdr)
@@ -313,4 +317,4 @@ def add_tonemap(fg, rc, hdr, settings: Tonemap):
         rp.draw(3)
         rp.end()
 
-    return fg.add_pass(f"tonemap_{settings.operator}", setup, execute)
+    return fg.add_pass(pass_name, setup, execute)

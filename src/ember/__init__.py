@@ -24,6 +24,7 @@ __all__ = [
     "View",
     "demo_scene",
     "load",
+    "post",
 ]
 
 
@@ -43,6 +44,13 @@ def demo_scene(
     return _demo(
         point_lights=point_lights, seed=seed, point_light_range=point_light_range
     )
+
+
+def post(image, **kwargs):
+    """Post-process an HDR numpy image (see :func:`ember.post.post`)."""
+    from .post import post as _post
+
+    return _post(image, **kwargs)
 
 
 def __getattr__(name: str):

@@ -12,6 +12,8 @@ import logging
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import EmberError, InputError
 
 __all__ = ["main"]
@@ -237,11 +239,158 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--force", action="store_true", help="overwrite an existing file")
     d.set_defaults(func=cmd_demo_scene)
 
+    po = sub.add_parser("post", help="post-process an HDR image (EXR, .hdr, PNG)")
+    po.add_argument("input", help="input image: .exr, .hdr or .png")
+    po.add_argument("-o", "--output", required=True, help="output .png or .exr")
+    po.add_argument(
+        "--exposure",
+        type=float,
+        default=0.0,
+        help="exposure compensation in EV (default 0: unchanged)",
+    )
+    po.add_argument(
+        "--auto-exposure",
+        action="store_true",
+        help="expose from the image's luminance histogram first",
+    )
+    po.add_argument(
+        "--bloom",
+        default="none",
+        help="bloom preset: none (default), natural, old_school, soft_gaussian, airy",
+    )
+    po.add_argument("--tonemap", default="aces", help="tone-mapping operator")
+    po.add_argument("--lut", help="a .cube, .3dl or strip .png LUT")
+    po.add_argument(
+        "--lut-space",
+        choices=("acescct", "display"),
+        default="acescct",
+        help="grade in ACEScct before tone mapping (default) or on the display image",
+    )
+    po.add_argument(
+        "--output-space", choices=("srgb", "pq1000", "linear"), default="srgb"
+    )
+    po.add_argument("--input-space", choices=("linear", "srgb"), default="linear")
+    po.add_argument(
+        "--bits",
+        type=int,
+        choices=(8, 16),
+        help="PNG bits per channel (default 8; 16 for pq1000)",
+    )
+    po.add_argument("--force", action="store_true", help="overwrite the output")
+    po.set_defaults(func=cmd_post)
+
+    lu = sub.add_parser("lut", help="make and read grading LUTs")
+    lsub = lu.add_subparsers(dest="lut_command", required=True, parser_class=_Parser)
+    ln = lsub.add_parser("neutral", help="write a neutral strip PNG to grade")
+    ln.add_argument("-o", "--output", required=True)
+    ln.add_argument(
+        "--layout",
+        choices=("unreal", "1024"),
+        default="unreal",
+        help="256x16 (unreal, default) or 1024x32",
+    )
+    ln.add_argument("--force", action="store_true")
+    li = lsub.add_parser("import", help="read a graded strip PNG into a .cube")
+    li.add_argument("strip")
+    li.add_argument("-o", "--output", required=True)
+    li.add_argument("--force", action="store_true")
+    lm = lsub.add_parser("match", help="a .cube look from a reference photo")
+    lm.add_argument("reference")
+    lm.add_argument("-o", "--output", required=True)
+    lm.add_argument("--size", type=int, default=33, help="LUT size (default 33)")
+    lm.add_argument("--force", action="store_true")
+    lu.set_defaults(func=cmd_lut)
+
     b = sub.add_parser("bench", help="benchmarks (see benchmarks/)")
     b.add_argument("what", choices=("frame", "lights"), help="which benchmark")
     b.add_argument("rest", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
     return p
+
+
+def cmd_post(args) -> int:
+    from ..post import post_file
+
+    bloom = None
+    if args.bloom != "none":
+        from ..effects.bloom import Bloom
+
+        preset = getattr(Bloom, args.bloom.upper(), None)
+        if not isinstance(preset, Bloom):
+            raise InputError(
+                f"--bloom {args.bloom!r}: use none, natural, old_school, "
+                "soft_gaussian or airy"
+            )
+        bloom = preset
+    auto = None
+    if args.auto_exposure:
+        from ..effects.exposure import AutoExposure
+
+        auto = AutoExposure()
+    grading = None
+    if args.lut:
+        from ..effects.grading import Grading
+
+        grading = Grading(space=args.lut_space)
+    from ..reference.tonemap import OPERATORS
+
+    if args.tonemap not in OPERATORS:
+        raise InputError(
+            f"--tonemap {args.tonemap!r}: use one of {', '.join(OPERATORS)}"
+        )
+    stats = post_file(
+        args.input,
+        args.output,
+        overwrite=args.force,
+        bits=args.bits,
+        output_space=args.output_space,
+        exposure=args.exposure,
+        auto_exposure=auto,
+        bloom=bloom,
+        tonemap=args.tonemap,
+        lut=args.lut,
+        grading=grading,
+        input_space=args.input_space,
+    )
+    extra = ""
+    if "exposure_ev100" in stats:
+        extra += f", auto exposure EV100 {stats['exposure_ev100']:.2f}"
+    if stats.get("nonfinite_pixels"):
+        extra += f", {stats['nonfinite_pixels']} NaN/Inf pixels zeroed"
+    print(f"{args.output}: {args.tonemap}, {args.output_space}{extra}")
+    return 0
+
+
+def cmd_lut(args) -> int:
+    from ..effects import grading as g
+    from ..io import check_writable
+
+    if args.lut_command == "neutral":
+        g.write_neutral_strip(args.output, args.layout, overwrite=args.force)
+        print(
+            f"{args.output}: neutral {args.layout} strip; grade it, then "
+            f"`ember lut import {args.output} -o look.cube`"
+        )
+        return 0
+    check_writable(args.output, overwrite=args.force, what="LUT")
+    if Path(args.output).suffix.lower() != ".cube":
+        raise InputError(f"{args.output}: the LUT is written as .cube")
+    if args.lut_command == "import":
+        lut = g.lut_from_strip(args.strip)
+    else:
+        from PIL import Image, UnidentifiedImageError
+
+        try:
+            with Image.open(args.reference) as im:
+                ref = np.asarray(im.convert("RGB"))
+        except FileNotFoundError:
+            raise InputError(f"{args.reference}: no such file") from None
+        except (UnidentifiedImageError, OSError) as exc:
+            raise InputError(f"{args.reference}: cannot read image ({exc})") from None
+        lut = g.lut_match(ref, size=args.size)
+    lut.save_cube(args.output, overwrite=args.force)
+    print(f"{args.output}: {lut.size}^3 LUT")
+    return 0
 
 
 def cmd_bench(args) -> int:

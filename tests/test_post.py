@@ -10,7 +10,7 @@ from ember.effects.bloom import Bloom
 from ember.effects.grading import read_lut
 from ember.effects.tonemap import Tonemap
 from ember.imageio import read_png16, write_exr
-from ember.post import post
+from ember.postprocess import post
 
 
 def _hdr(seed=0, shape=(24, 40)):

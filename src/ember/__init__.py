@@ -47,8 +47,8 @@ def demo_scene(
 
 
 def post(image, **kwargs):
-    """Post-process an HDR numpy image (see :func:`ember.post.post`)."""
-    from .post import post as _post
+    """Post-process an HDR numpy image (see :func:`ember.postprocess.post`)."""
+    from .postprocess import post as _post
 
     return _post(image, **kwargs)
 

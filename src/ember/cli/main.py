@@ -309,7 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_post(args) -> int:
-    from ..post import post_file
+    from ..postprocess import post_file
 
     bloom = None
     if args.bloom != "none":

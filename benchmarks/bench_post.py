@@ -1,4 +1,5 @@
-"""Post-processing benchmark: GPU cost of bloom in units of a full-screen copy.
+"""Post-processing benchmark: GPU cost of bloom, auto exposure, tone mapping
+and grading in units of a full-screen copy.
 
     python benchmarks/bench_post.py            # 1920x1080, synthetic + demo frame
     python benchmarks/bench_post.py --quick    # 320x180 smoke run
@@ -26,6 +27,9 @@ from tqdm import tqdm
 
 import ember
 from ember.effects.bloom import Bloom, add_bloom
+from ember.effects.exposure import AutoExposure, ExposureState, add_auto_exposure
+from ember.effects.grading import Grading, Lut3D, add_grading
+from ember.effects.tonemap import Tonemap, add_tonemap
 from ember.effects.image import run_on_image
 from ember.gpu.shaders import compose
 from ember.graph import TextureDesc
@@ -127,14 +131,42 @@ def time_effect(image, build, rc, runs: int) -> tuple[float, float]:
     return float(np.median(totals)), float(np.median(walls))
 
 
+def _bloom(settings):
+    return lambda fg, rc, src: add_bloom(fg, rc, src, settings)
+
+
+def _tonemap(operator):
+    return lambda fg, rc, src: add_tonemap(
+        fg, rc, src, Tonemap(operator=operator, format="rgba16float")
+    )
+
+
+def _auto_exposure(fg, rc, src):
+    state = _STATES.setdefault(id(rc), ExposureState(rc))
+    add_auto_exposure(fg, rc, src, AutoExposure(), state)
+    return src
+
+
+def _grading(fg, rc, src):
+    return add_grading(fg, rc, src, _IDENTITY, Grading(), output_format="rgba16float")
+
+
+_STATES: dict = {}
+_IDENTITY = Lut3D.identity(33)
+
 EFFECTS = {
-    "bloom_pyramid": Bloom(),
-    "bloom_pyramid_natural": Bloom.NATURAL,
-    "bloom_gaussian_sigma6_half": Bloom.SOFT_GAUSSIAN,
-    "bloom_fft_airy63_half": Bloom.AIRY,
-    "bloom_fft_airy63_quarter": Bloom(
-        method="fft", intensity=0.5, knee=0.2, resolution_scale=4
+    "bloom_pyramid": _bloom(Bloom()),
+    "bloom_pyramid_natural": _bloom(Bloom.NATURAL),
+    "bloom_gaussian_sigma6_half": _bloom(Bloom.SOFT_GAUSSIAN),
+    "bloom_fft_airy63_half": _bloom(Bloom.AIRY),
+    "bloom_fft_airy63_quarter": _bloom(
+        Bloom(method="fft", intensity=0.5, knee=0.2, resolution_scale=4)
     ),
+    "auto_exposure_histogram": _auto_exposure,
+    "display_transform_aces_hill": _tonemap("aces_hill"),
+    "display_transform_aces": _tonemap("aces"),
+    "display_transform_agx": _tonemap("agx"),
+    "grading_lut33_acescct_tetrahedral": _grading,
 }
 
 
@@ -150,13 +182,8 @@ def bench_image(name: str, image: np.ndarray, runs: int, bar) -> dict:
     copy_wall -= base_wall
     result = {"copy_gpu_ms": copy_gpu, "copy_wall_ms": copy_wall}
     bar.update(1)
-    for key, settings in EFFECTS.items():
-        gpu, wall = time_effect(
-            image,
-            lambda fg, r, src, s=settings: add_bloom(fg, r, src, s),
-            rc,
-            runs,
-        )
+    for key, build in EFFECTS.items():
+        gpu, wall = time_effect(image, build, rc, runs)
         wall -= base_wall
         result[key] = {
             "gpu_ms": gpu,

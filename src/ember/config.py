@@ -23,6 +23,9 @@ import typing
 from pathlib import Path
 
 from .errors import InputError
+from .effects.bloom import Bloom
+from .effects.exposure import AutoExposure
+from .effects.grading import Grading
 from .view import Clusters, Shadows, Tiles, View
 
 if sys.version_info >= (3, 11):
@@ -33,7 +36,17 @@ else:  # pragma: no cover
 __all__ = ["load_view", "view_from_dict"]
 
 #: Nested settings tables: View field -> dataclass.
-_NESTED = {"shadows": Shadows, "tiles": Tiles, "clusters": Clusters}
+# Names View's annotations use without importing them at run time.
+_HINT_NAMES = {"Bloom": Bloom, "AutoExposure": AutoExposure, "Grading": Grading}
+
+_NESTED = {
+    "shadows": Shadows,
+    "tiles": Tiles,
+    "clusters": Clusters,
+    "auto_exposure": AutoExposure,
+    "bloom": Bloom,
+    "grading": Grading,
+}
 
 
 def _build(cls, data: dict, where: str, origin: str):
@@ -57,7 +70,7 @@ def _build(cls, data: dict, where: str, origin: str):
                 )
             kwargs[key] = _build(_NESTED[key], value, dotted, origin)
             continue
-        hint = typing.get_type_hints(cls).get(key)
+        hint = typing.get_type_hints(cls, localns=_HINT_NAMES).get(key)
         if (
             hint is not None
             and typing.get_origin(hint) is tuple

@@ -225,6 +225,11 @@ class Renderer:
         self._uniforms: dict[str, object] = {}
         self._uniform_data: dict[str, np.ndarray] = {}
         self._after_frame: list = []
+        self._exposure_state = None
+        self._lut_cache = None
+        #: Seconds per frame that automatic exposure adapts over (a fixed step,
+        #: so that sequences render the same bytes wherever they run).
+        self.frame_seconds = 1.0 / 60.0
         self._readbacks: dict[str, TextureReadback] = {}
         self.normal_tap = None
         self.frames = 0
@@ -370,6 +375,82 @@ class Renderer:
 
     # -- the frame -------------------------------------------------------------
 
+    def _add_post(self, fg: FrameGraph, hdr):
+        """The post chain in pipeline order: auto exposure (metered on the
+        path's HDR), bloom, ACEScct grading, the display transform, display
+        grading. Returns the display image handle and its format."""
+        v = self.view
+        state_h = None
+        if v.auto_exposure is not None:
+            from .effects.exposure import ExposureState, add_auto_exposure
+
+            if self._exposure_state is None:
+                self._exposure_state = ExposureState(self)
+            state_h = add_auto_exposure(
+                fg,
+                self,
+                hdr,
+                v.auto_exposure,
+                self._exposure_state,
+                dt=self.frame_seconds,
+            )
+        x = hdr
+        if v.bloom is not None:
+            from .effects.bloom import add_bloom
+
+            x = add_bloom(fg, self, x, v.bloom)
+        lut = self._grading_lut()
+        if lut is not None and v.grading.space == "acescct":
+            from .effects.grading import add_grading
+
+            x = add_grading(fg, self, x, lut, v.grading)
+        display_grade = lut is not None and v.grading.space == "display"
+        tonemap = Tonemap(
+            operator=v.tonemap,
+            exposure_ev=v.exposure,
+            format="rgba16float" if display_grade else None,
+        )
+        out = add_tonemap(
+            fg, self, x, tonemap, name="display_transform", exposure_state=state_h
+        )
+        if display_grade:
+            from .effects.grading import add_grading
+
+            out = add_grading(
+                fg,
+                self,
+                out,
+                lut,
+                v.grading,
+                output_format="rgba8unorm",
+                name="display_grading",
+            )
+            return out, "rgba8unorm"
+        return out, tonemap.target_format
+
+    def _grading_lut(self):
+        """The view's LUT, read once per path and modification time."""
+        if self.view.lut is None:
+            return None
+        from pathlib import Path
+
+        from .effects.grading import read_lut
+
+        p = Path(self.view.lut)
+        if not p.is_file():
+            raise InputError(f"View.lut: {p}: no such file")
+        key = (str(p.resolve()), p.stat().st_mtime_ns)
+        if self._lut_cache is None or self._lut_cache[0] != key:
+            self._lut_cache = (key, read_lut(p))
+        return self._lut_cache[1]
+
+    @property
+    def exposure_state(self) -> dict | None:
+        """The automatic exposure's adapted state (waits for the GPU), or None."""
+        if self._exposure_state is None:
+            return None
+        return self._exposure_state.read(self)
+
     def scene_gpu(self, scene: Scene) -> SceneGpu:
         """The uploaded scene, rebuilt when the scene changed."""
         sg = self._scene_gpu
@@ -450,11 +531,10 @@ class Renderer:
         )
         if "depth" in aovs:
             self._tap(fg, depth, "depth", DEPTH_FORMAT)
-        tonemap = Tonemap(operator=self.view.tonemap, exposure_ev=self.view.exposure)
-        display = add_tonemap(fg, self, hdr, tonemap, name="display_transform")
+        display, display_format = self._add_post(fg, hdr)
         if "hdr" in aovs:
             self._tap(fg, hdr, "hdr", HDR_FORMAT)
-        self._tap(fg, display, "display", tonemap.target_format)
+        self._tap(fg, display, "display", display_format)
         fg.mark_output(display)
         info = {"prep": prep, "camera": spec, "scene_gpu": sg, "gpu_cull": gpu_cull}
         return fg, info

@@ -10,7 +10,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from typing import TYPE_CHECKING
+
 from .errors import InputError
+
+if TYPE_CHECKING:  # the effects import wgpu; `import ember` should not need it
+    from .effects.bloom import Bloom
+    from .effects.exposure import AutoExposure
+    from .effects.grading import Grading
+
+
+def _default_grading():
+    from .effects.grading import Grading
+
+    return Grading()
+
 
 __all__ = ["AOVS", "PATHS", "Clusters", "Shadows", "Tiles", "View"]
 
@@ -169,6 +183,17 @@ class View:
         The display transform's tone-mapping operator, one of
         ``ember.effects.tonemap.OPERATORS`` (``aces`` is the ACES 1.x reference
         RRT+ODT). Default ``"aces_hill"`` (Hill's fit of it).
+    auto_exposure
+        :class:`~ember.effects.exposure.AutoExposure` to expose each frame from
+        its luminance histogram, adapting across frames (``exposure`` then
+        compensates it); None (default) for the fixed ``exposure``.
+    bloom
+        :class:`~ember.effects.bloom.Bloom`, or None (default) for none.
+    lut
+        Path of a grading LUT (``.cube``, ``.3dl`` or strip ``.png``), or None.
+    grading
+        How the LUT applies (:class:`~ember.effects.grading.Grading`): ACEScct
+        before tone mapping by default, or ``space="display"`` after it.
     """
 
     path: str = "forward"
@@ -181,6 +206,10 @@ class View:
     tiles: Tiles = field(default_factory=Tiles)
     clusters: Clusters = field(default_factory=Clusters)
     tonemap: str = "aces_hill"
+    auto_exposure: AutoExposure | None = None
+    bloom: Bloom | None = None
+    lut: str | None = None
+    grading: Grading = field(default_factory=_default_grading)
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -210,6 +239,18 @@ class View:
                 f"View.tonemap: unknown operator {self.tonemap!r} "
                 f"(choose from {', '.join(OPERATORS)})"
             )
+        from .effects.bloom import Bloom
+        from .effects.exposure import AutoExposure
+        from .effects.grading import Grading
+
+        for fname, cls in (("auto_exposure", AutoExposure), ("bloom", Bloom)):
+            v = getattr(self, fname)
+            if v is not None and not isinstance(v, cls):
+                raise InputError(f"View.{fname} must be a {cls.__name__} or None")
+        if not isinstance(self.grading, Grading):
+            raise InputError("View.grading must be a Grading")
+        if self.lut is not None and not isinstance(self.lut, str):
+            raise InputError(f"View.lut must be a path, got {self.lut!r}")
         if not isinstance(self.tiles, Tiles):
             raise InputError("View.tiles must be a Tiles")
         if not isinstance(self.clusters, Clusters):

@@ -288,9 +288,15 @@ def add_grading(
         raise InputError(f"add_grading: lut must be a Lut3D, got {type(lut).__name__}")
     if not isinstance(settings, Grading):
         raise InputError("add_grading: settings must be a Grading")
-    if output_format not in _OUTPUT_FORMATS:
+    if output_format == "rgba8unorm" and settings.space != "display":
         raise InputError(
-            f"add_grading: output_format {output_format!r}: use {_OUTPUT_FORMATS}"
+            "add_grading: an rgba8unorm output holds display-referred values only "
+            "(Grading.space='display')"
+        )
+    if output_format not in (*_OUTPUT_FORMATS, "rgba8unorm"):
+        raise InputError(
+            f"add_grading: output_format {output_format!r}: use {_OUTPUT_FORMATS} "
+            "(or rgba8unorm for a display grade)"
         )
     has_shaper = lut.shaper is not None
 

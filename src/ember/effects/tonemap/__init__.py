@@ -197,10 +197,13 @@ def _spline(s: ref.AcesSpline) -> str:
     )
 
 
-def shader_source(operator: str, output: str, look: str = "default") -> str:
+def shader_source(
+    operator: str, output: str, look: str = "default", auto_exposure: bool = False
+) -> str:
     """The composed WGSL of one pipeline variant."""
     slope, power, sat = ref.AGX_LOOKS[look]
     values = {
+        "AUTO_EXPOSURE": auto_exposure,
         "OPERATOR": OPERATORS.index(operator),
         "OUTPUT": OUTPUTS.index(output),
         "REC709_TO_AP0": _mat(ref.REC709_TO_AP0),
@@ -224,13 +227,21 @@ def shader_source(operator: str, output: str, look: str = "default") -> str:
     return load_wgsl("ember.effects.tonemap", "tonemap.wgsl", values)
 
 
-def _pipeline(rc, settings: Tonemap):
+def _pipeline(rc, settings: Tonemap, auto_exposure: bool = False):
     look = settings.look if settings.operator == "agx" else "default"
-    key = ("tonemap", settings.operator, look, settings.output, settings.target_format)
+    key = (
+        "tonemap",
+        settings.operator,
+        look,
+        settings.output,
+        settings.target_format,
+        auto_exposure,
+    )
 
     def build():
         mod = rc.cache.module(
-            shader_source(settings.operator, settings.output, look), "tonemap"
+            shader_source(settings.operator, settings.output, look, auto_exposure),
+            "tonemap",
         )
         return rc.ctx.device.create_render_pipeline(
             label=f"tonemap-{settings.operator}-{settings.output}",
@@ -247,7 +258,9 @@ def _pipeline(rc, settings: Tonemap):
     return rc.cache.get(key, build)
 
 
-def add_tonemap(fg, rc, hdr, settings: Tonemap, *, name: str | None = None):
+def add_tonemap(
+    fg, rc, hdr, settings: Tonemap, *, name: str | None = None, exposure_state=None
+):
     """Add the tone-mapping pass: scene-linear ``hdr`` -> display-encoded image.
 
     Parameters
@@ -263,6 +276,10 @@ def add_tonemap(fg, rc, hdr, settings: Tonemap, *, name: str | None = None):
     name
         The pass's name (default ``tonemap_<operator>``); the renderer calls
         its display pass ``display_transform``.
+    exposure_state
+        Buffer handle of an automatic exposure's state
+        (:func:`ember.effects.exposure.add_auto_exposure`): its scale then
+        multiplies ``settings.exposure_ev``'s.
 
     Returns
     -------
@@ -281,8 +298,12 @@ def add_tonemap(fg, rc, hdr, settings: Tonemap, *, name: str | None = None):
     # different names to keep their own settings.
     name = f"{pass_name}-params"
 
+    auto = exposure_state is not None
+
     def setup(b):
         b.sample(hdr)
+        if auto:
+            b.read(exposure_state, "storage")
         return b.write(
             b.create_texture(
                 "tonemapped", TextureDesc(width=width, height=height, format=fmt)
@@ -290,16 +311,19 @@ def add_tonemap(fg, rc, hdr, settings: Tonemap, *, name: str | None = None):
         )
 
     def execute(ctx, out):
-        pipe = _pipeline(rc, settings)
+        pipe = _pipeline(rc, settings, auto)
         rc.queue_write(name, settings.uniforms())
+        entries = [
+            {"binding": 0, "resource": ctx.view(hdr)},
+            {"binding": 1, "resource": {"buffer": rc.uniform(name, 48)}},
+        ]
+        state = ctx.buffer(exposure_state) if auto else None
+        if auto:
+            entries.append({"binding": 2, "resource": {"buffer": state}})
         bg = rc.bind_group_cached(
-            ("tonemap", pipe, ctx.texture(hdr)),
+            ("tonemap", pipe, ctx.texture(hdr), state),
             lambda: rc.ctx.device.create_bind_group(
-                layout=pipe.get_bind_group_layout(0),
-                entries=[
-                    {"binding": 0, "resource": ctx.view(hdr)},
-                    {"binding": 1, "resource": {"buffer": rc.uniform(name, 48)}},
-                ],
+                layout=pipe.get_bind_group_layout(0), entries=entries
             ),
         )
         rp = ctx.begin_render_pass(

@@ -30,6 +30,10 @@ struct TonemapUniforms {
 
 @group(0) @binding(0) var hdr: texture_2d<f32>;
 @group(0) @binding(1) var<uniform> params: TonemapUniforms;
+#if AUTO_EXPOSURE
+// The automatic exposure's state (ember.effects.exposure): [1] is the scale.
+@group(0) @binding(2) var<storage, read> exposure_state: array<f32, 4>;
+#endif
 
 // 0 linear, 1 reinhard, 2 reinhard_extended, 3 hable, 4 aces_narkowicz,
 // 5 aces_hill, 6 aces, 7 agx, 8 pbr_neutral.
@@ -321,7 +325,11 @@ fn fs_tonemap(in: FullscreenOut) -> @location(0) vec4f {
     // compilers assume floats are finite.
     let exp_bits = bitcast<vec3u>(texel.rgb) & vec3u(0x7f800000u);
     let safe = select(texel.rgb, vec3f(0.0), exp_bits == vec3u(0x7f800000u));
-    let c = max(safe, vec3f(0.0)) * params.p0.x;
+    var k = params.p0.x;
+#if AUTO_EXPOSURE
+    k *= exposure_state[1];
+#endif
+    let c = max(safe, vec3f(0.0)) * k;
     if (OUTPUT == 2) {
         return vec4f(c, texel.a);
     }

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .errors import InputError
 from .effects.bloom import Bloom
-from .effects.exposure import AutoExposure
+from .effects.exposure import AutoExposure, Exposure
 from .effects.grading import Grading
 from .view import Clusters, Shadows, Tiles, View
 
@@ -37,13 +37,19 @@ __all__ = ["load_view", "view_from_dict"]
 
 #: Nested settings tables: View field -> dataclass.
 # Names View's annotations use without importing them at run time.
-_HINT_NAMES = {"Bloom": Bloom, "AutoExposure": AutoExposure, "Grading": Grading}
+_HINT_NAMES = {
+    "Bloom": Bloom,
+    "AutoExposure": AutoExposure,
+    "Exposure": Exposure,
+    "Grading": Grading,
+}
 
 _NESTED = {
     "shadows": Shadows,
     "tiles": Tiles,
     "clusters": Clusters,
     "auto_exposure": AutoExposure,
+    "camera_exposure": Exposure,
     "bloom": Bloom,
     "grading": Grading,
 }

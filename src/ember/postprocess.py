@@ -30,6 +30,7 @@ def post(
     image: np.ndarray,
     *,
     exposure: float = 0.0,
+    ev100: float | None = None,
     auto_exposure=None,
     bloom=None,
     tonemap: str = "aces",
@@ -48,6 +49,10 @@ def post(
         ``(H, W, 3|4)`` float array (or uint8 for ``input_space="srgb"``).
     exposure
         Exposure compensation in EV (stops); 0 changes nothing. Default 0.
+    ev100
+        A manual exposure value at ISO 100: the image is scaled by
+        ``1 / (1.2 * 2**ev100)`` (for radiance in physical units); None
+        (default) leaves it unscaled.
     auto_exposure
         An :class:`~ember.effects.exposure.AutoExposure` to expose the image
         from its histogram first (the compensation then adds to it); None
@@ -118,6 +123,13 @@ def post(
     stats = stats if stats is not None else {}
 
     ev = float(exposure)
+    if ev100 is not None and auto_exposure is not None:
+        raise InputError("give ev100 or auto_exposure, not both")
+    if ev100 is not None:
+        from .effects.exposure import Exposure, exposure_scale
+
+        Exposure(ev100=ev100)  # validates the range, naming the field
+        ev += math.log2(exposure_scale(ev100))
     if auto_exposure is not None:
         from .effects.exposure import ExposureState, add_auto_exposure, exposure_scale
 

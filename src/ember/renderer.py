@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -405,9 +406,14 @@ class Renderer:
 
             x = add_grading(fg, self, x, lut, v.grading)
         display_grade = lut is not None and v.grading.space == "display"
+        ev = v.exposure
+        if v.camera_exposure is not None:
+            from .effects.exposure import exposure_scale
+
+            ev += math.log2(exposure_scale(v.camera_exposure.manual_ev100()))
         tonemap = Tonemap(
             operator=v.tonemap,
-            exposure_ev=v.exposure,
+            exposure_ev=ev,
             format="rgba16float" if display_grade else None,
         )
         out = add_tonemap(

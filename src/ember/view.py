@@ -16,7 +16,7 @@ from .errors import InputError
 
 if TYPE_CHECKING:  # the effects import wgpu; `import ember` should not need it
     from .effects.bloom import Bloom
-    from .effects.exposure import AutoExposure
+    from .effects.exposure import AutoExposure, Exposure
     from .effects.grading import Grading
 
 
@@ -183,6 +183,13 @@ class View:
         The display transform's tone-mapping operator, one of
         ``ember.effects.tonemap.OPERATORS`` (``aces`` is the ACES 1.x reference
         RRT+ODT). Default ``"aces_hill"`` (Hill's fit of it).
+    camera_exposure
+        A manual :class:`~ember.effects.exposure.Exposure` (EV100, or aperture,
+        shutter and ISO) for scenes lit in physical units: radiance is scaled
+        by ``1 / (1.2 * 2**EV100)``, and ``exposure`` compensates it. None
+        (default) leaves radiance unscaled. The HDR targets are rgba16float
+        and the scale is applied at tone mapping (there is no pre-exposure),
+        so radiance above 65504 (a sun disc in lux) saturates.
     auto_exposure
         :class:`~ember.effects.exposure.AutoExposure` to expose each frame from
         its luminance histogram, adapting across frames (``exposure`` then
@@ -206,6 +213,7 @@ class View:
     tiles: Tiles = field(default_factory=Tiles)
     clusters: Clusters = field(default_factory=Clusters)
     tonemap: str = "aces_hill"
+    camera_exposure: Exposure | None = None
     auto_exposure: AutoExposure | None = None
     bloom: Bloom | None = None
     lut: str | None = None
@@ -240,13 +248,23 @@ class View:
                 f"(choose from {', '.join(OPERATORS)})"
             )
         from .effects.bloom import Bloom
-        from .effects.exposure import AutoExposure
+        from .effects.exposure import AutoExposure, Exposure
         from .effects.grading import Grading
 
-        for fname, cls in (("auto_exposure", AutoExposure), ("bloom", Bloom)):
+        for fname, cls in (
+            ("auto_exposure", AutoExposure),
+            ("bloom", Bloom),
+            ("camera_exposure", Exposure),
+        ):
             v = getattr(self, fname)
             if v is not None and not isinstance(v, cls):
                 raise InputError(f"View.{fname} must be a {cls.__name__} or None")
+        if self.camera_exposure is not None and self.camera_exposure.auto is not None:
+            raise InputError(
+                "View.camera_exposure is manual; use View.auto_exposure for automatic"
+            )
+        if self.camera_exposure is not None and self.auto_exposure is not None:
+            raise InputError("set View.camera_exposure or View.auto_exposure, not both")
         if not isinstance(self.grading, Grading):
             raise InputError("View.grading must be a Grading")
         if self.lut is not None and not isinstance(self.lut, str):

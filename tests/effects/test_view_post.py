@@ -27,6 +27,12 @@ def _brighter_demo(k: float):
         light.intensity *= k
     scene.sky_color = tuple(c * k for c in scene.sky_color)
     scene.ground_color = tuple(c * k for c in scene.ground_color)
+    seen = set()
+    for _node, mesh, _w in scene.mesh_instances():
+        for prim in mesh.primitives:
+            if prim.material.id not in seen:  # emitters brighten with the lights
+                seen.add(prim.material.id)
+                prim.material.emissive_strength *= k
     scene.touch()
     return scene
 
@@ -88,3 +94,24 @@ def test_toml_configures_the_post_chain(gpu, tmp_path):
     assert view.tonemap == "agx" and view.bloom.intensity == 0.1
     assert view.auto_exposure.low_percent == 50
     assert _render(view).image.shape == (90, 160, 4)
+
+
+def test_camera_exposure_scales_like_its_ev100(gpu):
+    from ember.effects.exposure import Exposure, exposure_scale
+
+    # A scene as many times brighter as EV100 5 takes away looks like the demo.
+    # (Much brighter scenes overflow the rgba16float HDR target in the sun disc.)
+    cam = Exposure(ev100=5.0)
+    k = 1.0 / exposure_scale(cam.manual_ev100())
+    physical = _render(View(aovs=(), camera_exposure=cam), _brighter_demo(k))
+    plain = _render(View(aovs=()))
+    assert np.abs(physical.image.astype(int) - plain.image.astype(int)).max() <= 2
+
+
+def test_post_ev100_matches_the_scale(gpu):
+    from ember.effects.exposure import exposure_scale
+    from ember.postprocess import post
+
+    img = np.full((4, 4, 3), 3.0, np.float32)
+    out = post(img, ev100=5.0, output_space="linear")
+    np.testing.assert_allclose(out, 3.0 * exposure_scale(5.0), rtol=1e-5)

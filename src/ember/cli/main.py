@@ -249,6 +249,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="exposure compensation in EV (default 0: unchanged)",
     )
     po.add_argument(
+        "--ev100",
+        type=float,
+        help="manual exposure value at ISO 100 (radiance in physical units)",
+    )
+    po.add_argument(
         "--auto-exposure",
         action="store_true",
         help="expose from the image's luminance histogram first",
@@ -345,6 +350,7 @@ def cmd_post(args) -> int:
         bits=args.bits,
         output_space=args.output_space,
         exposure=args.exposure,
+        ev100=args.ev100,
         auto_exposure=auto,
         bloom=bloom,
         tonemap=args.tonemap,

@@ -671,3 +671,121 @@ def add_transparent_pass(
         rp.end()
 
     return fg.add_pass("forward_transparent", setup, execute)
+
+
+_PREMULTIPLIED = {
+    "src_factor": "one",
+    "dst_factor": "one-minus-src-alpha",
+    "operation": "add",
+}
+
+
+def lit_mesh_pipeline(
+    rc,
+    *,
+    package: str,
+    wgsl: str,
+    layout,
+    alpha_mask: bool,
+    double_sided: bool,
+    blend: bool,
+):
+    """A lit mesh pipeline of the forward family (forward, forward+, clustered).
+
+    The shader ``package:wgsl`` has ``fs_opaque`` (drawn where the depth equals
+    the prepass's) and ``fs_transparent`` (premultiplied, blended over the
+    opaque image in front of it); ``layout`` is its pipeline layout.
+    """
+    key = ("lit-mesh", package, wgsl, alpha_mask, double_sided, blend)
+
+    def build():
+        code = load_wgsl(package, wgsl, {"ALPHA_MASK": alpha_mask})
+        mod = rc.cache.module(code, wgsl)
+        target = {"format": HDR_FORMAT}
+        if blend:
+            target["blend"] = {"color": _PREMULTIPLIED, "alpha": _PREMULTIPLIED}
+        stem = wgsl.removesuffix(".wgsl").replace("_", "-")
+        return rc.ctx.device.create_render_pipeline(
+            label=f"{stem}-{'transparent' if blend else 'opaque'}",
+            layout=layout,
+            vertex={"module": mod, "entry_point": "vs_main", "buffers": VERTEX_BUFFERS},
+            primitive={
+                "topology": "triangle-list",
+                "front_face": "ccw",
+                "cull_mode": "none" if double_sided else "back",
+            },
+            depth_stencil={
+                "format": DEPTH_FORMAT,
+                "depth_write_enabled": False,
+                # Opaque: only the surface the prepass kept. Blended: in front.
+                "depth_compare": "greater-equal" if blend else "equal",
+            },
+            fragment={
+                "module": mod,
+                "entry_point": "fs_transparent" if blend else "fs_opaque",
+                "targets": [target],
+            },
+        )
+
+    return rc.cache.get(key, build)
+
+
+def add_forward_family(
+    fg,
+    rc,
+    sg: SceneGpu,
+    prep: FramePrep,
+    settings,
+    *,
+    normals: bool,
+    name: str,
+    pipeline,
+    cull=None,
+):
+    """The passes the forward, forward+ and clustered paths share: shadow map,
+    depth/normal prepass, an optional light-grid culling ``cull(depth) ->
+    LightGridHandles``, the lit opaque pass with the sky and the sorted
+    transparent pass. ``pipeline(alpha_mask=, double_sided=, blend=)`` gives
+    the lit pipelines. Returns ``(hdr, depth, normals)``.
+    """
+    from .lightgrid import grid_bind_group
+
+    shadow = add_shadow_pass(fg, rc, sg, prep, settings)
+    depth, nrm = add_prepass(fg, rc, sg, prep, normals=normals)
+    if nrm is not None and rc.normal_tap is not None:
+        rc.normal_tap(fg, nrm)
+    grid = cull(depth) if cull is not None else None
+    extra = {}
+    if grid is not None:
+        extra = {
+            "bind3": lambda ctx: grid_bind_group(rc, ctx, grid),
+            "reads": grid.reads,
+        }
+    hdr, depth = add_lit_opaque_pass(
+        fg,
+        rc,
+        sg,
+        prep,
+        depth,
+        shadow,
+        name=f"{name}_opaque",
+        key=(name,),
+        pipeline_for=lambda bt: pipeline(
+            alpha_mask=bt.alpha_mask, double_sided=bt.double_sided, blend=False
+        ),
+        **extra,
+    )
+    hdr = add_transparent_pass(
+        fg,
+        rc,
+        sg,
+        prep,
+        hdr,
+        depth,
+        shadow,
+        pipeline_for=lambda bt: pipeline(
+            alpha_mask=False, double_sided=bt.double_sided, blend=True
+        ),
+        **extra,
+    )
+    return hdr, depth, nrm

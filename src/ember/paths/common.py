@@ -313,12 +313,18 @@ def prepass_pipeline(
     return rc.cache.get(key, build)
 
 
-def sky_pipeline(rc, color_format: str = HDR_FORMAT):
-    """Sky drawn where the depth buffer still holds the far plane."""
+def sky_pipeline(rc, color_format: str = HDR_FORMAT, untouched: tuple[str, ...] = ()):
+    """Sky drawn where the depth buffer still holds the far plane.
+
+    ``untouched`` are formats of further colour targets of the same render
+    pass that the sky leaves as they are (e.g. a normals target).
+    """
 
     def build():
         code = load_wgsl("ember.shaders", "common/sky.wgsl")
         mod = rc.cache.module(code, "sky")
+        targets = [{"format": color_format}]
+        targets += [{"format": f, "write_mask": 0} for f in untouched]
         return rc.ctx.device.create_render_pipeline(
             label="sky",
             layout=rc.layouts.sky,
@@ -329,14 +335,10 @@ def sky_pipeline(rc, color_format: str = HDR_FORMAT):
                 "depth_write_enabled": False,
                 "depth_compare": "equal",
             },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_sky",
-                "targets": [{"format": color_format}],
-            },
+            fragment={"module": mod, "entry_point": "fs_sky", "targets": targets},
         )
 
-    return rc.cache.get(("sky", color_format), build)
+    return rc.cache.get(("sky", color_format, untouched), build)
 
 
 def record_draws(rp, sg: SceneGpu, draws: list[Draw], pipeline_for) -> int:

@@ -555,34 +555,6 @@ def _resolve_pipeline(rc, *, normals: bool):
     return rc.cache.get(("visibility-resolve", normals), build)
 
 
-def _sky_pipeline_with_normals(rc):
-    """The common sky, in a pass that also holds the normals target."""
-
-    def build():
-        mod = rc.cache.module(load_wgsl("ember.shaders", "common/sky.wgsl"), "sky")
-        return rc.ctx.device.create_render_pipeline(
-            label="sky",
-            layout=rc.layouts.sky,
-            vertex={"module": mod, "entry_point": "vs_sky", "buffers": []},
-            primitive={"topology": "triangle-list"},
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                "depth_compare": "equal",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_sky",
-                "targets": [
-                    {"format": HDR_FORMAT},
-                    {"format": NORMAL_FORMAT, "write_mask": 0},
-                ],
-            },
-        )
-
-    return rc.cache.get(("sky", HDR_FORMAT, "with-normals"), build)
-
-
 # -- passes ----------------------------------------------------------------------
 
 
@@ -832,7 +804,11 @@ def add_resolve_pass(
         )
         rp.execute_bundles([bundle])
         rp.set_bind_group(0, lit)
-        rp.set_pipeline(_sky_pipeline_with_normals(rc) if normals else sky_pipeline(rc))
+        rp.set_pipeline(
+            sky_pipeline(rc, untouched=(NORMAL_FORMAT,))
+            if normals
+            else sky_pipeline(rc)
+        )
         rp.draw(3)
         rp.end()
 

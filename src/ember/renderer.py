@@ -226,6 +226,8 @@ class Renderer:
         self._uniforms: dict[str, object] = {}
         self._uniform_data: dict[str, np.ndarray] = {}
         self._after_frame: list = []
+        #: Bind groups and bundles created so far (steady frames create none).
+        self.bind_groups_built = 0
         self._exposure_state = None
         self._lut_cache = None
         #: Seconds per frame that automatic exposure adapts over (a fixed step,
@@ -254,6 +256,7 @@ class Renderer:
         bg = self._bind_groups.get(key)
         if bg is None:
             bg = build()
+            self.bind_groups_built += 1
             self._bind_groups[key] = bg
             if len(self._bind_groups) > 256:
                 self._bind_groups.popitem(last=False)

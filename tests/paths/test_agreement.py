@@ -29,6 +29,7 @@ import ember
 from ember.renderer import Renderer
 from ember.view import PATHS, View
 from tests.conftest import asset
+from .helpers import psnr
 
 SIZE = (160, 90)
 MIN_PSNR_DB = 50.0
@@ -41,28 +42,6 @@ SCENES = {
     ),
     "flight_helmet": lambda: ember.load(asset("FlightHelmet/FlightHelmet.gltf")),
 }
-
-
-def psnr(test: np.ndarray, ref: np.ndarray) -> float:
-    """PSNR in dB of ``test`` against ``ref`` with ``ref``'s maximum as the peak.
-
-    Only pixels whose reference values are all finite count. A non-finite value
-    in ``test`` where the reference is finite gives ``-inf``: it is the worst
-    disagreement, not one to leave out.
-    """
-    test = np.asarray(test, np.float64)
-    ref = np.asarray(ref, np.float64)
-    assert test.shape == ref.shape, f"shape {test.shape} != reference {ref.shape}"
-    finite = np.isfinite(ref).all(axis=-1)
-    if not finite.any():
-        raise ValueError("the reference has no finite pixel")
-    if not np.isfinite(test[finite]).all():
-        return float("-inf")
-    peak = float(ref[finite].max())
-    mse = float(np.mean((test[finite] - ref[finite]) ** 2))
-    if mse == 0.0:
-        return float("inf")
-    return 10.0 * float(np.log10(peak * peak / mse))
 
 
 def _hdr(path: str, scene) -> np.ndarray:

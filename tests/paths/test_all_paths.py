@@ -13,6 +13,8 @@ from ember.cli.main import main
 from ember.renderer import Renderer
 from ember.view import PATHS, View
 
+from .helpers import assert_steady_state
+
 
 @pytest.mark.parametrize("path", PATHS)
 def test_render_stats_json_for_every_path(gpu, tmp_path, capsys, path):
@@ -73,3 +75,11 @@ def test_same_aovs_for_every_path(gpu, path):
     covered = np.isfinite(f.depth)
     n = np.linalg.norm(f.normal[covered], axis=1)
     assert np.allclose(n, 1.0, atol=0.02)
+
+
+@pytest.mark.parametrize("path", PATHS)
+def test_steady_state_allocates_nothing(gpu, path):
+    # Rendering frame after frame reuses pooled textures, views, pipelines,
+    # bind groups and bundles: nothing is created once the pool is warm.
+    scene = ember.demo_scene(point_lights=32)
+    assert_steady_state(Renderer(96, 64, View(path=path)), scene)

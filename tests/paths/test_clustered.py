@@ -24,27 +24,13 @@ from ember.renderer import CameraSpec, Renderer
 from ember.scene.model import Camera, Light, Material, Mesh, Node, Primitive, Scene
 from ember.view import Clusters, View
 from tests.conftest import asset
+from .helpers import QUAD, psnr
 
 #: Lights may only disagree with the reference when they lie within this
 #: fraction of (range + distance from the eye) of a cluster's boundary: the GPU
 #: works in float32 (light positions, view matrix, exp of the slice depths),
 #: the reference in float64.
 BOUNDARY = 1e-4
-
-QUAD = dict(
-    positions=[[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
-    indices=[0, 1, 2, 0, 2, 3],
-)
-
-
-def psnr(ref: np.ndarray, img: np.ndarray, peak: float = 1.0) -> float:
-    """PSNR in dB of linear RGB against ``ref``, with ``peak`` as the signal
-    (1.0, display white: stricter than the HDR maximum, which emissive surfaces
-    push far above 1)."""
-    a = np.asarray(ref, np.float64)[..., :3]
-    b = np.asarray(img, np.float64)[..., :3]
-    mse = float(np.mean((a - b) ** 2))
-    return math.inf if mse == 0.0 else 10.0 * math.log10(peak * peak / mse)
 
 
 def _render_pair(scene, width, height, camera=None, **view):
@@ -305,12 +291,12 @@ def test_grid_beyond_device_limits_names_the_setting(gpu):
 def test_demo_256_lights_matches_forward(gpu):
     fwd, clu = _render_pair(ember.demo_scene(point_lights=256), 160, 90)
     assert clu.stats["light_list_overflow"] == 0
-    db = psnr(fwd.hdr, clu.hdr)
+    db = psnr(clu.hdr, fwd.hdr, peak=1.0)
     print(f"clustered vs forward, demo 256 lights 160x90: PSNR {db:.1f} dB")
     assert db >= 40.0
     # The point lights are really there: they change the image.
     dark = Renderer(160, 90, View(path="clustered")).render(ember.demo_scene())
-    assert psnr(dark.hdr, clu.hdr) < 40.0
+    assert psnr(clu.hdr, dark.hdr, peak=1.0) < 40.0
     np.testing.assert_array_equal(np.isfinite(fwd.depth), np.isfinite(clu.depth))
 
 
@@ -320,7 +306,7 @@ def test_dropped_lights_fail_the_psnr_bound(gpu):
         ember.demo_scene(point_lights=256), 160, 90, clusters=Clusters(capacity=1)
     )
     assert clu.stats["light_list_overflow"] > 0
-    assert psnr(fwd.hdr, clu.hdr) < 40.0
+    assert psnr(clu.hdr, fwd.hdr, peak=1.0) < 40.0
 
 
 def test_flight_helmet_with_lights_matches_forward(gpu):
@@ -343,7 +329,7 @@ def test_flight_helmet_with_lights_matches_forward(gpu):
         )
     fwd, clu = _render_pair(scene, 160, 90)
     assert clu.stats["light_list_overflow"] == 0
-    db = psnr(fwd.hdr, clu.hdr)
+    db = psnr(clu.hdr, fwd.hdr, peak=1.0)
     print(f"clustered vs forward, FlightHelmet + 48 lights 160x90: PSNR {db:.1f} dB")
     assert db >= 40.0
     assert np.isfinite(clu.depth).mean() > 0.05
@@ -378,7 +364,7 @@ def test_transparent_surface_lit_by_cluster_lists(gpu):
     cam = CameraSpec(look_at((0, 0, 2), (0, 0, 0)), Camera(yfov=0.3, znear=0.01), "c")
     fwd, clu = _render_pair(s, 32, 32, cam, shadows=None, default_lights=False)
     assert fwd.hdr[16, 16, :3].max() > 0.1  # the glass is lit, the wall is not
-    assert psnr(fwd.hdr, clu.hdr) >= 40.0
+    assert psnr(clu.hdr, fwd.hdr, peak=1.0) >= 40.0
     np.testing.assert_allclose(clu.hdr[16, 16], fwd.hdr[16, 16], rtol=1e-3)
 
 
@@ -413,7 +399,7 @@ def test_zero_bounded_lights(gpu):
     assert not counts.any() and overflow == 0
     fwd, clu = _render_pair(scene, 96, 54)
     assert clu.stats["light_list_overflow"] == 0
-    assert psnr(fwd.hdr, clu.hdr) >= 40.0
+    assert psnr(clu.hdr, fwd.hdr, peak=1.0) >= 40.0
 
 
 def test_4096_lights_render(gpu):
@@ -422,37 +408,13 @@ def test_4096_lights_render(gpu):
     fwd, clu = _render_pair(scene, 48, 27, clusters=Clusters(capacity=1024))
     assert clu.stats["light_list_overflow"] == 0
     assert np.isfinite(clu.hdr).all()
-    assert psnr(fwd.hdr, clu.hdr) >= 40.0
+    assert psnr(clu.hdr, fwd.hdr, peak=1.0) >= 40.0
     # The default capacity (128) cannot hold this many: it still renders, and
     # reports the references that did not fit.
     r = Renderer(48, 27, View(path="clustered", aovs=("hdr",)))
     frame = r.render(scene)
     assert np.isfinite(frame.hdr).all()
     assert frame.stats["light_list_overflow"] > 0
-
-
-def test_steady_state_allocates_nothing(gpu):
-    scene = ember.demo_scene(point_lights=64)
-    r = Renderer(96, 64, View(path="clustered"))
-    for _ in range(2):
-        r.render(scene)
-    before = (
-        r.pool.created_total,
-        r.pool.live_textures,
-        r.pool.views_created,
-        len(r.cache),
-        len(r._bind_groups),
-    )
-    for _ in range(3):
-        r.render(scene)
-    after = (
-        r.pool.created_total,
-        r.pool.live_textures,
-        r.pool.views_created,
-        len(r.cache),
-        len(r._bind_groups),
-    )
-    assert after == before
 
 
 def test_clustered_demo_golden(assert_golden):

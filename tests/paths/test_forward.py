@@ -10,24 +10,7 @@ from ember.paths.common import look_at
 from ember.scene.model import Camera, Light, Material, Mesh, Node, Primitive, Scene
 from ember.view import View
 
-QUAD = dict(
-    positions=[[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
-    indices=[0, 1, 2, 0, 2, 3],
-)
-
-
-def _facing_camera(distance=1.0, yfov=0.5):
-    return CameraSpec(
-        look_at((0, 0, distance), (0, 0, 0)), Camera(yfov=yfov, znear=0.01), "test"
-    )
-
-
-def _dark_scene(material, lights=()):
-    s = Scene(name="exact", sky_color=(0, 0, 0), ground_color=(0, 0, 0))
-    s.add(Node(name="quad", mesh=Mesh([Primitive(**QUAD, material=material)])))
-    for node in lights:
-        s.add(node)
-    return s
+from .helpers import QUAD, dark_scene, facing_camera
 
 
 def test_emissive_reaches_hdr_exactly(gpu):
@@ -39,7 +22,7 @@ def test_emissive_reaches_hdr_exactly(gpu):
         emissive_strength=2.0,
     )
     r = Renderer(16, 16, View(shadows=None, default_lights=False))
-    f = r.render(_dark_scene(mat), _facing_camera())
+    f = r.render(dark_scene(mat), facing_camera())
     np.testing.assert_allclose(f.hdr[8, 8, :3], [1.0, 0.5, 2.0], rtol=1e-3)
     # Nothing but the quad: the centre of the depth AOV is the camera distance.
     assert f.depth[8, 8] == pytest.approx(1.0, rel=1e-4)
@@ -61,7 +44,7 @@ def test_point_light_inverse_square(gpu):
         light=Light(kind="point", intensity=intensity),
     )
     r = Renderer(16, 16, View(shadows=None, default_lights=False))
-    f = r.render(_dark_scene(mat, [light]), _facing_camera(1.0, yfov=0.05))
+    f = r.render(dark_scene(mat, [light]), facing_camera(1.0, yfov=0.05))
     # At the centre n = v = l = h: D = 1/pi (a = 1), V = 1/4, F = 0.04.
     expected = (1.0 / np.pi + 0.04 / (4 * np.pi)) * intensity / d**2
     np.testing.assert_allclose(f.hdr[8, 8, :3], expected, rtol=2e-3)
@@ -75,7 +58,7 @@ def test_range_window_cuts_light_to_zero(gpu):
         light=Light(kind="point", intensity=2.0, range=0.45),
     )
     r = Renderer(16, 16, View(shadows=None, default_lights=False))
-    f = r.render(_dark_scene(mat, [light]), _facing_camera(1.0, yfov=0.05))
+    f = r.render(dark_scene(mat, [light]), facing_camera(1.0, yfov=0.05))
     assert np.all(f.hdr[8, 8, :3] == 0.0)
 
 
@@ -88,7 +71,7 @@ def test_alpha_mask_cuts_out(gpu, alpha, kept):
         emissive_factor=(1, 1, 1),
     )
     r = Renderer(8, 8, View(shadows=None, default_lights=False))
-    f = r.render(_dark_scene(mat), _facing_camera())
+    f = r.render(dark_scene(mat), facing_camera())
     # Below the cut-off every fragment is discarded; above it all are kept.
     assert np.isfinite(f.depth).all() == kept
     assert np.isinf(f.depth).all() != kept
@@ -106,7 +89,7 @@ def test_spot_cone(gpu):
         ),
     )
     r = Renderer(32, 32, View(shadows=None, default_lights=False))
-    f = r.render(_dark_scene(mat, [spot]), _facing_camera(1.0, yfov=0.5))
+    f = r.render(dark_scene(mat, [spot]), facing_camera(1.0, yfov=0.5))
     lum = f.hdr[..., :3].mean(axis=2)
     # Pixel centres map to offsets on the quad; the angle from the spot's axis
     # decides inside (full), the falloff ring, or outside (exactly dark).
@@ -133,7 +116,7 @@ def test_blended_objects_out_of_view(gpu):
 
 def test_target_aspect_wins_over_camera_aspect(gpu):
     mat = Material(name="m", emissive_factor=(1, 1, 1))
-    s = _dark_scene(mat)
+    s = dark_scene(mat)
     wide = CameraSpec(look_at((0, 0, 3), (0, 0, 0)), Camera(yfov=0.8, aspect=4.0), "w")
     plain = CameraSpec(look_at((0, 0, 3), (0, 0, 0)), Camera(yfov=0.8), "p")
     r = Renderer(64, 32, View(shadows=None, default_lights=False))
@@ -156,28 +139,6 @@ def test_default_view_reuses_textures(gpu):
     g = f.graph
     assert g["textures_allocated"] < g["textures_requested"]
     assert g["bytes_allocated"] < g["bytes_requested"]
-
-
-def test_steady_state_allocates_nothing(gpu):
-    import ember
-
-    scene = ember.demo_scene()
-    r = Renderer(96, 64)
-    for _ in range(2):
-        r.render(scene)
-    created, live, views = (
-        r.pool.created_total,
-        r.pool.live_textures,
-        r.pool.views_created,
-    )
-    pipelines, groups = len(r.cache), len(r._bind_groups)
-    for _ in range(5):
-        r.render(scene)
-    assert r.pool.created_total == created
-    assert r.pool.live_textures == live
-    assert r.pool.views_created == views
-    assert len(r.cache) == pipelines
-    assert len(r._bind_groups) == groups
 
 
 def test_unused_pass_is_culled(gpu):
@@ -203,7 +164,7 @@ def test_unused_pass_is_culled(gpu):
 
 def test_frustum_culling_skips_objects_behind(gpu):
     mat = Material(name="m", emissive_factor=(1, 1, 1))
-    s = _dark_scene(mat)
+    s = dark_scene(mat)
     s.add(
         Node(
             name="behind",
@@ -212,7 +173,7 @@ def test_frustum_culling_skips_objects_behind(gpu):
         )
     )
     r = Renderer(16, 16, View(shadows=None, default_lights=False))
-    f = r.render(s, _facing_camera())
+    f = r.render(s, facing_camera())
     assert f.stats["objects"] == 2
     assert f.stats["visible_objects"] == 1
 
@@ -235,7 +196,7 @@ def test_transparent_sorted_back_to_front(gpu):
             )
         )
     r = Renderer(16, 16, View(shadows=None, default_lights=False))
-    f = r.render(s, _facing_camera(2.0))
+    f = r.render(s, facing_camera(2.0))
     # over(green, over(red, black)): green 0.5, red 0.25 (premultiplied)
     np.testing.assert_allclose(f.hdr[8, 8, :3], [0.25, 0.5, 0.0], atol=2e-3)
 
@@ -276,7 +237,7 @@ def test_mirrored_node_is_drawn_like_its_mirror_image(gpu, path):
         return s
 
     r = Renderer(32, 32, View(path=path, shadows=None, default_lights=False))
-    plain = r.render(scene(1.0), _facing_camera(3.0)).hdr[..., :3]
-    mirrored = r.render(scene(-1.0), _facing_camera(3.0)).hdr[..., :3]
-    assert np.isfinite(r.render(scene(-1.0), _facing_camera(3.0)).depth).mean() > 0.2
+    plain = r.render(scene(1.0), facing_camera(3.0)).hdr[..., :3]
+    mirrored = r.render(scene(-1.0), facing_camera(3.0)).hdr[..., :3]
+    assert np.isfinite(r.render(scene(-1.0), facing_camera(3.0)).depth).mean() > 0.2
     np.testing.assert_allclose(mirrored, plain[:, ::-1], atol=2e-3)

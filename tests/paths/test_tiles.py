@@ -30,14 +30,10 @@ from ember.renderer import CameraSpec, Renderer
 from ember.scene import shapes
 from ember.scene.model import Camera, Light, Material, Mesh, Node, Scene
 from ember.view import Tiles, View
+from .helpers import psnr
 
 BAND = 1e-4
 PSNR_MIN = 40.0
-
-
-def _psnr(ref: np.ndarray, img: np.ndarray, peak: float = 1.0) -> float:
-    mse = float(np.mean((ref[..., :3].astype(np.float64) - img[..., :3]) ** 2))
-    return float("inf") if mse == 0.0 else 10.0 * np.log10(peak * peak / mse)
 
 
 def _camera(zfar: float | None = None) -> CameraSpec:
@@ -326,7 +322,7 @@ def test_overflow_counted_logged_and_lists_keep_the_first_lights(
     assert checked > 50
     # The missing lights are missing from the image: the lists drive shading.
     full = Renderer(160, 90, View(path="forward")).render(scene, cam)
-    assert _psnr(full.hdr, f.hdr) < PSNR_MIN
+    assert psnr(f.hdr, full.hdr, peak=1.0) < PSNR_MIN
 
 
 @pytest.mark.parametrize("path", ["forward_plus", "tiled"])
@@ -335,8 +331,8 @@ def test_path_matches_forward(gpu, path):
     ref = Renderer(160, 90, View(path="forward")).render(scene, "main")
     f = Renderer(160, 90, View(path=path)).render(scene, "main")
     assert f.stats["light_list_overflow"] == 0
-    psnr = _psnr(ref.hdr, f.hdr)
-    assert psnr >= PSNR_MIN, f"{path} vs forward: {psnr:.1f} dB"
+    db = psnr(f.hdr, ref.hdr, peak=1.0)
+    assert db >= PSNR_MIN, f"{path} vs forward: {db:.1f} dB"
     # Same surfaces: depth from the prepass or the G-buffer agrees.
     np.testing.assert_array_equal(np.isinf(f.depth), np.isinf(ref.depth))
 
@@ -355,32 +351,6 @@ def test_path_golden(assert_golden, path):
     scene = ember.demo_scene(point_lights=64)
     f = Renderer(320, 180, View(path=path)).render(scene)
     assert_golden(f"{path}_320x180", f.image)
-
-
-@pytest.mark.parametrize("path", ["forward_plus", "tiled"])
-def test_steady_state_allocates_nothing(gpu, path):
-    scene = ember.demo_scene(point_lights=32)
-    r = Renderer(96, 64, View(path=path))
-    for _ in range(2):
-        r.render(scene)
-    before = (
-        r.pool.created_total,
-        r.pool.live_textures,
-        r.pool.views_created,
-        len(r.cache),
-        len(r._bind_groups),
-    )
-    for _ in range(3):
-        f = r.render(scene)
-    after = (
-        r.pool.created_total,
-        r.pool.live_textures,
-        r.pool.views_created,
-        len(r.cache),
-        len(r._bind_groups),
-    )
-    assert after == before
-    assert f.stats["light_list_overflow"] == 0
 
 
 def test_grid_beyond_device_limits_names_the_setting(gpu):

@@ -15,26 +15,10 @@ from ember.renderer import CameraSpec, Renderer
 from ember.scene.model import Camera, Light, Material, Mesh, Node, Primitive, Scene
 from ember.view import View
 from tests.conftest import asset
+from .helpers import QUAD, dark_scene, psnr
 
 SIZE = (160, 90)
 MIN_PSNR_DB = 40.0
-
-QUAD = dict(
-    positions=[[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
-    indices=[0, 1, 2, 0, 2, 3],
-)
-
-
-def psnr(test: np.ndarray, ref: np.ndarray) -> float:
-    """PSNR in dB of ``test`` against ``ref``, ``ref``'s maximum as the peak."""
-    test = np.asarray(test, np.float64)[..., :3]
-    ref = np.asarray(ref, np.float64)[..., :3]
-    if not np.isfinite(test).all():
-        return float("-inf")
-    mse = float(np.mean((test - ref) ** 2))
-    if mse == 0.0:
-        return float("inf")
-    return 10.0 * float(np.log10(float(ref.max()) ** 2 / mse))
 
 
 def _frames(scene, camera=None, size=SIZE, **view):
@@ -209,14 +193,6 @@ def _facing_camera(distance=1.0, yfov=0.5, eye_z=1.0):
     )
 
 
-def _dark_scene(material, lights=()):
-    s = Scene(name="exact", sky_color=(0, 0, 0), ground_color=(0, 0, 0))
-    s.add(Node(name="quad", mesh=Mesh([Primitive(**QUAD, material=material)])))
-    for node in lights:
-        s.add(node)
-    return s
-
-
 def test_alpha_mask_cuts_out(gpu):
     mat = Material(
         name="cut",
@@ -225,7 +201,7 @@ def test_alpha_mask_cuts_out(gpu):
         emissive_factor=(1, 1, 1),
     )
     r = Renderer(8, 8, View(path="visibility", shadows=None, default_lights=False))
-    f = r.render(_dark_scene(mat), _facing_camera())
+    f = r.render(dark_scene(mat), _facing_camera())
     assert np.isinf(f.depth).all()
     assert np.all(f.hdr[..., :3] == 0.0)
 
@@ -239,7 +215,7 @@ def test_emissive_reaches_hdr_exactly(gpu):
         emissive_strength=2.0,
     )
     r = Renderer(16, 16, View(path="visibility", shadows=None, default_lights=False))
-    f = r.render(_dark_scene(mat), _facing_camera())
+    f = r.render(dark_scene(mat), _facing_camera())
     np.testing.assert_allclose(f.hdr[8, 8, :3], [1.0, 0.5, 2.0], rtol=1e-3)
     assert f.depth[8, 8] == pytest.approx(1.0, rel=1e-4)
     np.testing.assert_allclose(f.normal[8, 8], [0, 0, 1], atol=1e-3)
@@ -260,7 +236,7 @@ def test_back_faces_of_double_sided_materials(gpu):
         translation=(0.3, 0.2, -0.6),
         light=Light(kind="point", intensity=1.5),
     )
-    scene = _dark_scene(mat, [lamp])
+    scene = dark_scene(mat, [lamp])
     cam = _facing_camera(1.5, yfov=1.2, eye_z=-1.0)
     ref, frame = _frames(scene, cam, size=(32, 32), shadows=None, default_lights=False)
     assert ref.hdr[16, 16, :3].max() > 0.05  # lit from this side
@@ -347,21 +323,6 @@ def test_cpu_culled_direct_draws_agree(gpu):
 
 
 # -- resources and golden ------------------------------------------------------------
-
-
-def test_steady_state_allocates_nothing(gpu):
-    scene = ember.demo_scene()
-    r = Renderer(96, 64, View(path="visibility"))
-    for _ in range(2):
-        r.render(scene)
-    created, live = r.pool.created_total, r.pool.live_textures
-    pipelines, groups = len(r.cache), len(r._bind_groups)
-    for _ in range(4):
-        r.render(scene)
-    assert r.pool.created_total == created
-    assert r.pool.live_textures == live
-    assert len(r.cache) == pipelines
-    assert len(r._bind_groups) == groups
 
 
 def test_visibility_demo_golden(assert_golden):

@@ -114,6 +114,71 @@ class PipelineCache:
             self._pipelines[key] = p
         return p
 
+    def compute_set(
+        self,
+        label: str,
+        code: str,
+        bindings: list,
+        entry_points: tuple[str, ...],
+        *,
+        groups_before: tuple = (),
+    ):
+        """A compute pass's bind group layout and one pipeline per entry point.
+
+        Parameters
+        ----------
+        label
+            Names the layout and pipelines (``<label>-<entry>``).
+        code
+            Composed WGSL with ``cs_<entry>`` functions.
+        bindings
+            The layout's entries in binding order, each a wgpu entry dict or
+            one of ``"uniform"``, ``"storage"``, ``"read-only-storage"``,
+            ``"texture"`` (unfilterable float 2D) and ``"depth-texture"``.
+        entry_points
+            The names after ``cs_``.
+        groups_before
+            Bind group layouts of the groups before this one (e.g. the frame's).
+
+        Returns
+        -------
+        tuple
+            ``(layout, {entry: pipeline})``, built once per label and code.
+        """
+
+        def build():
+            dev = self.ctx.device
+            cs = wgpu.ShaderStage.COMPUTE
+            kinds = {
+                "uniform": {"buffer": {"type": "uniform"}},
+                "storage": {"buffer": {"type": "storage"}},
+                "read-only-storage": {"buffer": {"type": "read-only-storage"}},
+                "texture": {"texture": {"sample_type": "unfilterable-float"}},
+                "depth-texture": {
+                    "texture": {"sample_type": "depth", "view_dimension": "2d"}
+                },
+            }
+            entries = []
+            for i, b in enumerate(bindings):
+                entry = dict(kinds[b]) if isinstance(b, str) else dict(b)
+                entries.append({"binding": i, "visibility": cs, **entry})
+            layout = dev.create_bind_group_layout(label=label, entries=entries)
+            pl = dev.create_pipeline_layout(
+                label=label, bind_group_layouts=[*groups_before, layout]
+            )
+            mod = self.module(code, label)
+            pipes = {
+                name: dev.create_compute_pipeline(
+                    label=f"{label}-{name}",
+                    layout=pl,
+                    compute={"module": mod, "entry_point": f"cs_{name}"},
+                )
+                for name in entry_points
+            }
+            return layout, pipes
+
+        return self.get(("compute-set", label, code), build)
+
     def __len__(self) -> int:
         return len(self._pipelines)
 

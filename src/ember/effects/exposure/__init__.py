@@ -192,48 +192,12 @@ class ExposureState:
 
 
 def _pipelines(rc):
-    def build():
-        dev = rc.ctx.device
-        mod = rc.cache.module(
-            load_wgsl("ember.effects.exposure", "exposure.wgsl", {"BINS": BINS}),
-            "exposure",
-        )
-        layout = dev.create_bind_group_layout(
-            label="exposure",
-            entries=[
-                {
-                    "binding": 0,
-                    "visibility": wgpu.ShaderStage.COMPUTE,
-                    "texture": {"sample_type": "unfilterable-float"},
-                },
-                {
-                    "binding": 1,
-                    "visibility": wgpu.ShaderStage.COMPUTE,
-                    "buffer": {"type": "uniform"},
-                },
-                {
-                    "binding": 2,
-                    "visibility": wgpu.ShaderStage.COMPUTE,
-                    "buffer": {"type": "storage"},
-                },
-                {
-                    "binding": 3,
-                    "visibility": wgpu.ShaderStage.COMPUTE,
-                    "buffer": {"type": "storage"},
-                },
-            ],
-        )
-        pl = dev.create_pipeline_layout(bind_group_layouts=[layout])
-        return layout, {
-            name: dev.create_compute_pipeline(
-                label=f"exposure-{name}",
-                layout=pl,
-                compute={"module": mod, "entry_point": f"cs_{name}"},
-            )
-            for name in ("clear", "histogram", "adapt")
-        }
-
-    return rc.cache.get(("exposure", BINS), build)
+    return rc.cache.compute_set(
+        "exposure",
+        load_wgsl("ember.effects.exposure", "exposure.wgsl", {"BINS": BINS}),
+        ["texture", "uniform", "storage", "storage"],
+        ("clear", "histogram", "adapt"),
+    )
 
 
 def add_auto_exposure(

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import wgpu
 
 from ...gpu.shaders import load_wgsl
 from ..lightgrid import (
@@ -91,38 +90,13 @@ def _cull_params(spec: GridSpec, first: int, end: int) -> np.ndarray:
 
 def _pipelines(rc):
     """Bind group layout and the two compute pipelines (cached per device)."""
-
-    def build():
-        dev = rc.ctx.device
-        mod = rc.cache.module(
-            load_wgsl("ember.paths.clustered", "cluster_culling.wgsl"),
-            "cluster-culling",
-        )
-        cs = wgpu.ShaderStage.COMPUTE
-        layout = dev.create_bind_group_layout(
-            label="cluster-culling",
-            entries=[
-                {"binding": 0, "visibility": cs, "buffer": {"type": "uniform"}},
-                *[
-                    {"binding": i, "visibility": cs, "buffer": {"type": "storage"}}
-                    for i in (1, 2, 3)
-                ],
-            ],
-        )
-        pl = dev.create_pipeline_layout(
-            label="cluster-culling", bind_group_layouts=[rc.layouts.frame, layout]
-        )
-        pipes = {
-            name: dev.create_compute_pipeline(
-                label=f"cluster-culling-{name}",
-                layout=pl,
-                compute={"module": mod, "entry_point": f"cs_{name}"},
-            )
-            for name in ("clear", "assign")
-        }
-        return layout, pipes
-
-    return rc.cache.get(("cluster-culling",), build)
+    return rc.cache.compute_set(
+        "cluster-culling",
+        load_wgsl("ember.paths.clustered", "cluster_culling.wgsl"),
+        ["uniform", "storage", "storage", "storage"],
+        ("clear", "assign"),
+        groups_before=(rc.layouts.frame,),
+    )
 
 
 def add_cluster_culling(fg, rc, sg, prep, view) -> LightGridHandles:

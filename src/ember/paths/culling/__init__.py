@@ -98,48 +98,20 @@ class GpuCulling:
         )
         self.n_batches = len(sg.batches)
 
-        def build():
-            mod = rc.cache.module(
-                load_wgsl("ember.paths.culling", "culling.wgsl"), "culling"
-            )
-            layout = dev.create_bind_group_layout(
-                label="culling",
-                entries=[
-                    {
-                        "binding": 0,
-                        "visibility": wgpu.ShaderStage.COMPUTE,
-                        "buffer": {"type": "uniform"},
-                    },
-                    *[
-                        {
-                            "binding": i,
-                            "visibility": wgpu.ShaderStage.COMPUTE,
-                            "buffer": {"type": "read-only-storage"},
-                        }
-                        for i in (1, 2)
-                    ],
-                    *[
-                        {
-                            "binding": i,
-                            "visibility": wgpu.ShaderStage.COMPUTE,
-                            "buffer": {"type": "storage"},
-                        }
-                        for i in (3, 4, 5, 6)
-                    ],
-                ],
-            )
-            pl = dev.create_pipeline_layout(bind_group_layouts=[layout])
-            pipes = {
-                name: dev.create_compute_pipeline(
-                    label=f"culling-{name}",
-                    layout=pl,
-                    compute={"module": mod, "entry_point": f"cs_{name}"},
-                )
-                for name in ("count", "scan", "compact")
-            }
-            return layout, pipes
-
-        self.layout, self.pipelines = rc.cache.get(("culling",), build)
+        self.layout, self.pipelines = rc.cache.compute_set(
+            "culling",
+            load_wgsl("ember.paths.culling", "culling.wgsl"),
+            [
+                "uniform",
+                "read-only-storage",
+                "read-only-storage",
+                "storage",
+                "storage",
+                "storage",
+                "storage",
+            ],
+            ("count", "scan", "compact"),
+        )
         self.bind_group = dev.create_bind_group(
             layout=self.layout,
             entries=[

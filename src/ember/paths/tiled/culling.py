@@ -58,41 +58,13 @@ def tile_grid_spec(prep: FramePrep, view) -> GridSpec:
 
 
 def _culling_pipeline(rc):
-    def build():
-        dev = rc.ctx.device
-        mod = rc.cache.module(
-            load_wgsl("ember.paths.tiled", "tile_culling.wgsl"), "tile-culling"
-        )
-        cs = wgpu.ShaderStage.COMPUTE
-        layout = dev.create_bind_group_layout(
-            label="tile-culling",
-            entries=[
-                {"binding": 0, "visibility": cs, "buffer": {"type": "uniform"}},
-                {
-                    "binding": 1,
-                    "visibility": cs,
-                    "texture": {"sample_type": "depth", "view_dimension": "2d"},
-                },
-                *[
-                    {"binding": i, "visibility": cs, "buffer": {"type": "storage"}}
-                    for i in (2, 3, 4)
-                ],
-            ],
-        )
-        pl = dev.create_pipeline_layout(
-            label="tile-culling", bind_group_layouts=[rc.layouts.frame, layout]
-        )
-        pipes = {
-            name: dev.create_compute_pipeline(
-                label=f"tile-culling-{name}",
-                layout=pl,
-                compute={"module": mod, "entry_point": f"cs_{name}"},
-            )
-            for name in ("clear", "cull")
-        }
-        return layout, pipes
-
-    return rc.cache.get(("tile-culling",), build)
+    return rc.cache.compute_set(
+        "tile-culling",
+        load_wgsl("ember.paths.tiled", "tile_culling.wgsl"),
+        ["uniform", "depth-texture", "storage", "storage", "storage"],
+        ("clear", "cull"),
+        groups_before=(rc.layouts.frame,),
+    )
 
 
 def add_tile_culling(

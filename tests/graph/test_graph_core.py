@@ -310,10 +310,14 @@ def test_export_dot_and_json():
     assert present_pass == {
         "name": "present",
         "kind": "render",
+        "stage": None,
         "culled": False,
         "order": 1,
-        "reads": ["a@1"],
-        "writes": ["swapchain@1"],
+        "reads": [],
+        "writes": [],
+        "inputs": ["a@1"],
+        "outputs": ["swapchain@1"],
+        "dropped_outputs": [],
         "side_effect": False,
     }
     res = {r["name"]: r for r in data["resources"]}

@@ -50,7 +50,9 @@ def to_dot(graph: FrameGraph) -> str:
     edges: list[str] = []
     for info in graph._passes:
         pid = f"p{info.index}"
-        label = f"{info.name}\\n{info.kind}"
+        label = f"{info.name}\\n{info.kind}" + (
+            f" ({info.stage})" if info.stage else ""
+        )
         if info.order is not None:
             label = f"{info.order}: {label}"
         attrs = f"shape=box, label={_quote(label)}"
@@ -92,19 +94,38 @@ def to_json(graph: FrameGraph) -> dict[str, Any]:
     -------
     dict
         ``name``, ``passes``, ``resources`` and ``stats`` (the
-        :class:`~ember.graph.GraphStats` counters without ``passes``).
+        :class:`~ember.graph.GraphStats` counters without ``passes``). Each
+        pass has ``stage`` (the frame stage that added it), ``reads`` and
+        ``writes`` (the frame resources it touches, by their tagged names),
+        ``inputs`` and ``outputs`` (every graph resource, as ``name@version``)
+        and ``dropped_outputs`` (optional writes nothing read).
     """
     graph.compile()
     res_list = graph._resources
     order = {info.order: info.name for info in graph._passes if info.order is not None}
+
+    def roles(accesses) -> list[str]:
+        # Frame resources (``FrameGraph.tag``) the accesses touch, in first-seen
+        # order and without repeats.
+        out: list[str] = []
+        for r, _, _ in accesses:
+            role = res_list[r].role
+            if role is not None and role not in out:
+                out.append(role)
+        return out
+
     passes = [
         {
             "name": info.name,
             "kind": info.kind,
+            "stage": info.stage,
             "culled": info.culled,
             "order": info.order,
-            "reads": [f"{res_list[r].name}@{v}" for r, v, _ in info.reads],
-            "writes": [f"{res_list[r].name}@{v}" for r, v, _ in info.writes],
+            "reads": roles(info.reads),
+            "writes": roles(info.writes),
+            "inputs": [f"{res_list[r].name}@{v}" for r, v, _ in info.reads],
+            "outputs": [f"{res_list[r].name}@{v}" for r, v, _ in info.writes],
+            "dropped_outputs": [f"{res_list[r].name}@{v}" for r, v, _ in info.dropped],
             "side_effect": info.side_effect,
         }
         for info in graph._passes
@@ -113,6 +134,7 @@ def to_json(graph: FrameGraph) -> dict[str, Any]:
         {
             "name": res.name,
             "kind": res.kind,
+            "role": res.role,
             "imported": res.imported,
             "desc": dataclasses.asdict(res.desc),
             "first_pass": order.get(res.first),

@@ -69,12 +69,15 @@ class GraphStats:
 
     ``*_requested`` counts the transients of surviving passes as if each had its
     own object; ``*_allocated`` counts the distinct physical objects the
-    allocation plan uses for them after aliasing.
+    allocation plan uses for them after aliasing. ``outputs_culled`` counts
+    optional writes (``write(..., optional=True)``) that nothing read, which
+    the graph dropped from passes it kept.
     """
 
     passes_declared: int = 0
     passes_culled: int = 0
     passes_executed: int = 0
+    outputs_culled: int = 0
     textures_requested: int = 0
     textures_allocated: int = 0
     bytes_requested: int = 0
@@ -109,6 +112,7 @@ class _Resource:
         self.first: int | None = None  # execution order indices
         self.last: int | None = None
         self.physical: int | None = None  # slot of the allocation plan
+        self.role: str | None = None  # the frame resource it stands for, if any
 
     @property
     def kind(self) -> str:
@@ -139,12 +143,23 @@ class PassInfo:
     creates : list of int
         Resources created by the pass.
     side_effect : bool
+    stage : str or None
+        The frame stage that declared the pass (``FrameGraph.current_stage``).
+    optional : set of int
+        Indices into ``writes`` declared ``optional=True``.
+    dropped : list of (resource index, version, usage)
+        Optional writes ``compile`` dropped because nothing read them.
     """
 
-    def __init__(self, index: int, name: str, kind: str, execute: Callable) -> None:
+    def __init__(
+        self, index: int, name: str, kind: str, execute: Callable, stage=None
+    ) -> None:
         self.index = index
         self.name = name
         self.kind = kind
+        self.stage = stage
+        self.optional: set[int] = set()
+        self.dropped: list[tuple[int, int, str]] = []
         self.execute_fn = execute
         self.data: Any = None
         self.reads: list[tuple[int, int, str]] = []
@@ -246,11 +261,20 @@ class PassBuilder:
         """Shorthand for ``read(handle, "sampled")``."""
         return self.read(handle, "sampled")
 
-    def write(self, handle: Handle, usage: str = "attachment") -> Handle:
+    def write(
+        self, handle: Handle, usage: str = "attachment", *, optional: bool = False
+    ) -> Handle:
         """Declare that the pass produces the next version of a resource.
 
         The pass also depends on the writer of ``handle`` (read-modify-write), so
         passes writing the same resource run in declaration order.
+
+        An ``optional`` write is one the pass can skip: when no surviving pass
+        reads the version (and it is neither an output nor imported),
+        ``compile`` drops the write, the resource is not allocated, and the
+        pass's execute sees ``ctx.has(handle)`` False. A pass kept alive by its
+        other outputs thus stops producing what nobody needs (a prepass's
+        normals target, say), the way the graph culls whole passes.
 
         Parameters
         ----------
@@ -285,7 +309,14 @@ class PassBuilder:
                 f"two writers of one version: passes {other!r} and {self.name!r} "
                 f"both write {res.name!r} version {handle.version + 1}"
             )
+        if optional and handle.version != 0 and not res.imported:
+            raise GraphError(
+                f"pass {self.name!r}: only a new resource's first write can be "
+                f"optional, {res.name!r} is at version {handle.version}"
+            )
         res.writers.append(self._info.index)
+        if optional:
+            self._info.optional.add(len(self._info.writes))
         self._info.writes.append((res.index, latest + 1, usage))
         return res.handle(latest + 1, self._graph._id)
 
@@ -322,11 +353,22 @@ class PassContext:
                 f"{'texture' if want_texture else 'buffer'}"
             )
         if res.index not in self._touched:
+            if any(r == res.index for r, _, _ in self._info.dropped):
+                raise GraphError(
+                    f"pass {self.name!r}: its optional output {res.name!r} was "
+                    "dropped because nothing reads it; test ctx.has() first"
+                )
             raise GraphError(
                 f"pass {self.name!r} accesses {res.kind} {res.name!r} which it did "
                 "not read or write in setup"
             )
         return res.obj
+
+    def has(self, handle: Handle) -> bool:
+        """Whether the pass may use ``handle``: False for an optional write the
+        graph dropped (nothing reads it), True for every other declared access."""
+        res = self._graph._resolve(handle, self.name)
+        return res.index in self._touched
 
     def texture(self, handle: TextureHandle) -> Any:
         """Return the physical texture behind ``handle``."""
@@ -394,6 +436,8 @@ class FrameGraph:
         self._resources: list[_Resource] = []
         self._compiled = False
         self._order: list[PassInfo] = []
+        #: Stage label given to passes added from now on (see ``PassInfo.stage``).
+        self.current_stage: str | None = None
         self._slots: list[_Slot] = []
         self._stats = GraphStats()
 
@@ -457,7 +501,7 @@ class FrameGraph:
         if name in self._names:
             raise GraphError(f"pass {name!r} declared twice in graph {self.name!r}")
         self._names.add(name)
-        info = PassInfo(len(self._passes), name, kind, execute)
+        info = PassInfo(len(self._passes), name, kind, execute, self.current_stage)
         self._passes.append(info)
         builder = PassBuilder(self, info)
         try:
@@ -481,6 +525,20 @@ class FrameGraph:
         if buffer is None:
             raise GraphError(f"imported buffer {name!r} is None")
         return self._new_resource(name, desc, False, buffer).handle(0, self._id)
+
+    def desc(self, handle: Handle) -> TextureDesc | BufferDesc:
+        """The description of the resource behind ``handle`` (its size and
+        format), e.g. for an effect to size its own targets like its input."""
+        return self._resolve(handle, None).desc
+
+    def tag(self, handle: Handle, role: str) -> None:
+        """Name the frame resource a graph resource stands for (``"depth"``,
+        ``"hdr"``, ...); exports list passes' reads and writes by these names."""
+        self._resolve(handle, None).role = role
+
+    def role(self, handle: Handle) -> str | None:
+        """The frame-resource name given by :meth:`tag`, or None."""
+        return self._resolve(handle, None).role
 
     def mark_output(self, handle: Handle) -> None:
         """Require this version to be produced; it is read outside the graph."""
@@ -550,8 +608,9 @@ class FrameGraph:
         if self._compiled:
             return self
         deps = [self._dependencies(p) for p in self._passes]
-        order = self._toposort(deps)
+        order = self._toposort(self._ordering(deps))
         self._cull(deps)
+        self._drop_unread_optional()
         self._order = [self._passes[i] for i in order if not self._passes[i].culled]
         for pos, info in enumerate(self._order):
             info.order = pos
@@ -560,10 +619,30 @@ class FrameGraph:
         self._compiled = True
         return self
 
+    def _ordering(self, deps: list[set[int]]) -> list[set[int]]:
+        # Write-after-read: the writer of version v + 1 of a resource follows
+        # every pass that reads version v, since both versions share one
+        # physical object. These edges order passes but keep none alive.
+        readers: dict[tuple[int, int], set[int]] = {}
+        for info in self._passes:
+            for r, v, _ in info.reads:
+                readers.setdefault((r, v), set()).add(info.index)
+        out = []
+        for info, ds in zip(self._passes, deps, strict=True):
+            extra = set()
+            for r, v, _ in info.writes:
+                extra |= readers.get((r, v - 1), set())
+            extra.discard(info.index)
+            out.append(ds | extra)
+        return out
+
     def _toposort(self, deps: list[set[int]]) -> list[int]:
         # Kahn over every declared pass so cycles among culled passes still
         # surface; culled passes never precede survivors, so restricting the
         # result to survivors gives the same order as sorting survivors alone.
+        # Among ready passes, transfers (copies out, readbacks) go first, then
+        # declaration order: a copy ends its source's lifetime as early as it
+        # can, so the source's memory can serve a later pass.
         n = len(self._passes)
         users: list[list[int]] = [[] for _ in range(n)]
         indegree = [0] * n
@@ -571,16 +650,17 @@ class FrameGraph:
             for d in ds:
                 users[d].append(i)
                 indegree[i] += 1
-        ready = [i for i in range(n) if indegree[i] == 0]
+        rank = [(0 if p.kind == "transfer" else 1, p.index) for p in self._passes]
+        ready = [rank[i] for i in range(n) if indegree[i] == 0]
         heapq.heapify(ready)
         out: list[int] = []
         while ready:
-            i = heapq.heappop(ready)
+            _, i = heapq.heappop(ready)
             out.append(i)
             for u in users[i]:
                 indegree[u] -= 1
                 if indegree[u] == 0:
-                    heapq.heappush(ready, u)
+                    heapq.heappush(ready, rank[u])
         if len(out) < n:
             left = {i for i in range(n) if indegree[i] > 0}
             # Every pass left over has a dependency left over, so walking
@@ -633,6 +713,41 @@ class FrameGraph:
                     stack.append(d)
         for info in self._passes:
             info.culled = not alive[info.index]
+
+    def _drop_unread_optional(self) -> None:
+        # An optional write survives when a surviving pass other than its writer
+        # touches the resource at that version or later, or it is an output.
+        touched_by: dict[int, list[tuple[int, int]]] = {}
+        for info in self._passes:
+            if info.culled:
+                continue
+            for r, v, _ in info.reads:
+                touched_by.setdefault(r, []).append((info.index, v))
+            for r, v, _ in info.writes:
+                touched_by.setdefault(r, []).append((info.index, v))
+        dropped = 0
+        for info in self._passes:
+            if info.culled or not info.optional:
+                continue
+            keep = []
+            for i, (r, v, u) in enumerate(info.writes):
+                res = self._resources[r]
+                used = (
+                    i not in info.optional
+                    or res.imported
+                    or any(o >= v for o in res.outputs)
+                    or any(
+                        p != info.index and pv >= v for p, pv in touched_by.get(r, [])
+                    )
+                )
+                if used:
+                    keep.append((r, v, u))
+                else:
+                    info.dropped.append((r, v, u))
+                    dropped += 1
+            info.writes = keep
+            info.optional = set()
+        self._stats.outputs_culled = dropped
 
     def _infer(self) -> None:
         usage: list[set[str]] = [set() for _ in self._resources]

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from ember.errors import InputError
+
 __all__ = [
     "FORMAT_BYTES",
     "BufferDesc",
@@ -78,8 +80,9 @@ class TextureDesc:
 
     Raises
     ------
-    ValueError
-        Naming the offending field.
+    InputError
+        Naming the offending field (a ``ValueError``, so the command line
+        reports bad sizes and formats as bad input).
     """
 
     width: int
@@ -94,34 +97,34 @@ class TextureDesc:
         for name in ("width", "height", "depth_or_array_layers", "mip_level_count"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(
+                raise InputError(
                     f"TextureDesc.{name} must be an int >= 1, got {value!r}"
                 )
         if self.format not in FORMAT_BYTES:
-            raise ValueError(f"TextureDesc.format: unknown format {self.format!r}")
+            raise InputError(f"TextureDesc.format: unknown format {self.format!r}")
         if self.dimension not in _DIMENSIONS:
-            raise ValueError(
+            raise InputError(
                 f"TextureDesc.dimension must be one of {_DIMENSIONS}, "
                 f"got {self.dimension!r}"
             )
         if self.sample_count not in _SAMPLE_COUNTS:
-            raise ValueError(
+            raise InputError(
                 f"TextureDesc.sample_count must be one of {_SAMPLE_COUNTS}, "
                 f"got {self.sample_count!r}"
             )
         if self.dimension == "1d" and (
             self.height != 1 or self.depth_or_array_layers != 1
         ):
-            raise ValueError("TextureDesc.height: a 1d texture has height and depth 1")
+            raise InputError("TextureDesc.height: a 1d texture has height and depth 1")
         if self.sample_count > 1:
             # WebGPU only multisamples single-mip, single-layer 2d textures.
             if self.dimension != "2d":
-                raise ValueError(
+                raise InputError(
                     f"TextureDesc.sample_count {self.sample_count} needs dimension "
                     f"'2d', got {self.dimension!r}"
                 )
             if self.mip_level_count != 1 or self.depth_or_array_layers != 1:
-                raise ValueError(
+                raise InputError(
                     f"TextureDesc.sample_count {self.sample_count} needs "
                     "mip_level_count 1 and depth_or_array_layers 1"
                 )
@@ -132,7 +135,7 @@ class TextureDesc:
         else:
             limit = _max_mips(self.width, self.height)
         if self.mip_level_count > limit:
-            raise ValueError(
+            raise InputError(
                 f"TextureDesc.mip_level_count {self.mip_level_count} exceeds the "
                 f"{limit} levels possible for {self.width}x{self.height}"
                 f"x{self.depth_or_array_layers} {self.dimension}"
@@ -185,7 +188,7 @@ class BufferDesc:
             or isinstance(self.size, bool)
             or self.size < 1
         ):
-            raise ValueError(f"BufferDesc.size must be an int > 0, got {self.size!r}")
+            raise InputError(f"BufferDesc.size must be an int > 0, got {self.size!r}")
 
     def byte_size(self) -> int:
         """Return :attr:`size`, so both kinds of description answer alike."""

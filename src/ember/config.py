@@ -26,6 +26,7 @@ from .errors import InputError
 from .effects.bloom import Bloom
 from .effects.exposure import AutoExposure, Exposure
 from .effects.grading import Grading
+from .effects.tonemap import Tonemap
 from .view import Clusters, Shadows, Tiles, View
 
 if sys.version_info >= (3, 11):
@@ -38,6 +39,7 @@ __all__ = ["load_view", "view_from_dict"]
 #: Nested settings tables: View field -> dataclass.
 # Names View's annotations use without importing them at run time.
 _HINT_NAMES = {
+    "Tonemap": Tonemap,
     "Bloom": Bloom,
     "AutoExposure": AutoExposure,
     "Exposure": Exposure,

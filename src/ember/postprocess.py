@@ -33,7 +33,7 @@ def post(
     ev100: float | None = None,
     auto_exposure=None,
     bloom=None,
-    tonemap: str = "aces",
+    tonemap: str | None = None,
     lut=None,
     grading=None,
     output_space: str = "srgb",
@@ -61,7 +61,8 @@ def post(
         A :class:`~ember.effects.bloom.Bloom`, or None for no bloom.
     tonemap
         Operator name (see ``ember.effects.tonemap.OPERATORS``). Default
-        ``"aces"``, the ACES 1.x reference transform.
+        :data:`~ember.effects.tonemap.DEFAULT_OPERATOR` (``"aces_hill"``), as
+        everywhere in ember; ``"aces"`` is the ACES 1.x reference transform.
     lut
         A :class:`~ember.effects.grading.Lut3D` or a path to a ``.cube``,
         ``.3dl`` or strip ``.png``; None for no grading.
@@ -87,7 +88,9 @@ def post(
         ``pq1000``, scene-linear radiance for ``linear``.
     """
     from .effects.image import run_on_image
-    from .effects.tonemap import Tonemap, add_tonemap
+    from .effects.tonemap import Tonemap
+    from .frame.builder import build_post
+    from .frame.post import Post
     from .renderer import Renderer
 
     if output_space not in OUTPUT_SPACES:
@@ -121,6 +124,10 @@ def post(
     h, w = rgb.shape[:2]
     rc = Renderer(w, h)
     stats = stats if stats is not None else {}
+    if tonemap is None:
+        from .effects.tonemap import DEFAULT_OPERATOR
+
+        tonemap = DEFAULT_OPERATOR
 
     ev = float(exposure)
     if ev100 is not None and auto_exposure is not None:
@@ -129,19 +136,6 @@ def post(
         from .effects.exposure import Exposure, exposure_scale
 
         Exposure(ev100=ev100)  # validates the range, naming the field
-        ev += math.log2(exposure_scale(ev100))
-    if auto_exposure is not None:
-        from .effects.exposure import ExposureState, add_auto_exposure, exposure_scale
-
-        state = ExposureState(rc)
-
-        def meter(fg, rc_, hh):
-            add_auto_exposure(fg, rc_, hh, auto_exposure, state, compensation=0.0)
-            return hh
-
-        run_on_image(rgb, meter, rc=rc)
-        ev100 = state.read(rc)["ev100"]
-        stats["exposure_ev100"] = ev100
         ev += math.log2(exposure_scale(ev100))
 
     if lut is not None and not hasattr(lut, "apply_cpu"):
@@ -155,57 +149,31 @@ def post(
     if lut is not None and output_space == "linear" and grading.space == "display":
         raise InputError("a display-space LUT needs a tone-mapped output (srgb/pq1000)")
 
-    bloom_stats = None
     linear_out = output_space == "linear"
-    fmt = (
-        "rgba8unorm"
-        if (
-            output_space == "srgb"
-            and bits == 8
-            and not (lut is not None and grading.space == "display")
-        )
-        else "rgba32float"
-    )
-    settings = Tonemap(
-        operator="linear" if linear_out else tonemap,
-        output=output_space,
+    display_grade = lut is not None and grading.space == "display"
+    eight_bit = output_space == "srgb" and bits == 8 and not display_grade
+    chain = Post(
         exposure_ev=ev,
-        format=fmt if not linear_out else "rgba32float",
+        auto_exposure=auto_exposure,
+        bloom=bloom,
+        lut=lut,
+        grading=grading,
+        tonemap=Tonemap(
+            operator="linear" if linear_out else tonemap, output=output_space
+        ),
+        display_format="rgba8unorm" if eight_bit else "rgba32float",
+        working_format="rgba32float",
     )
-
-    def build(fg, rc_, hh):
-        x = hh
-        if bloom is not None:
-            nonlocal bloom_stats
-            from .effects.bloom import BloomStats, add_bloom
-
-            bloom_stats = BloomStats()
-            x = add_bloom(fg, rc_, x, bloom, stats=bloom_stats)
-        if lut is not None and grading.space == "acescct":
-            from .effects.grading import add_grading
-
-            x = add_grading(fg, rc_, x, lut, grading, output_format="rgba32float")
-        x = add_tonemap(fg, rc_, x, settings, name="tonemap")
-        if lut is not None and grading.space == "display":
-            from .effects.grading import add_grading
-
-            x = add_grading(
-                fg,
-                rc_,
-                x,
-                lut,
-                grading,
-                output_format="rgba32float",
-                name="display_grading",
-            )
-        return x
-
-    out_fmt = settings.target_format
-    if lut is not None and grading.space == "display":
-        out_fmt = "rgba32float"
-    result = run_on_image(rgb, build, rc=rc, output_format=out_fmt)
-    if bloom_stats is not None:
-        stats["nonfinite_pixels"] = bloom_stats.nonfinite_pixels
+    result = run_on_image(
+        rgb,
+        lambda f, hh: build_post(f, chain, hh),
+        rc=rc,
+        output_format=chain.display_format,
+    )
+    if "bloom_stats" in chain.stats:
+        stats["nonfinite_pixels"] = chain.stats["bloom_stats"].nonfinite_pixels
+    if auto_exposure is not None:
+        stats["exposure_ev100"] = rc.exposure_state["ev100"]
     result = result[..., :3]
     if result.dtype == np.uint8:
         return result.astype(np.float32) / 255.0

@@ -1,26 +1,25 @@
-"""The renderer: builds a frame graph per view, executes it, returns a Frame."""
+"""The renderer: builds each frame with the frame builder, executes it and
+returns a :class:`Frame`."""
 
 from __future__ import annotations
 
 import logging
-import math
-import time
-from collections import OrderedDict
+import time as time_module
 from dataclasses import dataclass, field
 
 import numpy as np
-import wgpu
 
-from .effects.tonemap import Tonemap, add_tonemap
 from .errors import InputError
+from .frame.builder import build_frame
+from .frame.context import FrameContext, RenderServices
+from .frame.post import post_from_view
+from .frame.uniforms import frame_uniforms
 from .gpu.context import GpuContext, get_context
-from .gpu.resources import GpuTimer, PipelineCache, TextureReadback, make_pool
 from .graph import FrameGraph
-from .paths.common import DEPTH_FORMAT, HDR_FORMAT, NORMAL_FORMAT, prepare_frame
-from .paths.common import frame_uniforms as pack_frame_uniforms
-from .paths.culling import add_gpu_culling, cull_params
-from .paths import path_builder
-from .paths.scene_gpu import GpuTextures, Layouts, SceneGpu
+from .paths import render_path
+from .paths.common import prepare_frame
+from .paths.culling import cull_params
+from .paths.scene_gpu import SceneGpu, StructureChangedError
 from .scene.model import Camera, Node, Scene
 from .view import View
 
@@ -45,6 +44,9 @@ class Frame:
     normal
         ``(H, W, 3)`` float32 world-space shading normals (zero where nothing was
         drawn), or None.
+    motion
+        ``(H, W, 2)`` float32 screen motion since the previous frame in uv
+        units (this frame's uv minus the previous frame's), or None.
     passes
         ``[{"name", "gpu_ms", "cpu_ms"}]`` in execution order; ``gpu_ms`` is None
         without timestamp queries.
@@ -72,6 +74,7 @@ class Frame:
     adapter: str
     size: tuple[int, int]
     stats: dict = field(default_factory=dict)
+    motion: np.ndarray | None = None
 
     def save(self, path, *, overwrite: bool = False) -> None:
         """Write the display image as PNG (refuses to overwrite unless asked)."""
@@ -164,12 +167,17 @@ class Renderer:
     width, height
         Output size in pixels, 1 to the device's largest 2D texture.
     view
-        Path and effects; default :class:`View`.
+        Path, effects and users' passes; default :class:`View`.
     ctx
         GPU context; the process-wide one by default.
+    strict
+        Treat fallbacks as errors: a user's pass that does not compile raises
+        instead of being left out with a warning.
 
     Rendering many frames reuses pooled textures, cached pipelines and bind
-    groups: steady-state frames allocate nothing on the GPU.
+    groups: steady-state frames allocate nothing on the GPU. A scene whose
+    nodes move, or whose lights and material factors change, is updated in
+    place; only a change of its structure uploads it again.
     """
 
     def __init__(
@@ -179,8 +187,27 @@ class Renderer:
         view: View | None = None,
         *,
         ctx: GpuContext | None = None,
+        strict: bool = False,
     ) -> None:
         self.ctx = ctx or get_context()
+        self.width, self.height = self._check_size(width, height)
+        if view is not None and not isinstance(view, View):
+            raise InputError(f"view must be an ember.View, got {type(view).__name__}")
+        self.view = view or View()
+        self.strict = bool(strict)
+        self.services = RenderServices(self.ctx)
+        self._scene_gpu: SceneGpu | None = None
+        self._lut_cache = None
+        self._post_cache: tuple | None = None
+        self._prev_view_proj: np.ndarray | None = None
+        #: Seconds per frame that time and automatic exposure advance by (a fixed
+        #: step, so that sequences render the same bytes wherever they run).
+        self.frame_seconds = 1.0 / 60.0
+        self.frames = 0
+        self._time = 0.0
+        self._last_context: FrameContext | None = None
+
+    def _check_size(self, width, height) -> tuple[int, int]:
         for name, v in (("width", width), ("height", height)):
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
                 raise InputError(f"size: {name} must be an integer, got {v!r}")
@@ -192,250 +219,81 @@ class Renderer:
                 f"size {width}x{height}: exceeds this device's largest texture "
                 f"({limit}x{limit} on {self.ctx.name})"
             )
-        self.width, self.height = int(width), int(height)
-        if view is not None and not isinstance(view, View):
-            raise InputError(f"view must be an ember.View, got {type(view).__name__}")
-        self.view = view or View()
-        dev = self.ctx.device
-        self.cache = PipelineCache(self.ctx)
-        self.layouts = Layouts(self.ctx)
-        self.textures = GpuTextures(self.ctx)
-        self.pool = make_pool(self.ctx)
-        self.timer = GpuTimer(self.ctx)
-        self.frame_ubo = dev.create_buffer(
-            label="frame-uniforms",
-            size=448,
-            usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
-        )
-        self.shadow_sampler = dev.create_sampler(
-            label="shadow-compare",
-            compare="less",
-            mag_filter="linear",
-            min_filter="linear",
-            address_mode_u="clamp-to-edge",
-            address_mode_v="clamp-to-edge",
-        )
-        self._dummy_shadow = dev.create_texture(
-            label="no-shadow",
-            size=(1, 1, 1),
-            format="depth32float",
-            usage=wgpu.TextureUsage.TEXTURE_BINDING,
-        ).create_view()
-        self._scene_gpu: SceneGpu | None = None
-        self._bind_groups: OrderedDict = OrderedDict()
-        self._uniforms: dict[str, object] = {}
-        self._uniform_data: dict[str, np.ndarray] = {}
-        self._after_frame: list = []
-        #: Bind groups and bundles created so far (steady frames create none).
-        self.bind_groups_built = 0
-        self._exposure_state = None
-        self._lut_cache = None
-        #: Seconds per frame that automatic exposure adapts over (a fixed step,
-        #: so that sequences render the same bytes wherever they run).
-        self.frame_seconds = 1.0 / 60.0
-        self._readbacks: dict[str, TextureReadback] = {}
-        self.normal_tap = None
-        self.frames = 0
-        #: Replay opaque draws from render bundles with indirect arguments.
-        self.indirect_draws = "indirect-first-instance" in self.ctx.features
-        #: Cull on the GPU (needs indirect draws with a first instance).
-        self.gpu_culling = self.indirect_draws
-        #: Read back how many instances the GPU culling kept (frame stats).
-        self.count_visible = True
+        return int(width), int(height)
 
-    # -- helpers used by passes ----------------------------------------------
+    # -- what the services own, for tools and tests --------------------------------
 
-    def bind_group_cached(self, key, build):
-        """A bind group (or bundle) cached by ``key``.
+    @property
+    def pool(self):
+        """The frame graph's pool of transient textures and buffers."""
+        return self.services.pool
 
-        The key must hold the GPU objects it binds themselves, not their
-        ``id()``: pooled objects are destroyed when idle, and an id can be
-        reused by a new object, which would hit a stale entry that binds a
-        destroyed texture. Holding the object in the key keeps its id taken.
-        """
-        bg = self._bind_groups.get(key)
-        if bg is None:
-            bg = build()
-            self.bind_groups_built += 1
-            self._bind_groups[key] = bg
-            if len(self._bind_groups) > 256:
-                self._bind_groups.popitem(last=False)
-        return bg
+    @property
+    def cache(self):
+        """Pipelines and shader modules."""
+        return self.services.cache
 
-    def uniform(self, name: str, size: int):
-        """A small named uniform buffer owned by the renderer."""
-        buf = self._uniforms.get(name)
-        if buf is None:
-            buf = self.ctx.device.create_buffer(
-                label=name,
-                size=size,
-                usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
-            )
-            self._uniforms[name] = buf
-        return buf
+    @property
+    def bind_groups_built(self) -> int:
+        """Bind groups and bundles created so far (steady frames create none)."""
+        return self.services.bind_groups_built
 
-    def staging_buffer(self, name: str, size: int):
-        """A named MAP_READ buffer owned by the renderer, for small readbacks."""
-        key = f"staging:{name}"
-        buf = self._uniforms.get(key)
-        if buf is None or buf.size < size:
-            buf = self.ctx.device.create_buffer(
-                label=name,
-                size=size,
-                usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ,
-            )
-            self._uniforms[key] = buf
-        return buf
+    @property
+    def gpu_culling(self) -> bool:
+        """Whether frustum culling runs on the GPU."""
+        return self.services.gpu_culling
 
-    def after_frame(self, fn) -> None:
-        """Run ``fn()`` once this frame's GPU work is done; the dict it returns is
-        merged into the frame's stats (e.g. light-list overflow counts)."""
-        self._after_frame.append(fn)
+    @gpu_culling.setter
+    def gpu_culling(self, value: bool) -> None:
+        self.services.gpu_culling = bool(value)
 
-    def queue_write(self, name: str, data: np.ndarray) -> None:
-        """Write ``data`` into the named uniform buffer (skipped when unchanged)."""
-        last = self._uniform_data.get(name)
-        if last is not None and last.shape == data.shape and np.array_equal(last, data):
+    @property
+    def indirect_draws(self) -> bool:
+        """Whether opaque draws replay bundles of indirect draws."""
+        return self.services.indirect_draws
+
+    @indirect_draws.setter
+    def indirect_draws(self, value: bool) -> None:
+        self.services.indirect_draws = bool(value)
+        self.services.forget_bind_groups()
+
+    def resize(self, width: int, height: int) -> None:
+        """Render at a new size from the next frame on. The pool keeps its
+        objects and frees the old size's once they stay unused; history that
+        has the old size (temporal state) is reset."""
+        w, h = self._check_size(width, height)
+        if (w, h) == (self.width, self.height):
             return
-        self.ctx.device.queue.write_buffer(self.uniform(name, data.nbytes), 0, data)
-        self._uniform_data[name] = data.copy()
+        self.width, self.height = w, h
+        self.services.history.reset()
+        self._prev_view_proj = None
 
-    def frame_bind_group(self, sg: SceneGpu):
-        """Group 0 without the shadow map (prepass, shadow casters)."""
-        return self.bind_group_cached(
-            ("frame", sg),
-            lambda: self.ctx.device.create_bind_group(
-                label="frame",
-                layout=self.layouts.frame,
-                entries=[
-                    {"binding": 0, "resource": {"buffer": self.frame_ubo}},
-                    {"binding": 1, "resource": {"buffer": sg.light_buffer}},
-                ],
-            ),
-        )
+    # -- scene ----------------------------------------------------------------------
 
-    def lit_bind_group(self, sg: SceneGpu, shadow_view):
-        """Group 0 with the shadow map, for lit passes."""
-        view = shadow_view if shadow_view is not None else self._dummy_shadow
-        return self.bind_group_cached(
-            ("frame-lit", sg, view),
-            lambda: self.ctx.device.create_bind_group(
-                label="frame-lit",
-                layout=self.layouts.frame_lit,
-                entries=[
-                    {"binding": 0, "resource": {"buffer": self.frame_ubo}},
-                    {"binding": 1, "resource": {"buffer": sg.light_buffer}},
-                    {"binding": 2, "resource": view},
-                    {"binding": 3, "resource": self.shadow_sampler},
-                ],
-            ),
-        )
-
-    def _readback(self, name: str, fmt: str) -> TextureReadback:
-        rb = self._readbacks.get(name)
-        if rb is None:
-            rb = TextureReadback(self.ctx, self.width, self.height, fmt)
-            self._readbacks[name] = rb
-        return rb
-
-    def _tap(self, fg: FrameGraph, handle, name: str, fmt: str) -> None:
-        """A side-effect pass copying ``handle`` into a staging buffer."""
-        rb = self._readback(name, fmt)
-
-        def setup(b):
-            b.read(handle, "copy_src")
-            b.side_effect()
-
-        def execute(ctx, _):
-            rb.record(ctx.encoder, ctx.texture(handle))
-
-        fg.add_pass(f"readback_{name}", setup, execute, kind="transfer")
-
-    def _tap_counts(self, fg: FrameGraph, args_handle, gc) -> None:
-        """Copy the camera's draw arguments written by the culling pass; their
-        instance counts give the frame's visible-object count."""
-        size = 20 * max(gc.n_batches, 1)
-        staging = self.staging_buffer("visible-counts", size)
-
-        def setup(b):
-            b.read(args_handle, "copy_src")
-            b.side_effect()
-
-        def execute(ctx, _):
-            ctx.encoder.copy_buffer_to_buffer(
-                ctx.buffer(args_handle), 0, staging, 0, size
-            )
-
-        def after():
-            staging.map_sync(wgpu.MapMode.READ, 0, size)
+    def scene_gpu(self, scene: Scene) -> SceneGpu:
+        """The uploaded scene: updated in place, or uploaded again when its
+        structure (or ``scene.version``) changed."""
+        sg = self._scene_gpu
+        if sg is not None and sg.scene is scene and sg.version == scene.version:
             try:
-                args = np.frombuffer(staging.read_mapped(0, size), np.uint32)
-                return {"_visible_opaque": int(args[1::5].sum())}
-            finally:
-                staging.unmap()
-
-        fg.add_pass("readback_visible_counts", setup, execute, kind="transfer")
-        self.after_frame(after)
-
-    # -- the frame -------------------------------------------------------------
-
-    def _add_post(self, fg: FrameGraph, hdr):
-        """The post chain in pipeline order: auto exposure (metered on the
-        path's HDR), bloom, ACEScct grading, the display transform, display
-        grading. Returns the display image handle and its format."""
-        v = self.view
-        state_h = None
-        if v.auto_exposure is not None:
-            from .effects.exposure import ExposureState, add_auto_exposure
-
-            if self._exposure_state is None:
-                self._exposure_state = ExposureState(self)
-            state_h = add_auto_exposure(
-                fg,
-                self,
-                hdr,
-                v.auto_exposure,
-                self._exposure_state,
-                dt=self.frame_seconds,
-            )
-        x = hdr
-        if v.bloom is not None:
-            from .effects.bloom import add_bloom
-
-            x = add_bloom(fg, self, x, v.bloom)
-        lut = self._grading_lut()
-        if lut is not None and v.grading.space == "acescct":
-            from .effects.grading import add_grading
-
-            x = add_grading(fg, self, x, lut, v.grading)
-        display_grade = lut is not None and v.grading.space == "display"
-        ev = v.exposure
-        if v.camera_exposure is not None:
-            from .effects.exposure import exposure_scale
-
-            ev += math.log2(exposure_scale(v.camera_exposure.manual_ev100()))
-        tonemap = Tonemap(
-            operator=v.tonemap,
-            exposure_ev=ev,
-            format="rgba16float" if display_grade else None,
+                sg.sync()
+                return sg
+            except StructureChangedError:
+                pass
+        if sg is not None:
+            self.services.forget_bind_groups()
+        svc = self.services
+        svc.textures.begin_scene()
+        sg = SceneGpu(
+            self.ctx,
+            scene,
+            svc.textures,
+            svc.layouts,
+            default_lights=self.view.default_lights,
         )
-        out = add_tonemap(
-            fg, self, x, tonemap, name="display_transform", exposure_state=state_h
-        )
-        if display_grade:
-            from .effects.grading import add_grading
-
-            out = add_grading(
-                fg,
-                self,
-                out,
-                lut,
-                v.grading,
-                output_format="rgba8unorm",
-                name="display_grading",
-            )
-            return out, "rgba8unorm"
-        return out, tonemap.target_format
+        svc.textures.end_scene()
+        self._scene_gpu = sg
+        return sg
 
     def _grading_lut(self):
         """The view's LUT, read once per path and modification time."""
@@ -453,35 +311,34 @@ class Renderer:
             self._lut_cache = (key, read_lut(p))
         return self._lut_cache[1]
 
+    def _post(self):
+        lut = self._grading_lut()
+        c = self._post_cache
+        if c is None or c[0] is not self.view or c[1] is not lut:
+            self._post_cache = c = (self.view, lut, post_from_view(self.view, lut))
+        post = c[2]
+        post.stats = {}
+        return post
+
     @property
     def exposure_state(self) -> dict | None:
         """The automatic exposure's adapted state (waits for the GPU), or None."""
-        if self._exposure_state is None:
+        if "auto_exposure" not in self.services.history:
             return None
-        return self._exposure_state.read(self)
+        state = self.services.history.get("auto_exposure", lambda: None)
+        return state.read(self.ctx)
 
-    def scene_gpu(self, scene: Scene) -> SceneGpu:
-        """The uploaded scene, rebuilt when the scene changed."""
-        sg = self._scene_gpu
-        if sg is None or sg.scene is not scene or sg.version != scene.version:
-            if sg is not None:
-                self._bind_groups.clear()
-            self.textures.begin_scene()
-            sg = SceneGpu(
-                self.ctx,
-                scene,
-                self.textures,
-                self.layouts,
-                default_lights=self.view.default_lights,
-            )
-            self.textures.end_scene()
-            self._scene_gpu = sg
-        return sg
+    # -- the frame --------------------------------------------------------------------
 
-    def build(self, scene: Scene, camera=None) -> tuple[FrameGraph, dict]:
-        """Cull, write per-frame buffers and build this frame's graph (not run)."""
+    def build(
+        self, scene: Scene, camera=None, *, target=None, time: float | None = None
+    ) -> tuple[FrameGraph, dict]:
+        """Prepare the frame (culling, uniforms) and build its graph (not run).
+
+        Returns the graph and ``{"prep", "camera", "scene_gpu", "context",
+        "post"}``.
+        """
         sg = self.scene_gpu(scene)
-        self._after_frame = []
         cacheable = camera is None or isinstance(camera, str)
         spec = sg.camera_specs.get(camera) if cacheable else None
         if spec is None:
@@ -490,7 +347,8 @@ class Renderer:
                 sg.camera_specs[camera] = spec
         cam = spec.camera
         proj = cam.projection(self.width / self.height)
-        gpu_cull = self.gpu_culling and sg.n_items > 0
+        svc = self.services
+        gpu_cull = svc.gpu_culling and sg.n_items > 0
         prep = prepare_frame(
             sg,
             spec.view,
@@ -502,26 +360,46 @@ class Renderer:
             self.view,
             gpu_cull,
         )
+        dt = self.frame_seconds
+        t = self._time if time is None else float(time)
         q = self.ctx.device.queue
-        q.write_buffer(self.frame_ubo, 0, pack_frame_uniforms(prep, sg, self.view))
+        q.write_buffer(
+            svc.frame_ubo,
+            0,
+            frame_uniforms(
+                prep,
+                sg,
+                self.view,
+                frame_index=self.frames,
+                time=t,
+                delta_time=dt,
+                prev_view_proj=self._prev_view_proj,
+            ),
+        )
+        self._prev_view_proj = prep.view_proj
         if prep.visible is not None and len(prep.visible):
             q.write_buffer(sg.visible_buffer, 0, prep.visible)
-        if prep.indirect is not None and self.indirect_draws and len(prep.indirect):
+        if prep.indirect is not None and svc.indirect_draws and len(prep.indirect):
             q.write_buffer(sg.indirect_buffer, 0, prep.indirect)
         if prep.transparent_visible is not None and len(prep.transparent_visible):
             q.write_buffer(
                 sg.visible_buffer, 4 * sg.transparent_base, prep.transparent_visible
             )
-
-        aovs = self.view.aovs
         fg = FrameGraph("frame")
-        self.normal_tap = (
-            (lambda g, h: self._tap(g, h, "normal", NORMAL_FORMAT))
-            if "normal" in aovs
-            else None
+        f = FrameContext(
+            svc,
+            fg,
+            size=(self.width, self.height),
+            view=self.view,
+            scene=sg,
+            prep=prep,
+            frame_index=self.frames,
+            time=t,
+            delta_time=dt,
+            strict=self.strict,
         )
         if gpu_cull:
-            gc = sg.gpu_culling(self)
+            gc = sg.gpu_culling(f)
             q.write_buffer(
                 gc.params,
                 0,
@@ -532,54 +410,68 @@ class Renderer:
                     self.view.frustum_culling,
                 ),
             )
-            prep.draw_inputs = add_gpu_culling(fg, self, sg, prep)
-            if self.count_visible:
-                self._tap_counts(fg, prep.draw_inputs[0], gc)
-        hdr, depth, _nrm = path_builder(self.view.path)(
-            fg, self, sg, prep, self.view, normals="normal" in aovs
+        post = self._post()
+        build_frame(
+            f,
+            render_path(self.view.path),
+            post,
+            passes=self.view.passes,
+            aovs=self.view.aovs,
+            target=target,
         )
-        if "depth" in aovs:
-            self._tap(fg, depth, "depth", DEPTH_FORMAT)
-        display, display_format = self._add_post(fg, hdr)
-        if "hdr" in aovs:
-            self._tap(fg, hdr, "hdr", HDR_FORMAT)
-        self._tap(fg, display, "display", display_format)
-        fg.mark_output(display)
-        info = {"prep": prep, "camera": spec, "scene_gpu": sg, "gpu_cull": gpu_cull}
+        info = {
+            "prep": prep,
+            "camera": spec,
+            "scene_gpu": sg,
+            "gpu_cull": gpu_cull,
+            "context": f,
+            "post": post,
+        }
         return fg, info
 
-    def render(self, scene: Scene, camera=None) -> Frame:
+    def render(
+        self, scene: Scene, camera=None, *, target=None, time: float | None = None
+    ) -> Frame:
         """Render ``scene`` from ``camera`` (a camera node name, a Node, a
         :class:`CameraSpec`, or None for the scene's first camera / an automatic
-        framing) and read the results back."""
-        t0 = time.perf_counter()
-        c0 = time.thread_time()
-        fg, info = self.build(scene, camera)
+        framing) and read the results back.
+
+        Parameters
+        ----------
+        target
+            A wgpu texture of the renderer's size (a window surface's, say) to
+            write the display image to; ``Frame.image`` is then None.
+        time
+            Seconds since the start of the sequence (default: frames rendered
+            times :attr:`frame_seconds`).
+        """
+        t0 = time_module.perf_counter()
+        c0 = time_module.thread_time()
+        fg, info = self.build(scene, camera, target=target, time=time)
         fg.compile()
-        timing = self.view.gpu_timing and self.timer.enabled
-        self.timer.begin_frame()
+        svc = self.services
+        timing = self.view.gpu_timing and svc.timer.enabled
+        svc.timer.begin_frame()
         enc = self.ctx.device.create_command_encoder(label="frame")
-        fg.execute(enc, self.pool, timer=self.timer if timing else None)
+        fg.execute(enc, svc.pool, timer=svc.timer if timing else None)
         if timing:
-            self.timer.resolve(enc)
+            svc.timer.resolve(enc)
         self.ctx.device.queue.submit([enc.finish()])
-        cpu_ms = (time.perf_counter() - t0) * 1e3
+        cpu_ms = (time_module.perf_counter() - t0) * 1e3
         # This thread's own CPU time: on a software adapter the wall time above
         # also holds waits for the driver's worker threads (the "GPU").
-        python_ms = (time.thread_time() - c0) * 1e3
-        gpu = self.timer.read() if timing else {}
-        image = self._readbacks["display"].read()
+        python_ms = (time_module.thread_time() - c0) * 1e3
+        gpu = svc.timer.read() if timing else {}
+        image = svc.read("display") if target is None else None
         aovs = self.view.aovs
-        hdr = (
-            self._readbacks["hdr"].read().astype(np.float32) if "hdr" in aovs else None
-        )
-        depth = normal = None
+        hdr = svc.read("hdr").astype(np.float32) if "hdr" in aovs else None
+        depth = normal = motion = None
         if "depth" in aovs:
-            z = self._readbacks["depth"].read()
-            cam = info["camera"].camera
-            depth = _linear_depth(z, cam)
+            depth = _linear_depth(svc.read("depth"), info["camera"].camera)
         if "normal" in aovs:
-            normal = self._readbacks["normal"].read()[..., :3].astype(np.float32)
+            normal = svc.read("normal")[..., :3].astype(np.float32)
+        if "motion" in aovs:
+            motion = svc.read("motion")[..., :2].astype(np.float32)
         st = fg.stats
         passes = [
             {
@@ -592,18 +484,23 @@ class Renderer:
             }
             for p in st.passes
         ]
-        extra_stats = {}
-        for fn in self._after_frame:
-            extra_stats.update(fn())
-        self._after_frame = []
+        f = info["context"]
+        extra_stats = f.run_after_frame()
+        post_stats = info["post"].stats
+        if "bloom_stats" in post_stats:
+            extra_stats.setdefault(
+                "nonfinite_pixels", post_stats["bloom_stats"].nonfinite_pixels
+            )
         prep = info["prep"]
         prep.visible_objects += extra_stats.pop("_visible_opaque", 0)
         self.frames += 1
+        self._time += self.frame_seconds
         return Frame(
             image=image,
             hdr=hdr,
             depth=depth,
             normal=normal,
+            motion=motion,
             passes=passes,
             graph=st.as_dict(),
             cpu_ms=cpu_ms,

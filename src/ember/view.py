@@ -13,11 +13,13 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from .errors import InputError
+from .settings import check_number
 
 if TYPE_CHECKING:  # the effects import wgpu; `import ember` should not need it
     from .effects.bloom import Bloom
     from .effects.exposure import AutoExposure, Exposure
     from .effects.grading import Grading
+    from .effects.tonemap import Tonemap
 
 
 def _default_grading():
@@ -26,24 +28,16 @@ def _default_grading():
     return Grading()
 
 
-__all__ = ["AOVS", "PATHS", "Clusters", "Shadows", "Tiles", "View"]
+__all__ = ["AOVS", "DEFAULT_AOVS", "PATHS", "Clusters", "Shadows", "Tiles", "View"]
 
 #: Rendering paths a view can select.
 PATHS = ("forward", "deferred", "tiled", "forward_plus", "clustered", "visibility")
 
 #: Arbitrary output variables a frame can return beside the image.
-AOVS = ("depth", "normal", "hdr")
+AOVS = ("depth", "normal", "hdr", "motion")
 
-
-def _check_range(owner: str, name: str, value, lo=None, hi=None, *, integer=False):
-    if integer and (not isinstance(value, int) or isinstance(value, bool)):
-        raise InputError(f"{owner}.{name} must be an integer, got {value!r}")
-    if not integer and (not isinstance(value, (int, float)) or isinstance(value, bool)):
-        raise InputError(f"{owner}.{name} must be a number, got {value!r}")
-    if value != value:  # NaN
-        raise InputError(f"{owner}.{name} must be a number, got NaN")
-    if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise InputError(f"{owner}.{name} must be in [{lo}, {hi}], got {value}")
+#: The outputs read back unless a view says otherwise.
+DEFAULT_AOVS = ("depth", "normal", "hdr")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -73,11 +67,11 @@ class Shadows:
     depth_bias: float = 1.0
 
     def __post_init__(self) -> None:
-        _check_range("Shadows", "resolution", self.resolution, 256, 8192, integer=True)
-        _check_range("Shadows", "distance", self.distance, 1.0, 10000.0)
-        _check_range("Shadows", "pcf_radius", self.pcf_radius, 0.0, 8.0)
-        _check_range("Shadows", "normal_bias", self.normal_bias, 0.0, 10.0)
-        _check_range("Shadows", "depth_bias", self.depth_bias, 0.0, 20.0)
+        check_number("Shadows", "resolution", self.resolution, 256, 8192, integer=True)
+        check_number("Shadows", "distance", self.distance, 1.0, 10000.0)
+        check_number("Shadows", "pcf_radius", self.pcf_radius, 0.0, 8.0)
+        check_number("Shadows", "normal_bias", self.normal_bias, 0.0, 10.0)
+        check_number("Shadows", "depth_bias", self.depth_bias, 0.0, 20.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -97,8 +91,8 @@ class Tiles:
     capacity: int = 256
 
     def __post_init__(self) -> None:
-        _check_range("Tiles", "size", self.size, 8, 64, integer=True)
-        _check_range("Tiles", "capacity", self.capacity, 1, 4096, integer=True)
+        check_number("Tiles", "size", self.size, 8, 64, integer=True)
+        check_number("Tiles", "capacity", self.capacity, 1, 4096, integer=True)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -134,16 +128,16 @@ class Clusters:
     capacity: int = 256
 
     def __post_init__(self) -> None:
-        _check_range("Clusters", "tiles_x", self.tiles_x, 1, 256, integer=True)
-        _check_range("Clusters", "tiles_y", self.tiles_y, 1, 256, integer=True)
-        _check_range("Clusters", "slices", self.slices, 1, 256, integer=True)
-        _check_range("Clusters", "near", self.near, 1e-4, 1e6)
-        _check_range("Clusters", "far", self.far, 1e-3, 1e7)
+        check_number("Clusters", "tiles_x", self.tiles_x, 1, 256, integer=True)
+        check_number("Clusters", "tiles_y", self.tiles_y, 1, 256, integer=True)
+        check_number("Clusters", "slices", self.slices, 1, 256, integer=True)
+        check_number("Clusters", "near", self.near, 1e-4, 1e6)
+        check_number("Clusters", "far", self.far, 1e-3, 1e7)
         if not self.far > self.near:
             raise InputError(
                 f"Clusters.far must be > Clusters.near, got {self.far} <= {self.near}"
             )
-        _check_range("Clusters", "capacity", self.capacity, 1, 4096, integer=True)
+        check_number("Clusters", "capacity", self.capacity, 1, 4096, integer=True)
 
     @property
     def cells(self) -> int:
@@ -165,8 +159,8 @@ class View:
     shadows
         Sun shadow map settings, or None for no shadows. Default :class:`Shadows`.
     aovs
-        Extra outputs read back with each frame, from :data:`AOVS`. Default all
-        of depth, normal and hdr.
+        Extra outputs read back with each frame, from :data:`AOVS` (``depth``,
+        ``normal``, ``hdr``, ``motion``). Default depth, normal and hdr.
     frustum_culling
         Skip objects outside the view (and the shadow) frustum. Default True.
     default_lights
@@ -180,9 +174,11 @@ class View:
         Cluster light culling (clustered and visibility paths). Default
         :class:`Clusters`.
     tonemap
-        The display transform's tone-mapping operator, one of
+        The display transform: an operator name from
         ``ember.effects.tonemap.OPERATORS`` (``aces`` is the ACES 1.x reference
-        RRT+ODT). Default ``"aces_hill"`` (Hill's fit of it).
+        RRT+ODT), or a :class:`~ember.effects.tonemap.Tonemap` for an AgX look,
+        a Reinhard white point or Hable's curve parameters. Default
+        ``"aces_hill"`` (Hill's fit of ACES; the default everywhere).
     camera_exposure
         A manual :class:`~ember.effects.exposure.Exposure` (EV100, or aperture,
         shutter and ISO) for scenes lit in physical units: radiance is scaled
@@ -201,23 +197,29 @@ class View:
     grading
         How the LUT applies (:class:`~ember.effects.grading.Grading`): ACEScct
         before tone mapping by default, or ``space="display"`` after it.
+    passes
+        Users' passes (:class:`~ember.frame.Effect` instances such as
+        ``Vignette(strength=0.4)``), each run at its named point (``after=`` or
+        ``before=`` one of :data:`ember.frame.POINTS`), in list order where
+        several share a point. Default none.
     """
 
     path: str = "forward"
     exposure: float = 0.0
     shadows: Shadows | None = field(default_factory=Shadows)
-    aovs: tuple[str, ...] = AOVS
+    aovs: tuple[str, ...] = DEFAULT_AOVS
     frustum_culling: bool = True
     default_lights: bool = True
     gpu_timing: bool = True
     tiles: Tiles = field(default_factory=Tiles)
     clusters: Clusters = field(default_factory=Clusters)
-    tonemap: str = "aces_hill"
+    tonemap: str | Tonemap = "aces_hill"
     camera_exposure: Exposure | None = None
     auto_exposure: AutoExposure | None = None
     bloom: Bloom | None = None
     lut: str | None = None
     grading: Grading = field(default_factory=_default_grading)
+    passes: tuple = ()
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -225,7 +227,7 @@ class View:
                 f"View.path: unknown rendering path {self.path!r} "
                 f"(choose from {', '.join(PATHS)})"
             )
-        _check_range("View", "exposure", self.exposure, -20.0, 20.0)
+        check_number("View", "exposure", self.exposure, -20.0, 20.0)
         if isinstance(self.aovs, str):
             raise InputError(
                 f"View.aovs must be a list of outputs, e.g. [{self.aovs!r}], "
@@ -240,9 +242,16 @@ class View:
         object.__setattr__(self, "aovs", aovs)
         if self.shadows is not None and not isinstance(self.shadows, Shadows):
             raise InputError("View.shadows must be a Shadows or None")
+        from .effects.tonemap import Tonemap
         from .reference.tonemap import OPERATORS
 
-        if self.tonemap not in OPERATORS:
+        if isinstance(self.tonemap, Tonemap):
+            if self.tonemap.output != "srgb":
+                raise InputError(
+                    f"View.tonemap: a renderer's display image is sRGB; output "
+                    f"{self.tonemap.output!r} is for ember.post and `ember post`"
+                )
+        elif self.tonemap not in OPERATORS:
             raise InputError(
                 f"View.tonemap: unknown operator {self.tonemap!r} "
                 f"(choose from {', '.join(OPERATORS)})"
@@ -273,3 +282,25 @@ class View:
             raise InputError("View.tiles must be a Tiles")
         if not isinstance(self.clusters, Clusters):
             raise InputError("View.clusters must be a Clusters")
+        from .frame.builder import check_placement
+        from .frame.user import Effect
+
+        passes = self.passes
+        if isinstance(passes, Effect):
+            passes = (passes,)
+        passes = tuple(passes)
+        for i, p in enumerate(passes):
+            if not isinstance(p, Effect):
+                raise InputError(
+                    f"View.passes[{i}] must be an ember.frame.Effect (e.g. a "
+                    f"ScreenPass), got {type(p).__name__}"
+                )
+            check_placement(p)
+        names = [p.pass_name for p in passes]
+        for n in names:
+            if names.count(n) > 1:
+                raise InputError(
+                    f"View.passes: two passes are named {n!r}; give one a "
+                    "different name (its class's 'name' attribute)"
+                )
+        object.__setattr__(self, "passes", passes)

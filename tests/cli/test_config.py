@@ -7,7 +7,7 @@ import pytest
 
 from ember.config import load_view, view_from_dict
 from ember.errors import InputError
-from ember.view import AOVS, Shadows, View
+from ember.view import DEFAULT_AOVS, Shadows, View
 
 
 def test_empty_dict_is_the_default_view():
@@ -62,7 +62,7 @@ def test_lists_become_tuples_and_ints_floats():
     assert view.aovs == ("depth", "hdr")
     assert isinstance(view.exposure, float)
     assert view_from_dict({"aovs": []}).aovs == ()
-    assert View().aovs == AOVS
+    assert View().aovs == DEFAULT_AOVS
 
 
 @pytest.mark.parametrize(

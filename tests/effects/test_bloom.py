@@ -44,7 +44,7 @@ def image(seed: int = 0, w: int = W, h: int = H) -> np.ndarray:
 def bloom(img, settings, rc=None, stats=None, fmt="rgba16float"):
     out = run_on_image(
         img,
-        lambda fg, r, h: add_bloom(fg, r, h, settings, stats=stats, working_format=fmt),
+        lambda f, h: add_bloom(f, h, settings, stats=stats, working_format=fmt),
         rc=rc,
         output_format=fmt,
     )
@@ -307,7 +307,7 @@ def test_fft_too_large_is_a_clear_error():
     with pytest.raises(InputError, match="resolution_scale"):
         run_on_image(
             np.zeros((8, 1800, 3), np.float32),
-            lambda fg, r, h: add_bloom(fg, r, h, s),
+            lambda f, h: add_bloom(f, h, s),
             output_format="rgba16float",
         )
 

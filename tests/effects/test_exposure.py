@@ -31,15 +31,13 @@ def _hdr(seed: int, scale: float = 1.0, shape=(48, 64)) -> np.ndarray:
 def _run(rc, image, auto, state, dt=1 / 60, compensation=0.0):
     run_on_image(
         image,
-        lambda fg, rc_, h: (
-            add_auto_exposure(
-                fg, rc_, h, auto, state, dt=dt, compensation=compensation
-            ),
+        lambda f, h: (
+            add_auto_exposure(f, h, auto, state, dt=dt, compensation=compensation),
             h,
         )[1],
         rc=rc,
     )
-    return state.read(rc)
+    return state.read(rc.ctx)
 
 
 def test_sunny_sixteen():
@@ -57,7 +55,7 @@ def test_first_frame_jumps_to_the_histogram_target(gpu, window):
     auto = AutoExposure(low_percent=window[0], high_percent=window[1])
     image = _hdr(1)
     rc = Renderer(64, 48)
-    st = _run(rc, image, auto, ExposureState(rc))
+    st = _run(rc, image, auto, ExposureState(rc.ctx.device))
     want = reference_auto_ev100(image, auto)
     assert st["ev100"] == pytest.approx(want, abs=1e-4)
     assert st["scale"] == pytest.approx(exposure_scale(want), rel=1e-4)
@@ -67,7 +65,7 @@ def test_first_frame_jumps_to_the_histogram_target(gpu, window):
 def test_adaptation_moves_at_its_rate(gpu):
     auto = AutoExposure(speed_up=2.0, speed_down=0.5)
     rc = Renderer(64, 48)
-    state = ExposureState(rc)
+    state = ExposureState(rc.ctx.device)
     dark, bright = _hdr(2), _hdr(2, scale=16.0)  # four stops brighter
     ev0 = _run(rc, dark, auto, state)["ev100"]
     st = _run(rc, bright, auto, state, dt=0.25)
@@ -90,7 +88,7 @@ def test_nonfinite_and_black_pixels_carry_no_weight(gpu):
     spoiled[::7, ::5] = np.nan
     spoiled[1::9, ::3] = np.inf
     rc = Renderer(64, 48)
-    st = _run(rc, spoiled, auto, ExposureState(rc))
+    st = _run(rc, spoiled, auto, ExposureState(rc.ctx.device))
     assert math.isfinite(st["ev100"])
     assert st["ev100"] == pytest.approx(reference_auto_ev100(spoiled, auto), abs=1e-4)
 
@@ -99,13 +97,15 @@ def test_compensation_and_limits(gpu):
     rc = Renderer(64, 48)
     image = _hdr(4)
     auto = AutoExposure()
-    base = _run(rc, image, auto, ExposureState(rc))["ev100"]
-    brighter = _run(rc, image, auto, ExposureState(rc), compensation=1.5)["ev100"]
+    base = _run(rc, image, auto, ExposureState(rc.ctx.device))["ev100"]
+    brighter = _run(rc, image, auto, ExposureState(rc.ctx.device), compensation=1.5)[
+        "ev100"
+    ]
     assert brighter == pytest.approx(base - 1.5, abs=1e-4)
     capped = AutoExposure(min_ev100=-6.0, max_ev100=base - 2.0)
-    assert _run(rc, image, capped, ExposureState(rc))["ev100"] == pytest.approx(
-        base - 2.0, abs=1e-5
-    )
+    assert _run(rc, image, capped, ExposureState(rc.ctx.device))[
+        "ev100"
+    ] == pytest.approx(base - 2.0, abs=1e-5)
 
 
 @pytest.mark.parametrize(

@@ -224,9 +224,7 @@ def test_baked_grade_on_gpu_matches_the_ops(gpu):
     want = ops.acescct_decode(baked) @ ops.AP1_TO_REC709.T
     out = run_on_image(
         hdr.astype(np.float32),
-        lambda fg, rc, h: add_grading(
-            fg, rc, h, lut, Grading(), output_format="rgba32float"
-        ),
+        lambda f, h: add_grading(f, h, lut, Grading(), output_format="rgba32float"),
     )[..., :3]
     assert (np.abs(out - want) / want.max(axis=-1, keepdims=True)).max() < 1e-4
 

@@ -64,9 +64,7 @@ def gpu_apply(rc, lut, rgb, **kw):
     settings = Grading(**{"space": "display", **kw})
     out = run_on_image(
         rgb.astype(np.float32),
-        lambda fg, r, h: add_grading(
-            fg, r, h, lut, settings, output_format="rgba32float"
-        ),
+        lambda f, h: add_grading(f, h, lut, settings, output_format="rgba32float"),
         rc=rc,
     )
     return out[..., :3].astype(np.float64)
@@ -198,8 +196,8 @@ def test_gpu_strength_blends_and_alpha_and_nan(rc):
     rgba[0, 1, 1] = np.inf
     out = run_on_image(
         rgba,
-        lambda fg, r, h: add_grading(
-            fg, r, h, lut, Grading(space="display"), output_format="rgba32float"
+        lambda f, h: add_grading(
+            f, h, lut, Grading(space="display"), output_format="rgba32float"
         ),
         rc=rc,
     )

@@ -53,7 +53,7 @@ def rc():
 def _gpu(rc, settings: Tonemap, image=SWEEP) -> np.ndarray:
     out = run_on_image(
         image,
-        lambda fg, r, h: add_tonemap(fg, r, h, settings),
+        lambda f, h: add_tonemap(f, h, settings),
         rc=rc,
         output_format=settings.target_format,
     )

@@ -85,6 +85,18 @@ def test_every_shipped_shader_compiles(gpu, package, name):
             f"{name} needs template values {sorted(values)}; its path compiles it"
         )
     flags = sorted(flags)
+    # A library that another file completes (it calls a function the including
+    # shader chooses) says which with a "Completed by:" line.
+    import re
+
+    from ember.gpu.shaders import _read
+
+    m = re.search(r"^// Completed by: (\S+)$", _read(package, name), re.M)
+    tail = f"\n#include <{m[1]}>\n" if m else ""
     for combo in itertools.product((False, True), repeat=len(flags)):
-        code = load_wgsl(package, name, dict(zip(flags, combo, strict=True)))
+        values = dict(zip(flags, combo, strict=True))
+        if tail:
+            code = compose(_read(package, name) + tail, values, package=package)
+        else:
+            code = load_wgsl(package, name, values)
         gpu.device.create_shader_module(code=code)

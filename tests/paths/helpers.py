@@ -66,7 +66,7 @@ def assert_steady_state(renderer: Renderer, scene, frames: int = 3) -> None:
             p.live_textures,
             p.views_created,
             len(renderer.cache),
-            len(renderer._bind_groups),
+            renderer.bind_groups_built,
         )
 
     before = counters()

@@ -14,7 +14,8 @@ import wgpu
 import ember
 from ember.errors import InputError
 from ember.graph import FrameGraph
-from ember.paths.clustered import (
+from ember.frame import FrameContext
+from ember.paths.lightgrid.clusters import (
     add_cluster_culling,
     cluster_grid_spec,
     cluster_lists_reference,
@@ -164,7 +165,15 @@ def _gpu_lists(renderer: Renderer, scene: Scene, camera: CameraSpec):
     sg, prep = info["scene_gpu"], info["prep"]
     dev = renderer.ctx.device
     fg = FrameGraph("cluster-test")
-    grid = add_cluster_culling(fg, renderer, sg, prep, renderer.view)
+    f = FrameContext(
+        renderer.services,
+        fg,
+        size=(renderer.width, renderer.height),
+        view=renderer.view,
+        scene=sg,
+        prep=prep,
+    )
+    grid = add_cluster_culling(f)
     spec = grid.spec
     sizes = (4 * spec.cells, 4 * spec.cells * spec.capacity, 4)
     staging = [
@@ -201,7 +210,8 @@ def _gpu_lists(renderer: Renderer, scene: Scene, camera: CameraSpec):
 
 
 def _view_space_lights(sg, prep) -> np.ndarray:
-    data = sg.light_data[sg.global_light_count : sg.light_count].astype(np.float64)
+    data = sg.light_data["position_range"][sg.global_light_count : sg.light_count]
+    data = data.astype(np.float64)
     pos = data[:, :3] @ prep.view[:3, :3].T + prep.view[:3, 3]
     return np.c_[pos, data[:, 3]]
 

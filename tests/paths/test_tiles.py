@@ -1,7 +1,7 @@
 """Tile light culling, the forward+ path and the tiled deferred path.
 
 The GPU's tile lists are compared with the float64 CPU reference
-(:func:`~ember.paths.tiled.culling.tile_lists_reference`). Float32 on the GPU and
+(:func:`~ember.paths.lightgrid.tiles.tile_lists_reference`). Float32 on the GPU and
 float64 on the CPU may decide a light that grazes a tile plane (or the tile's
 depth bounds) differently, so the comparison brackets the GPU lists between the
 reference run with a relative slack of -1e-4 (every light that clears each test
@@ -25,7 +25,7 @@ import ember
 from ember.errors import InputError
 from ember.paths.common import look_at
 from ember.paths.lightgrid import GridSpec
-from ember.paths.tiled import culling
+from ember.paths.lightgrid import tiles as culling
 from ember.renderer import CameraSpec, Renderer
 from ember.scene import shapes
 from ember.scene.model import Camera, Light, Material, Mesh, Node, Scene
@@ -123,13 +123,13 @@ def grid_probe(monkeypatch):
     probe: dict = {}
     real = culling.add_tile_culling
 
-    def add_and_read(fg, rc, sg, prep, view, depth):
-        grid = real(fg, rc, sg, prep, view, depth)
+    def add_and_read(f, depth):
+        grid = real(f, depth)
         probe.update(
             grid=grid,
-            sg=sg,
-            prep=prep,
-            read=culling.add_light_grid_readback(fg, rc, grid, "test_tiles"),
+            sg=f.scene,
+            prep=f.prep,
+            read=culling.add_light_grid_readback(f, grid, "test_tiles"),
         )
         return grid
 
@@ -140,7 +140,7 @@ def grid_probe(monkeypatch):
 
 def _reference(probe, depth, tolerance=0.0):
     sg, prep = probe["sg"], probe["prep"]
-    bounded = sg.light_data[sg.global_light_count : sg.light_count]
+    bounded = sg.light_data["position_range"][sg.global_light_count : sg.light_count]
     return culling.tile_lists_reference(
         depth,
         bounded,

@@ -255,11 +255,14 @@ def test_normals_aov_matches_forward(gpu):
 
 
 def test_without_normals_there_is_no_normals_target(gpu):
+    # The path offers normals (a depth-equal pass); nothing reads them here, so
+    # the graph culls the pass and allocates no normals texture.
     r = Renderer(64, 36, View(path="visibility", aovs=("hdr",)))
-    fg, _ = r.build(ember.demo_scene())
+    fg, info = r.build(ember.demo_scene())
     fg.compile()
-    names = {res.name for res in fg._resources}
-    assert "normals" not in names
+    culled = {p.name for p in fg.passes if p.culled}
+    assert "mesh_normals" in culled
+    assert fg.physical_index(info["context"].resources.normals) is None
 
 
 def test_transparent_sorted_back_to_front(gpu):

@@ -263,7 +263,11 @@ def build_parser() -> argparse.ArgumentParser:
         default="none",
         help="bloom preset: none (default), natural, old_school, soft_gaussian, airy",
     )
-    po.add_argument("--tonemap", default="aces", help="tone-mapping operator")
+    po.add_argument(
+        "--tonemap",
+        default=None,
+        help="tone-mapping operator (default aces_hill, as everywhere)",
+    )
     po.add_argument("--lut", help="a .cube, .3dl or strip .png LUT")
     po.add_argument(
         "--lut-space",
@@ -339,7 +343,7 @@ def cmd_post(args) -> int:
         grading = Grading(space=args.lut_space)
     from ..reference.tonemap import OPERATORS
 
-    if args.tonemap not in OPERATORS:
+    if args.tonemap is not None and args.tonemap not in OPERATORS:
         raise InputError(
             f"--tonemap {args.tonemap!r}: use one of {', '.join(OPERATORS)}"
         )
@@ -363,7 +367,11 @@ def cmd_post(args) -> int:
         extra += f", auto exposure EV100 {stats['exposure_ev100']:.2f}"
     if stats.get("nonfinite_pixels"):
         extra += f", {stats['nonfinite_pixels']} NaN/Inf pixels zeroed"
-    print(f"{args.output}: {args.tonemap}, {args.output_space}{extra}")
+    from ..effects.tonemap import DEFAULT_OPERATOR
+
+    print(
+        f"{args.output}: {args.tonemap or DEFAULT_OPERATOR}, {args.output_space}{extra}"
+    )
     return 0
 
 

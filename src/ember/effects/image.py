@@ -1,8 +1,8 @@
 """Run effect passes on an image that did not come from a rendered scene.
 
-The post-processing effects are frame-graph functions of texture handles;
-:func:`run_on_image` imports a numpy image as a texture, lets ``build`` add the
-effect's passes, executes the graph and reads the result back. It is how the
+The post-processing effects are functions of a frame context and texture
+handles; :func:`run_on_image` imports a numpy image as a texture, lets ``build``
+add the effect's passes, executes the graph and reads the result back. It is how the
 effects are tested against references and how images from elsewhere (EXR,
 Radiance .hdr) are post-processed.
 """
@@ -15,7 +15,6 @@ import numpy as np
 import wgpu
 
 from ..errors import InputError
-from ..gpu.resources import TextureReadback
 from ..graph import FrameGraph, TextureDesc
 
 __all__ = ["run_on_image"]
@@ -46,8 +45,9 @@ def run_on_image(
     input_format: str = "rgba32float",
     output_format: str | None = None,
     timer: bool = False,
+    stats: dict | None = None,
 ):
-    """Execute ``build(fg, rc, handle) -> handle`` over ``image``.
+    """Execute ``build(f, handle) -> handle`` over ``image``.
 
     Parameters
     ----------
@@ -55,17 +55,21 @@ def run_on_image(
         ``(H, W, 3|4)`` array: float for ``rgba16float``/``rgba32float`` input,
         uint8 for ``rgba8unorm``.
     build
-        Adds passes to ``fg`` reading the imported input and returns the handle
-        to read back.
+        Adds passes to the :class:`~ember.frame.FrameContext` ``f`` reading the
+        imported input and returns the handle to read back.
     rc
-        A :class:`~ember.renderer.Renderer` of the image's size to reuse (its
-        pipeline cache, pool and uniforms); one is made when None.
+        A :class:`~ember.renderer.Renderer` whose services (pipeline cache,
+        pool, uniforms, history) to reuse; one is made when None. Its size
+        does not matter: the passes take their sizes from the image.
     input_format
         Texture format of the imported input.
     output_format
         Format of the returned handle (default: the input's).
     timer
         Also return per-pass GPU milliseconds.
+    stats
+        A dict that receives what the passes report after the frame (e.g.
+        ``nonfinite_pixels``).
 
     Returns
     -------
@@ -73,6 +77,8 @@ def run_on_image(
         The output image ``(H, W, 4)`` (float32 for float formats), and the
         per-pass GPU times when ``timer``.
     """
+    from ..frame.context import FrameContext
+    from ..frame.uniforms import FRAME_UNIFORMS
     from ..renderer import Renderer
 
     if input_format not in _FORMATS:
@@ -82,8 +88,7 @@ def run_on_image(
     a = _as_rgba(image, "image")
     h, w = a.shape[:2]
     rc = rc or Renderer(w, h)
-    if (rc.width, rc.height) != (w, h):
-        raise InputError(f"image is {w}x{h} but the renderer is {rc.width}x{rc.height}")
+    svc = rc.services
     dev = rc.ctx.device
     data = np.ascontiguousarray(a.astype(_FORMATS[input_format]))
     tex = dev.create_texture(
@@ -101,13 +106,31 @@ def run_on_image(
         {"offset": 0, "bytes_per_row": data.strides[0], "rows_per_image": h},
         (w, h, 1),
     )
+    # An image has no camera: the frame uniforms hold its size and the clock.
+    u = FRAME_UNIFORMS.pack(
+        viewport=(w, h, 1.0 / w, 1.0 / h),
+        camera_pos=(0.0, 0.0, 0.0, 1.0),
+        counts=(0, 0, rc.frames, 0),
+        time=(rc.frames * rc.frame_seconds, rc.frame_seconds, 0.0, 0.0),
+    )
+    dev.queue.write_buffer(svc.frame_ubo, 0, u)
     fg = FrameGraph("image")
+    f = FrameContext(
+        svc,
+        fg,
+        size=(w, h),
+        frame_index=rc.frames,
+        time=rc.frames * rc.frame_seconds,
+        delta_time=rc.frame_seconds,
+        strict=rc.strict,
+    )
     handle = fg.import_texture(
         "input", tex, TextureDesc(width=w, height=h, format=input_format)
     )
-    out = build(fg, rc, handle)
+    out = build(f, handle)
     out_format = output_format or input_format
-    rb = TextureReadback(rc.ctx, w, h, out_format)
+    d = fg.desc(out)
+    rb = svc.readback("image-output", d.width, d.height, out_format)
 
     def setup(b):
         b.read(out, "copy_src")
@@ -120,14 +143,18 @@ def run_on_image(
         kind="transfer",
     )
     fg.compile()
-    rc.timer.begin_frame()
+    svc.timer.begin_frame()
     enc = dev.create_command_encoder(label="image")
-    fg.execute(enc, rc.pool, timer=rc.timer if timer else None)
+    fg.execute(enc, svc.pool, timer=svc.timer if timer else None)
     if timer:
-        rc.timer.resolve(enc)
+        svc.timer.resolve(enc)
     dev.queue.submit([enc.finish()])
-    times = rc.timer.read() if timer else {}
+    times = svc.timer.read() if timer else {}
     result = rb.read()
+    after = f.run_after_frame()
+    if stats is not None:
+        stats.update(after)
+    rc.frames += 1
     if result.dtype != np.uint8:
         result = result.astype(np.float32)
     tex.destroy()

@@ -106,6 +106,10 @@ class PipelineCache:
             self.compiles += 1
         return mod
 
+    def lookup(self, key: Hashable):
+        """The pipeline cached for ``key``, or None."""
+        return self._pipelines.get(key)
+
     def get(self, key: Hashable, build: Callable[[], object]):
         """The pipeline for ``key``, built by ``build()`` the first time."""
         p = self._pipelines.get(key)

@@ -1,28 +1,52 @@
-"""Rendering paths. Each is a module ``ember.paths.<name>`` with
+"""Rendering paths. Each is a module ``ember.paths.<name>`` whose ``PATH`` is a
+:class:`RenderPath`: two stage functions of the frame context,
 
-    add_path(fg, rc, sg, prep, view, *, normals: bool) -> (hdr, depth, normals)
+``add_geometry(f)``
+    finds the visible opaque surfaces: writes ``f.resources.depth`` and offers
+    ``normals`` (and its own ``gbuffer`` or ``visibility`` IDs);
+``add_lighting(f)``
+    shades them into ``f.resources.hdr`` through the one surface-shading
+    function of ``shaders/common/surface.wgsl``, building
+    ``f.resources.light_grid`` where the path culls lights.
 
-that adds its passes to the frame graph and returns the handles of the HDR scene
-colour (opaque and transparent), the reversed-Z depth buffer and, when
-``normals`` is asked for, world-space normals (rgba16float) for the AOV. They
-share the lighting/BRDF WGSL in ``ember/shaders/common`` so that they agree.
+Everything else (shadows, motion vectors, screen-space effects, the sky, the
+transparent surfaces, the post chain) is the frame builder's, the same for
+every path (:mod:`ember.frame.builder`).
 """
 
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from ..errors import InputError
 from ..view import PATHS
 
-__all__ = ["PATHS", "path_builder"]
+__all__ = ["PATHS", "RenderPath", "render_path"]
 
 
-def path_builder(name: str):
-    """The ``add_path`` function of rendering path ``name``."""
+@dataclass(frozen=True)
+class RenderPath:
+    """A rendering path as two frame stages.
+
+    Attributes
+    ----------
+    name
+        The name ``View.path`` selects.
+    add_geometry, add_lighting
+        Stage functions of the :class:`~ember.frame.FrameContext`.
+    """
+
+    name: str
+    add_geometry: Callable
+    add_lighting: Callable
+
+
+def render_path(name: str) -> RenderPath:
+    """The :class:`RenderPath` of rendering path ``name``."""
     if name not in PATHS:
         raise InputError(
             f"unknown rendering path {name!r} (choose from {', '.join(PATHS)})"
         )
-    module = importlib.import_module(f"ember.paths.{name}")
-    return module.add_path
+    return importlib.import_module(f"ember.paths.{name}").PATH

@@ -1,6 +1,10 @@
-"""Per-frame preparation and passes shared by every rendering path: camera and
-shadow matrices, frustum culling into draw lists, the frame uniforms, the shadow
-map, the depth/normal prepass and the sky."""
+"""What every rendering path shares: the frame's preparation on the CPU (camera
+and shadow matrices, frustum culling into draw lists) and the mesh-drawing
+machinery (prepass and lit mesh pipelines, render bundles of indirect draws).
+
+The stages every path runs alike (shadows, sky, transparent surfaces, motion
+vectors) are in :mod:`ember.paths.stages`.
+"""
 
 from __future__ import annotations
 
@@ -48,8 +52,9 @@ class FramePrep:
     indirect: np.ndarray | None = None
     visible: np.ndarray | None = None
     transparent_visible: np.ndarray | None = None
-    draw_inputs: tuple = ()
     camera_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    #: Whether the opaque and shadow lists come from the GPU culling pass.
+    gpu_culling: bool = False
 
 
 def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
@@ -74,29 +79,6 @@ def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
 _CORNER_SIGNS = np.array(
     [[sx, sy] for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)], np.float64
 )
-
-
-def sun_frame(sg: SceneGpu, sun_dir: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """Light view anchored at the world origin and the depth range that holds
-    every caster in the scene bounds; static for a scene version, so cached."""
-    key = tuple(np.round(sun_dir, 12))
-    cached = getattr(sg, "_sun_frame", None)
-    if cached is not None and cached[0] == key:
-        return cached[1]
-    light_view = look_at(sun_dir, np.zeros(3))
-    lo, hi = sg.bounds
-    box = np.array(
-        [
-            [x, y, z]
-            for x in (lo[0], hi[0])
-            for y in (lo[1], hi[1])
-            for z in (lo[2], hi[2])
-        ]
-    )
-    zs = box @ light_view[2, :3] + light_view[2, 3]
-    out = (light_view, -float(zs.max()) - 0.1, -float(zs.min()) + 0.1)
-    sg._sun_frame = (key, out)
-    return out
 
 
 def fit_shadow(
@@ -126,7 +108,7 @@ def fit_shadow(
     radius = max(radius, 1e-3)
     # The light view is anchored at the world origin, so the centre moves through
     # it continuously and can be snapped to the texel grid.
-    light_view, z_near, z_far = sun_frame(sg, sun_dir)
+    light_view, z_near, z_far = sg.sun_frame(sun_dir)
     texel = 2.0 * radius / resolution
     c_ls = light_view[:2, :3] @ center + light_view[:2, 3]
     snap = np.floor(c_ls / texel) * texel
@@ -191,6 +173,7 @@ def prepare_frame(
     cam_world = np.linalg.inv(view_m)
     prep = FramePrep(width, height, view_m, proj, vp, cam_world[:3, 3], near, far)
     prep.camera_world = cam_world
+    prep.gpu_culling = gpu_culling
     if sg.sun is not None and settings.shadows is not None and sg.sun[0].cast_shadows:
         # Toward the sun: the light shines down its node's -Z.
         sun_dir = sg.sun[1][:3, 2] / np.linalg.norm(sg.sun[1][:3, 2])
@@ -227,44 +210,6 @@ def prepare_frame(
     return prep
 
 
-def frame_uniforms(prep: FramePrep, sg: SceneGpu, settings) -> np.ndarray:
-    """The FrameUniforms block of ``common/frame.wgsl``."""
-    u = np.zeros(112, np.float32)
-    u[0:16] = prep.view.T.ravel()
-    u[16:32] = prep.proj.T.ravel()
-    u[32:48] = prep.view_proj.T.ravel()
-    u[48:64] = np.linalg.inv(prep.view_proj).T.ravel()
-    u[64:80] = prep.shadow_view_proj.T.ravel()
-    u[80:83] = prep.camera_pos
-    u[83] = 2.0**settings.exposure
-    if sg.sun is not None:
-        light, world = sg.sun
-        d = world[:3, 2]  # toward the sun: the light shines down -Z
-        u[84:87] = d / np.linalg.norm(d)
-        u[87] = 1.0
-        u[88:91] = np.asarray(light.color) * light.intensity
-        u[91] = 1.0 if prep.shadow_enabled else 0.0
-    u[92:95] = sg.scene.sky_color
-    u[96:99] = sg.scene.ground_color
-    if settings.shadows is not None and prep.shadow_enabled:
-        sh = settings.shadows
-        res = sh.resolution
-        svp = prep.shadow_view_proj
-        # The orthographic scale is along the light's rows, so read it as the
-        # length of each row's 3x3 part, not one entry of the rotated matrix.
-        radius = 1.0 / max(float(np.linalg.norm(svp[0, :3])), 1e-12)
-        depth_range = 1.0 / max(float(np.linalg.norm(svp[2, :3])), 1e-12)
-        texel_world = 2.0 * radius / res
-        u[100] = 1.0 / res
-        u[101] = sh.depth_bias * texel_world / depth_range
-        u[102] = sh.normal_bias * texel_world
-        u[103] = sh.pcf_radius
-    u[104:108] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
-    counts = np.array([sg.light_count, sg.global_light_count, 0, 0], np.uint32)
-    u[108:112] = counts.view(np.float32)
-    return u
-
-
 # -- pipelines -----------------------------------------------------------------
 
 
@@ -273,7 +218,7 @@ def _cull_mode(double_sided: bool) -> str:
 
 
 def prepass_pipeline(
-    rc, *, alpha_mask: bool, double_sided: bool, normals: bool, shadow: bool
+    f, *, alpha_mask: bool, double_sided: bool, normals: bool, shadow: bool
 ):
     """Depth (+ normals) prepass, or the shadow-caster variant."""
     key = ("prepass", alpha_mask, double_sided, normals, shadow)
@@ -284,11 +229,11 @@ def prepass_pipeline(
             "common/prepass.wgsl",
             {"ALPHA_MASK": alpha_mask, "WRITE_NORMALS": normals and not shadow},
         )
-        mod = rc.cache.module(code, "prepass")
+        mod = f.cache.module(code, "prepass")
         targets = [{"format": NORMAL_FORMAT}] if (normals and not shadow) else []
-        return rc.ctx.device.create_render_pipeline(
+        return f.device.create_render_pipeline(
             label="shadow-casters" if shadow else "depth-prepass",
-            layout=rc.layouts.mesh_basic,
+            layout=f.layouts.mesh_basic,
             vertex={
                 "module": mod,
                 "entry_point": "vs_shadow" if shadow else "vs_main",
@@ -310,35 +255,66 @@ def prepass_pipeline(
             fragment={"module": mod, "entry_point": "fs_prepass", "targets": targets},
         )
 
-    return rc.cache.get(key, build)
+    return f.cache.get(key, build)
 
 
-def sky_pipeline(rc, color_format: str = HDR_FORMAT, untouched: tuple[str, ...] = ()):
-    """Sky drawn where the depth buffer still holds the far plane.
+_PREMULTIPLIED = {
+    "src_factor": "one",
+    "dst_factor": "one-minus-src-alpha",
+    "operation": "add",
+}
 
-    ``untouched`` are formats of further colour targets of the same render
-    pass that the sky leaves as they are (e.g. a normals target).
+
+def lit_mesh_pipeline(
+    f, *, light_grid: bool, alpha_mask: bool, double_sided: bool, blend: bool
+):
+    """A lit mesh pipeline (``common/lit_mesh.wgsl``): opaque surfaces drawn
+    where the depth equals the geometry stage's, or blended ones (premultiplied,
+    in front of it). ``light_grid`` shades with a tile or cluster light grid
+    bound in group 3; otherwise every light is looped over.
     """
+    key = ("lit-mesh", light_grid, alpha_mask, double_sided, blend)
 
     def build():
-        code = load_wgsl("ember.shaders", "common/sky.wgsl")
-        mod = rc.cache.module(code, "sky")
-        targets = [{"format": color_format}]
-        targets += [{"format": f, "write_mask": 0} for f in untouched]
-        return rc.ctx.device.create_render_pipeline(
-            label="sky",
-            layout=rc.layouts.sky,
-            vertex={"module": mod, "entry_point": "vs_sky", "buffers": []},
-            primitive={"topology": "triangle-list"},
+        code = load_wgsl(
+            "ember.shaders",
+            "common/lit_mesh.wgsl",
+            {"ALPHA_MASK": alpha_mask, "LIGHT_GRID": light_grid},
+        )
+        mod = f.cache.module(code, "lit-mesh")
+        target = {"format": HDR_FORMAT}
+        if blend:
+            target["blend"] = {"color": _PREMULTIPLIED, "alpha": _PREMULTIPLIED}
+        if light_grid:
+            from .lightgrid import mesh_grid_layout
+
+            layout = mesh_grid_layout(f)
+        else:
+            layout = f.layouts.mesh_lit
+        return f.device.create_render_pipeline(
+            label=f"lit-mesh-{'transparent' if blend else 'opaque'}",
+            layout=layout,
+            vertex={"module": mod, "entry_point": "vs_main", "buffers": VERTEX_BUFFERS},
+            primitive={
+                "topology": "triangle-list",
+                "front_face": "ccw",
+                "cull_mode": _cull_mode(double_sided),
+            },
             depth_stencil={
                 "format": DEPTH_FORMAT,
                 "depth_write_enabled": False,
-                "depth_compare": "equal",
+                # Opaque: only the surface the geometry stage kept. Blended: in
+                # front of it.
+                "depth_compare": "greater-equal" if blend else "equal",
             },
-            fragment={"module": mod, "entry_point": "fs_sky", "targets": targets},
+            fragment={
+                "module": mod,
+                "entry_point": "fs_transparent" if blend else "fs_opaque",
+                "targets": [target],
+            },
         )
 
-    return rc.cache.get(("sky", color_format, untouched), build)
+    return f.cache.get(key, build)
 
 
 def record_draws(rp, sg: SceneGpu, draws: list[Draw], pipeline_for) -> int:
@@ -372,17 +348,9 @@ def record_draws(rp, sg: SceneGpu, draws: list[Draw], pipeline_for) -> int:
     return len(draws)
 
 
-def read_draw_inputs(b, prep: FramePrep) -> None:
-    """Declare the culling pass's outputs as inputs of a drawing pass."""
-    for h in prep.draw_inputs:
-        b.read(h, "indirect" if h.name == "draw_args" else "storage")
-
-
 def draw_opaque(
     rp,
-    rc,
-    sg: SceneGpu,
-    prep: FramePrep,
+    f,
     *,
     segment: int,
     bind0,
@@ -391,6 +359,8 @@ def draw_opaque(
     color_formats: list[str],
     depth_format: str,
     bind3=None,
+    scene=None,
+    depth_read_only: bool = False,
 ) -> None:
     """Draw the opaque/masked batches of ``segment`` (0 camera, 1 shadow).
 
@@ -399,9 +369,13 @@ def draw_opaque(
     every frame, while the per-frame instance counts come from the indirect
     buffer; a steady frame then records one call here instead of one per batch.
     Without the feature the draws are recorded directly. ``bind3`` is the light
-    grid group of the paths that have one.
+    grid group of the paths that have one; ``scene`` replaces ``f.scene`` (a
+    view of it through other buffers); ``depth_read_only`` must match the render
+    pass's depth attachment.
     """
-    if not rc.indirect_draws:
+    sg = f.scene if scene is None else scene
+    prep = f.prep
+    if not f.indirect_draws:
         rp.set_bind_group(0, bind0)
         if bind3 is not None:
             rp.set_bind_group(3, bind3)
@@ -409,11 +383,13 @@ def draw_opaque(
         return
 
     def build():
-        enc = rc.ctx.device.create_render_bundle_encoder(
+        enc = f.device.create_render_bundle_encoder(
             label=f"bundle-{key[0]}",
             color_formats=color_formats,
             depth_stencil_format=depth_format,
             sample_count=1,
+            depth_read_only=depth_read_only,
+            stencil_read_only=depth_read_only,
         )
         enc.set_bind_group(0, bind0)
         if bind3 is not None:
@@ -436,80 +412,37 @@ def draw_opaque(
             enc.draw_indexed_indirect(sg.indirect_buffer, 20 * (segment * nb + i))
         return enc.finish()
 
-    bundle = rc.bind_group_cached(("bundle", *key, sg, bind0, bind3), build)
+    bundle = f.bind_group(("bundle", *key, sg, bind0, bind3, depth_read_only), build)
     rp.execute_bundles([bundle])
 
 
-def add_shadow_pass(fg, rc, sg: SceneGpu, prep: FramePrep, settings):
-    """The sun's shadow map, or None when there is no shadowed sun."""
-    if not prep.shadow_enabled:
-        return None
-    res = settings.shadows.resolution
+def add_prepass(f) -> None:
+    """The forward family's geometry stage: depth (reversed Z) and the normals
+    (world normal, roughness) as an optional second target, which the graph
+    drops when nothing reads the normals."""
+    w, h = f.size
+    r = f.resources
 
     def setup(b):
-        t = b.create_texture(
-            "shadow_map", TextureDesc(width=res, height=res, format=SHADOW_FORMAT)
-        )
-        read_draw_inputs(b, prep)
-        return b.write(t)
-
-    def execute(ctx, shadow):
-        rp = ctx.begin_render_pass(
-            color_attachments=[],
-            depth_stencil_attachment={
-                "view": ctx.view(shadow),
-                "depth_clear_value": 1.0,
-                "depth_load_op": "clear",
-                "depth_store_op": "store",
-            },
-        )
-        draw_opaque(
-            rp,
-            rc,
-            sg,
-            prep,
-            segment=1,
-            bind0=rc.frame_bind_group(sg),
-            pipeline_for=lambda bt: prepass_pipeline(
-                rc,
-                alpha_mask=bt.alpha_mask,
-                double_sided=bt.double_sided,
-                normals=False,
-                shadow=True,
-            ),
-            key=("shadow",),
-            color_formats=[],
-            depth_format=SHADOW_FORMAT,
-        )
-        rp.end()
-
-    return fg.add_pass("shadow_map", setup, execute)
-
-
-def add_prepass(fg, rc, sg: SceneGpu, prep: FramePrep, *, normals: bool):
-    """Depth (reversed Z) and, when asked, world normals + roughness."""
-    w, h = prep.width, prep.height
-
-    def setup(b):
-        read_draw_inputs(b, prep)
+        f.read_draw_lists(b)
         depth = b.write(
             b.create_texture(
                 "depth", TextureDesc(width=w, height=h, format=DEPTH_FORMAT)
             )
         )
-        nrm = None
-        if normals:
-            nrm = b.write(
-                b.create_texture(
-                    "normals", TextureDesc(width=w, height=h, format=NORMAL_FORMAT)
-                )
-            )
+        nrm = b.write(
+            b.create_texture(
+                "normals", TextureDesc(width=w, height=h, format=NORMAL_FORMAT)
+            ),
+            optional=True,
+        )
         return depth, nrm
 
     def execute(ctx, res):
         depth, nrm = res
+        with_normals = ctx.has(nrm)
         colors = []
-        if nrm is not None:
+        if with_normals:
             colors.append(
                 {
                     "view": ctx.view(nrm),
@@ -527,16 +460,13 @@ def add_prepass(fg, rc, sg: SceneGpu, prep: FramePrep, *, normals: bool):
                 "depth_store_op": "store",
             },
         )
-        with_normals = nrm is not None
         draw_opaque(
             rp,
-            rc,
-            sg,
-            prep,
+            f,
             segment=0,
-            bind0=rc.frame_bind_group(sg),
+            bind0=f.frame_bind_group(),
             pipeline_for=lambda bt: prepass_pipeline(
-                rc,
+                f,
                 alpha_mask=bt.alpha_mask,
                 double_sided=bt.double_sided,
                 normals=with_normals,
@@ -548,31 +478,18 @@ def add_prepass(fg, rc, sg: SceneGpu, prep: FramePrep, *, normals: bool):
         )
         rp.end()
 
-    return fg.add_pass("depth_prepass", setup, execute)
+    r.depth, r.normals = f.add_pass("depth_prepass", setup, execute)
 
 
-def add_lit_opaque_pass(
-    fg,
-    rc,
-    sg: SceneGpu,
-    prep: FramePrep,
-    depth,
-    shadow,
-    *,
-    name: str,
-    pipeline_for,
-    key: tuple,
-    bind3=None,
-    reads=(),
-):
-    """Shade the prepass's surfaces (depth test ``equal``) into a new HDR target
-    and draw the sky behind them; returns ``(hdr, depth)``.
+def add_lit_opaque_pass(f, *, name: str, light_grid: bool) -> None:
+    """The forward family's lighting: shade the surfaces the prepass kept (depth
+    test ``equal``) into a new HDR target, with every light or with the frame's
+    light grid (``light_grid``)."""
+    from .lightgrid import grid_bind_group
 
-    ``pipeline_for(batch)`` gives the path's lit pipeline, ``bind3`` its light
-    grid bind group (or a callable taking the pass context, when it binds graph
-    resources) and ``reads`` the handles it samples (light lists).
-    """
-    w, h = prep.width, prep.height
+    w, h = f.size
+    r = f.resources
+    grid = r.light_grid if light_grid else None
 
     def setup(b):
         hdr = b.write(
@@ -580,18 +497,17 @@ def add_lit_opaque_pass(
                 "hdr_color", TextureDesc(width=w, height=h, format=HDR_FORMAT)
             )
         )
-        d = b.write(depth)
-        read_draw_inputs(b, prep)
-        if shadow is not None:
-            b.sample(shadow)
-        for r in reads:
-            b.read(r, "storage")
-        return hdr, d
+        b.read(r.depth, "attachment")
+        f.read_draw_lists(b)
+        f.read_lighting_inputs(b)
+        if grid is not None:
+            for h_ in grid.reads:
+                b.read(h_, "storage")
+        return hdr
 
-    def execute(ctx, res):
-        hdr, d = res
-        lit = rc.lit_bind_group(sg, ctx.view(shadow) if shadow is not None else None)
-        g3 = bind3(ctx) if callable(bind3) else bind3
+    def execute(ctx, hdr):
+        lit = f.lit_bind_group(ctx)
+        g3 = grid_bind_group(f, ctx, grid) if grid is not None else None
         rp = ctx.begin_render_pass(
             color_attachments=[
                 {
@@ -602,192 +518,28 @@ def add_lit_opaque_pass(
                 }
             ],
             depth_stencil_attachment={
-                "view": ctx.view(d),
-                "depth_load_op": "load",
-                "depth_store_op": "store",
+                "view": ctx.view(r.depth),
+                "depth_read_only": True,
             },
         )
         draw_opaque(
             rp,
-            rc,
-            sg,
-            prep,
+            f,
             segment=0,
             bind0=lit,
-            pipeline_for=pipeline_for,
-            key=key,
+            pipeline_for=lambda bt: lit_mesh_pipeline(
+                f,
+                light_grid=grid is not None,
+                alpha_mask=bt.alpha_mask,
+                double_sided=bt.double_sided,
+                blend=False,
+            ),
+            key=("lit-mesh", grid is not None),
             color_formats=[HDR_FORMAT],
             depth_format=DEPTH_FORMAT,
             bind3=g3,
+            depth_read_only=True,
         )
-        rp.set_bind_group(0, lit)
-        rp.set_pipeline(sky_pipeline(rc))
-        rp.draw(3)
         rp.end()
 
-    return fg.add_pass(name, setup, execute)
-
-
-def add_transparent_pass(
-    fg,
-    rc,
-    sg: SceneGpu,
-    prep: FramePrep,
-    hdr,
-    depth,
-    shadow,
-    *,
-    pipeline_for,
-    bind3=None,
-    reads=(),
-):
-    """Blend the transparent instances, sorted far to near, over ``hdr``; every
-    path shades them forward after its opaque surfaces. Returns the new ``hdr``
-    (unchanged when nothing is transparent)."""
-    if not prep.transparent:
-        return hdr
-
-    def setup(b):
-        out = b.write(hdr)
-        b.read(depth, "attachment")
-        read_draw_inputs(b, prep)
-        if shadow is not None:
-            b.sample(shadow)
-        for r in reads:
-            b.read(r, "storage")
-        return out
-
-    def execute(ctx, out):
-        lit = rc.lit_bind_group(sg, ctx.view(shadow) if shadow is not None else None)
-        rp = ctx.begin_render_pass(
-            color_attachments=[
-                {"view": ctx.view(out), "load_op": "load", "store_op": "store"}
-            ],
-            depth_stencil_attachment={"view": ctx.view(depth), "depth_read_only": True},
-        )
-        rp.set_bind_group(0, lit)
-        g3 = bind3(ctx) if callable(bind3) else bind3
-        if g3 is not None:
-            rp.set_bind_group(3, g3)
-        record_draws(rp, sg, prep.transparent, pipeline_for)
-        rp.end()
-
-    return fg.add_pass("forward_transparent", setup, execute)
-
-
-_PREMULTIPLIED = {
-    "src_factor": "one",
-    "dst_factor": "one-minus-src-alpha",
-    "operation": "add",
-}
-
-
-def lit_mesh_pipeline(
-    rc,
-    *,
-    package: str,
-    wgsl: str,
-    layout,
-    alpha_mask: bool,
-    double_sided: bool,
-    blend: bool,
-):
-    """A lit mesh pipeline of the forward family (forward, forward+, clustered).
-
-    The shader ``package:wgsl`` has ``fs_opaque`` (drawn where the depth equals
-    the prepass's) and ``fs_transparent`` (premultiplied, blended over the
-    opaque image in front of it); ``layout`` is its pipeline layout.
-    """
-    key = ("lit-mesh", package, wgsl, alpha_mask, double_sided, blend)
-
-    def build():
-        code = load_wgsl(package, wgsl, {"ALPHA_MASK": alpha_mask})
-        mod = rc.cache.module(code, wgsl)
-        target = {"format": HDR_FORMAT}
-        if blend:
-            target["blend"] = {"color": _PREMULTIPLIED, "alpha": _PREMULTIPLIED}
-        stem = wgsl.removesuffix(".wgsl").replace("_", "-")
-        return rc.ctx.device.create_render_pipeline(
-            label=f"{stem}-{'transparent' if blend else 'opaque'}",
-            layout=layout,
-            vertex={"module": mod, "entry_point": "vs_main", "buffers": VERTEX_BUFFERS},
-            primitive={
-                "topology": "triangle-list",
-                "front_face": "ccw",
-                "cull_mode": "none" if double_sided else "back",
-            },
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                # Opaque: only the surface the prepass kept. Blended: in front.
-                "depth_compare": "greater-equal" if blend else "equal",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_transparent" if blend else "fs_opaque",
-                "targets": [target],
-            },
-        )
-
-    return rc.cache.get(key, build)
-
-
-def add_forward_family(
-    fg,
-    rc,
-    sg: SceneGpu,
-    prep: FramePrep,
-    settings,
-    *,
-    normals: bool,
-    name: str,
-    pipeline,
-    cull=None,
-):
-    """The passes the forward, forward+ and clustered paths share: shadow map,
-    depth/normal prepass, an optional light-grid culling ``cull(depth) ->
-    LightGridHandles``, the lit opaque pass with the sky and the sorted
-    transparent pass. ``pipeline(alpha_mask=, double_sided=, blend=)`` gives
-    the lit pipelines. Returns ``(hdr, depth, normals)``.
-    """
-    from .lightgrid import grid_bind_group
-
-    shadow = add_shadow_pass(fg, rc, sg, prep, settings)
-    depth, nrm = add_prepass(fg, rc, sg, prep, normals=normals)
-    if nrm is not None and rc.normal_tap is not None:
-        rc.normal_tap(fg, nrm)
-    grid = cull(depth) if cull is not None else None
-    extra = {}
-    if grid is not None:
-        extra = {
-            "bind3": lambda ctx: grid_bind_group(rc, ctx, grid),
-            "reads": grid.reads,
-        }
-    hdr, depth = add_lit_opaque_pass(
-        fg,
-        rc,
-        sg,
-        prep,
-        depth,
-        shadow,
-        name=f"{name}_opaque",
-        key=(name,),
-        pipeline_for=lambda bt: pipeline(
-            alpha_mask=bt.alpha_mask, double_sided=bt.double_sided, blend=False
-        ),
-        **extra,
-    )
-    hdr = add_transparent_pass(
-        fg,
-        rc,
-        sg,
-        prep,
-        hdr,
-        depth,
-        shadow,
-        pipeline_for=lambda bt: pipeline(
-            alpha_mask=False, double_sided=bt.double_sided, blend=True
-        ),
-        **extra,
-    )
-    return hdr, depth, nrm
+    r.hdr = f.add_pass(name, setup, execute)

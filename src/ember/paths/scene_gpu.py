@@ -2,9 +2,13 @@
 
 One vertex and one index buffer hold every primitive; one storage buffer holds
 every instance transform; each material has one bind group. Primitives that
-several nodes reference are drawn instanced. Per frame only two small things
-change: the frame uniforms and the list of visible instances (frustum culled
-on the CPU with numpy, grouped per draw), each written in one call.
+several nodes reference are drawn instanced.
+
+The upload follows the scene in place (:meth:`SceneGpu.sync`): moving nodes
+rewrites the instance transforms (keeping the previous frame's for motion
+vectors), the culling bounds and the lights attached to them; changing lights
+or material factors rewrites their records. Meshes and textures are uploaded
+again only when the scene's structure changes.
 """
 
 from __future__ import annotations
@@ -15,15 +19,41 @@ from dataclasses import dataclass
 import numpy as np
 import wgpu
 
+from ..frame.uniforms import pack_lights
 from ..gpu.context import GpuContext
+from ..gpu.layout import Struct
 from ..scene.model import Light, Material, Scene, Texture
 from .culling import PLANE_COMBOS
 
 log = logging.getLogger("ember")
 
 VERTEX_STRIDE = 48  # position 12 + normal 12 + tangent 16 + uv 8
-INSTANCE_FLOATS = 28  # mat4 + 3 x vec4 normal-matrix rows
-LIGHT_FLOATS = 16
+
+#: One drawn instance (``Instance`` in ``common/mesh.wgsl``).
+INSTANCE = Struct(
+    "Instance",
+    [
+        ("model", "mat4x4f"),
+        ("normal0", "vec4f"),
+        ("normal1", "vec4f"),
+        ("normal2", "vec4f"),
+        ("prev_model", "mat4x4f"),
+    ],
+    uniform=False,
+    wgsl=("ember.shaders", "common/mesh.wgsl"),
+)
+
+#: A material's uniform block (``MaterialUniforms`` in ``common/mesh.wgsl``).
+MATERIAL = Struct(
+    "MaterialUniforms",
+    [
+        ("base_color", "vec4f"),
+        ("emissive", "vec4f"),
+        ("params", "vec4f"),
+        ("alpha", "vec4f"),
+    ],
+    wgsl=("ember.shaders", "common/mesh.wgsl"),
+)
 
 VERTEX_BUFFERS = [
     {
@@ -37,8 +67,6 @@ VERTEX_BUFFERS = [
         ],
     }
 ]
-
-KIND_CODE = {"directional": 0, "point": 1, "spot": 2}
 
 
 @dataclass
@@ -211,6 +239,14 @@ class Layouts:
                     "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
                     "sampler": {"type": "comparison"},
                 },
+                {
+                    "binding": 4,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "texture": {
+                        "sample_type": "unfilterable-float",
+                        "view_dimension": "2d",
+                    },
+                },
             ],
         )
         mat = [{"binding": 0, "visibility": vf, "buffer": {"type": "uniform"}}]
@@ -257,52 +293,68 @@ class Layouts:
         self.sky = dev.create_pipeline_layout(
             label="sky", bind_group_layouts=[self.frame_lit]
         )
+        self.sky_basic = dev.create_pipeline_layout(
+            label="sky-basic", bind_group_layouts=[self.frame]
+        )
 
 
 def material_uniforms(m: Material) -> np.ndarray:
-    """The MaterialUniforms block of ``common/mesh.wgsl`` for ``m``."""
-    u = np.zeros(16, np.float32)
-    u[0:4] = m.base_color_factor
-    u[4:7] = np.asarray(m.emissive_factor) * m.emissive_strength
-    u[8] = m.metallic_factor
-    u[9] = m.roughness_factor
+    """The :data:`MATERIAL` record (``MaterialUniforms`` of ``common/mesh.wgsl``)
+    of ``m``."""
+    u = MATERIAL.array(1)
+    u["base_color"] = m.base_color_factor
+    u["emissive"][0, :3] = np.asarray(m.emissive_factor) * m.emissive_strength
     # Without a normal map the scale is 0, so the flat default texel (128/255)
     # cannot tilt the normal.
-    u[10] = m.normal_texture.scale if m.normal_texture else 0.0
-    u[11] = m.occlusion_texture.scale if m.occlusion_texture else 0.0
-    u[12] = m.alpha_cutoff
-    u[13] = 1.0 if m.alpha_mode == "BLEND" else 0.0
-    u[14] = 1.0 if m.double_sided else 0.0
+    u["params"] = (
+        m.metallic_factor,
+        m.roughness_factor,
+        m.normal_texture.scale if m.normal_texture else 0.0,
+        m.occlusion_texture.scale if m.occlusion_texture else 0.0,
+    )
+    u["alpha"][0, :3] = (
+        m.alpha_cutoff,
+        1.0 if m.alpha_mode == "BLEND" else 0.0,
+        1.0 if m.double_sided else 0.0,
+    )
     return u
 
 
-def pack_lights(lights: list[tuple[Light, np.ndarray]]) -> np.ndarray:
-    """The ``Light`` array of ``common/frame.wgsl`` (at least one element)."""
-    out = np.zeros((max(len(lights), 1), LIGHT_FLOATS), np.float32)
-    for i, (light, world) in enumerate(lights):
-        pos = world[:3, 3]
-        d = -world[:3, 2]
-        d = d / max(np.linalg.norm(d), 1e-12)
-        out[i, 0:3] = pos
-        out[i, 3] = light.range or 0.0
-        out[i, 4:7] = np.asarray(light.color) * light.intensity
-        out[i, 7] = KIND_CODE[light.kind]
-        out[i, 8:11] = d
-        if light.kind == "spot":
-            # KHR_lights_punctual's angular attenuation as a scale and offset.
-            cos_outer = np.cos(light.outer_cone_angle)
-            cos_inner = np.cos(light.inner_cone_angle)
-            scale = 1.0 / max(1e-4, cos_inner - cos_outer)
-            out[i, 11] = scale
-            out[i, 12] = -cos_outer * scale
-    return out
+class StructureChangedError(Exception):
+    """Raised by :meth:`SceneGpu.sync` when the scene's structure changed and
+    the upload must be rebuilt."""
+
+
+def _trs_batch(t: np.ndarray, q: np.ndarray, sc: np.ndarray) -> np.ndarray:
+    """``(N, 4, 4)`` T * R * S matrices (float64) from ``(N, 3)`` translations,
+    ``(N, 4)`` quaternions ``(x, y, z, w)`` and ``(N, 3)`` scales: the
+    vectorised :func:`~ember.scene.model.trs_matrix`."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    n = x * x + y * y + z * z + w * w
+    s2 = np.where(n < 1e-12, 0.0, 2.0 / np.where(n < 1e-12, 1.0, n))
+    r = np.empty((len(q), 3, 3))
+    r[:, 0, 0] = 1 - s2 * (y * y + z * z)
+    r[:, 0, 1] = s2 * (x * y - z * w)
+    r[:, 0, 2] = s2 * (x * z + y * w)
+    r[:, 1, 0] = s2 * (x * y + z * w)
+    r[:, 1, 1] = 1 - s2 * (x * x + z * z)
+    r[:, 1, 2] = s2 * (y * z - x * w)
+    r[:, 2, 0] = s2 * (x * z - y * w)
+    r[:, 2, 1] = s2 * (y * z + x * w)
+    r[:, 2, 2] = 1 - s2 * (x * x + y * y)
+    m = np.zeros((len(q), 4, 4))
+    m[:, :3, :3] = r * sc[:, None, :]
+    m[:, :3, 3] = t
+    m[:, 3, 3] = 1.0
+    return m
 
 
 class SceneGpu:
-    """Everything a path needs to draw one scene version.
+    """Everything a path needs to draw one scene.
 
-    Rebuilt when ``scene.version`` changes; steady-state frames only write the
-    visible-instance list and the uniforms.
+    Built once per scene structure; :meth:`sync` brings it up to date with the
+    scene's transforms, lights, cameras and material factors in place, and
+    steady frames write only the visible-instance list and the uniforms.
     """
 
     def __init__(
@@ -314,20 +366,51 @@ class SceneGpu:
         *,
         default_lights: bool = True,
     ) -> None:
+        from ..scene import model
+
         self.ctx = ctx
         self.scene = scene
         self.version = scene.version
+        self._counts = model.change_counts()
+        self._default_lights = default_lights
         dev = ctx.device
-        items = []  # (primitive, world)
-        for _node, mesh, world in scene.mesh_instances():
-            for prim in mesh.primitives:
-                items.append((prim, world))
+
+        # The node table: every node in walk order (parents first), its parent's
+        # row and its world matrix, walked exactly as Scene.walk does.
+        self._nodes: list = []
+        parents: list[int] = []
+        worlds: list[np.ndarray] = []
+        stack = [(n, -1) for n in reversed(scene.nodes)]
+        while stack:
+            node, parent = stack.pop()
+            row = len(self._nodes)
+            pw = worlds[parent] if parent >= 0 else np.eye(4)
+            worlds.append(pw @ node.local_matrix())
+            self._nodes.append(node)
+            parents.append(parent)
+            for c in reversed(node.children):
+                stack.append((c, row))
+        self._parent = np.array(parents, np.int64)
+        self._worlds = np.array(worlds, np.float64).reshape(-1, 4, 4)
+        self._depth = np.zeros(len(self._nodes), np.int64)
+        for i, p in enumerate(parents):
+            if p >= 0:
+                self._depth[i] = self._depth[p] + 1
+        self._transform_revs = [model.revision(n, "transform") for n in self._nodes]
+        self._structure_revs = self._structure_snapshot()
+
+        items = []  # (primitive, node row)
+        for row, node in enumerate(self._nodes):
+            if node.mesh is not None:
+                for prim in node.mesh.primitives:
+                    items.append((prim, row))
+        item_worlds = [self._worlds[row] for _, row in items]
 
         # A world transform with a negative determinant mirrors the mesh and so
         # reverses its triangles' winding (glTF 2.0, 3.7.4). Such instances get
         # their own batch whose index range holds the triangles reversed, so every
         # pipeline keeps one front-face rule.
-        item_mirrored = [bool(np.linalg.det(w[:3, :3]) < 0) for _, w in items]
+        item_mirrored = [bool(np.linalg.det(w[:3, :3]) < 0) for w in item_worlds]
 
         # Geometry pool: each distinct primitive's vertices once; its indices once
         # per winding in use.
@@ -412,35 +495,27 @@ class SceneGpu:
         )
         order = np.argsort(batch_of, kind="stable")
         self.item_batch = batch_of[order]
-        worlds = np.array([w for _, w in items], np.float64).reshape(-1, 4, 4)[order]
-        inst = np.zeros((max(n_items, 1), INSTANCE_FLOATS), np.float32)
-        if n_items:
-            inst[:, 0:16] = worlds.transpose(0, 2, 1).reshape(-1, 16)
-            m3 = worlds[:, :3, :3]
-            det = np.linalg.det(m3)
-            safe = np.where(np.abs(det)[:, None, None] > 1e-30, m3, np.eye(3))
-            nm = np.linalg.inv(safe).transpose(0, 2, 1)
-            inst[:, 16:19] = nm[:, 0]
-            inst[:, 20:23] = nm[:, 1]
-            inst[:, 24:27] = nm[:, 2]
-            # Mirroring also flips the bitangent: w carries the sign for the
-            # tangent frame (mesh.wgsl multiplies the tangent's w by it).
-            inst[:, 19] = np.where(det < 0, -1.0, 1.0)
-        self.instance_buffer = dev.create_buffer_with_data(
-            label="scene-instances", data=inst, usage=wgpu.BufferUsage.STORAGE
-        )
-        # World bounds per item (centre/extent form, for vectorized culling).
+        self.item_node = np.array([row for _, row in items], np.int64)[order]
+        self._item_mirrored = np.array(item_mirrored, bool)[order]
+        # Object-space bounds of each item (centre/extent form).
         lo = np.array([p.bounds[0] for p, _ in items], np.float64).reshape(-1, 3)[order]
         hi = np.array([p.bounds[1] for p, _ in items], np.float64).reshape(-1, 3)[order]
-        c_local = 0.5 * (lo + hi)
-        e_local = 0.5 * (hi - lo)
-        self.centers = (
-            np.einsum("nij,nj->ni", worlds[:, :3, :3], c_local) + worlds[:, :3, 3]
+        self._c_local = 0.5 * (lo + hi)
+        self._e_local = 0.5 * (hi - lo)
+        self.n_items = n_items
+        self.instance_data = INSTANCE.array(max(n_items, 1))
+        self.centers = np.zeros((n_items, 3))
+        self.extents = np.zeros((n_items, 3))
+        self._fill_instances(np.arange(n_items))
+        self.instance_data["prev_model"] = self.instance_data["model"]
+        self.instance_buffer = dev.create_buffer_with_data(
+            label="scene-instances",
+            data=self.instance_data,
+            usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_DST,
         )
-        self.extents = np.einsum("nij,nj->ni", np.abs(worlds[:, :3, :3]), e_local)
+        self._moved_last_frame = False
         blend = np.array([b.blend for b in self.batches], bool)
         self.item_blend = blend[self.item_batch] if n_items else np.zeros(0, bool)
-        self.n_items = n_items
         # Visible-instance list: camera + shadow segments + sorted transparent.
         # Camera and shadow lists take up to n_items each; blended instances
         # (sorted on the CPU) follow at a fixed base.
@@ -462,14 +537,17 @@ class SceneGpu:
             ],
         )
 
-        # Materials.
+        # Materials: one uniform buffer and bind group each.
         self.material_bind_groups = []
+        self._material_buffers = []
+        self._material_revs = [model.revision(m, "material") for m in self.materials]
         for m in self.materials:
             ub = dev.create_buffer_with_data(
                 label=f"material-{m.name}",
                 data=material_uniforms(m),
-                usage=wgpu.BufferUsage.UNIFORM,
+                usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
             )
+            self._material_buffers.append(ub)
             entries = [{"binding": 0, "resource": {"buffer": ub}}]
             slots = (
                 (m.base_color_texture, "white_srgb"),
@@ -494,19 +572,69 @@ class SceneGpu:
                 )
             )
 
-        # Lights: the first shadow-casting directional light is the sun.
-        lights = [(lt, w) for _n, lt, w in scene.lights()]
-        self.sun: tuple[Light, np.ndarray] | None = None
+        # Lights: rows of the node table that hold one, in walk order.
+        self._light_rows = [i for i, n in enumerate(self._nodes) if n.light is not None]
+        self._light_revs = self._light_snapshot()
+        self._pack_lights()
+        self.light_buffer = dev.create_buffer_with_data(
+            label="scene-lights",
+            data=self.light_data,
+            usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_DST,
+        )
+        self.bounds = scene.bounds()
+        self._bounds_rev = 0
+        self._camera_rows = [
+            i for i, n in enumerate(self._nodes) if n.camera is not None
+        ]
+        self._camera_revs = self._camera_snapshot()
+        self._refresh_cameras()
+        self._sun_frame_cache: tuple | None = None
+        self._gpu_culling = None
+        self._extensions: dict[str, object] = {}
+        #: Counts in-place material updates (the visibility path's copies follow).
+        self.material_version = 0
+        #: Frames in which transforms changed (for tests and stats).
+        self.transform_updates = 0
+
+    # -- derived per-item data ---------------------------------------------------
+
+    def _fill_instances(self, items: np.ndarray) -> None:
+        """Instance records, centres and extents of ``items`` from the node worlds."""
+        if not len(items):
+            return
+        worlds = self._worlds[self.item_node[items]]
+        rec = self.instance_data
+        INSTANCE.set_matrix(rec, "model", worlds, items)
+        m3 = worlds[:, :3, :3]
+        det = np.linalg.det(m3)
+        safe = np.where(np.abs(det)[:, None, None] > 1e-30, m3, np.eye(3))
+        nm = np.linalg.inv(safe).transpose(0, 2, 1)
+        rec["normal0"][items, :3] = nm[:, 0]
+        rec["normal1"][items, :3] = nm[:, 1]
+        rec["normal2"][items, :3] = nm[:, 2]
+        # Mirroring also flips the bitangent: w carries the sign for the tangent
+        # frame (mesh.wgsl multiplies the tangent's w by it).
+        rec["normal0"][items, 3] = np.where(det < 0, -1.0, 1.0)
+        self.centers[items] = (
+            np.einsum("nij,nj->ni", m3, self._c_local[items]) + worlds[:, :3, 3]
+        )
+        self.extents[items] = np.einsum("nij,nj->ni", np.abs(m3), self._e_local[items])
+
+    def _pack_lights(self) -> None:
+        """The light list: the first shadow-casting directional light is the sun;
+        unbounded lights (directional, or without a range) come first, then the
+        bounded ones the light grids cull."""
+        lights = [(self._nodes[i].light, self._worlds[i]) for i in self._light_rows]
+        self.sun = None
         for lt, w in lights:
             if lt.kind == "directional" and lt.cast_shadows:
                 self.sun = (lt, w)
                 break
-        if not lights and default_lights:
+        if not lights and self._default_lights:
             from ..scene.model import trs_matrix
-
-            log.info("scene %r has no lights: adding a default sun", scene.name)
             from ..scene.shapes import look_at_rotation
 
+            log.info("scene %r has no lights: adding a default sun", self.scene.name)
             q = look_at_rotation((0.0, 0.0, 0.0), (-0.45, -0.75, -0.5))
             self.sun = (
                 Light(
@@ -520,10 +648,6 @@ class SceneGpu:
         others = [
             (lt, w) for lt, w in lights if self.sun is None or lt is not self.sun[0]
         ]
-        # Lights without a finite range (directional, or point/spot with no
-        # range) reach every pixel and cannot be culled: they come first, and
-        # every path loops over them; the bounded ones follow for the light
-        # grids of the tiled and clustered paths to cull.
         unbounded = [
             (lt, w) for lt, w in others if lt.kind == "directional" or lt.range is None
         ]
@@ -536,26 +660,211 @@ class SceneGpu:
         self.light_count = len(self.lights)
         self.global_light_count = len(unbounded)
         self.light_data = pack_lights(self.lights)
-        self.light_buffer = dev.create_buffer_with_data(
-            label="scene-lights",
-            data=self.light_data,
-            usage=wgpu.BufferUsage.STORAGE,
-        )
-        self.bounds = scene.bounds()
-        # Walking the node tree is the costliest thing a frame could do in
-        # Python; camera transforms only change with the scene version.
-        self.cameras = scene.cameras()
+
+    def _refresh_cameras(self) -> None:
+        self.cameras = [
+            (self._nodes[i], self._nodes[i].camera, self._worlds[i])
+            for i in self._camera_rows
+        ]
         self.camera_specs: dict = {}
-        self._gpu_culling = None
+
+    # -- following the scene -------------------------------------------------------
+
+    def _structure_snapshot(self) -> tuple:
+        from ..scene.model import revision
+
+        revs = [revision(self.scene, "structure"), len(self.scene.nodes)]
+        for n in self._nodes:
+            revs.append(revision(n, "structure"))
+            revs.append(len(n.children))
+            if n.mesh is not None:
+                revs.append(revision(n.mesh, "structure"))
+                revs.append(len(n.mesh.primitives))
+                for p in n.mesh.primitives:
+                    revs.append(revision(p, "structure"))
+                    revs.append(revision(p.material, "structure"))
+        return tuple(revs)
+
+    def _light_snapshot(self) -> list[int]:
+        from ..scene.model import revision
+
+        return [revision(self._nodes[i].light, "light") for i in self._light_rows]
+
+    def _camera_snapshot(self) -> list[int]:
+        from ..scene.model import revision
+
+        return [revision(self._nodes[i].camera, "camera") for i in self._camera_rows]
+
+    def sync(self) -> bool:
+        """Bring the upload up to date with the scene; True if anything changed.
+
+        Raises
+        ------
+        StructureChangedError
+            When the scene's structure changed (the caller uploads it again).
+        """
+        from ..scene import model
+
+        counts = model.change_counts()
+        moved = False
+        if counts != self._counts:
+            old = self._counts
+            self._counts = counts
+            kinds = dict(
+                zip(model.CHANGE_KINDS, zip(old, counts, strict=True), strict=True)
+            )
+            changed = {k for k, (a, b) in kinds.items() if a != b}
+            if (
+                "structure" in changed
+                and self._structure_snapshot() != self._structure_revs
+            ):
+                raise StructureChangedError
+            if "transform" in changed:
+                moved = self._update_transforms()
+            if "light" in changed or moved:
+                revs = self._light_snapshot()
+                if moved or revs != self._light_revs:
+                    self._light_revs = revs
+                    self._pack_lights()
+                    self.ctx.device.queue.write_buffer(
+                        self.light_buffer, 0, self.light_data
+                    )
+            if "camera" in changed or moved:
+                revs = self._camera_snapshot()
+                if moved or revs != self._camera_revs:
+                    self._camera_revs = revs
+                    self._refresh_cameras()
+            if "material" in changed:
+                self._update_materials()
+        if not moved and self._moved_last_frame:
+            # Still this frame: the previous transforms become the current ones.
+            self.instance_data["prev_model"] = self.instance_data["model"]
+            self.ctx.device.queue.write_buffer(
+                self.instance_buffer, 0, self.instance_data
+            )
+        self._moved_last_frame = moved
+        return moved
+
+    def _update_transforms(self) -> bool:
+        from ..scene.model import revision
+
+        nodes = self._nodes
+        revs = [revision(n, "transform") for n in nodes]
+        dirty = [
+            i
+            for i, (a, b) in enumerate(zip(revs, self._transform_revs, strict=True))
+            if a != b
+        ]
+        self._transform_revs = revs
+        if not dirty:
+            return False
+        # Locals of the moved nodes, then worlds level by level for every node
+        # below one (a moved parent moves its whole subtree).
+        n = len(nodes)
+        moved = np.zeros(n, bool)
+        moved[dirty] = True
+        locals_ = {}
+        trs = [i for i in dirty if nodes[i].matrix is None]
+        mats = [i for i in dirty if nodes[i].matrix is not None]
+        if trs:
+            t = np.array([nodes[i].translation for i in trs], np.float64).reshape(-1, 3)
+            q = np.array([nodes[i].rotation for i in trs], np.float64).reshape(-1, 4)
+            sc = np.array([nodes[i].scale for i in trs], np.float64).reshape(-1, 3)
+            for i, m in zip(trs, _trs_batch(t, q, sc), strict=True):
+                locals_[i] = m
+        for i in mats:
+            locals_[i] = nodes[i].local_matrix()
+        # Propagate "moved" to descendants (parents come first in the table).
+        parent = self._parent
+        for i in range(n):
+            p = parent[i]
+            if p >= 0 and moved[p]:
+                moved[i] = True
+        rows = np.nonzero(moved)[0]
+        new_worlds = self._worlds
+        for level in np.unique(self._depth[rows]):
+            at = rows[self._depth[rows] == level]
+            loc = np.empty((len(at), 4, 4))
+            for k, i in enumerate(at):
+                m = locals_.get(int(i))
+                loc[k] = m if m is not None else nodes[i].local_matrix()
+            par = parent[at]
+            pw = np.where(
+                (par >= 0)[:, None, None], new_worlds[np.maximum(par, 0)], np.eye(4)
+            )
+            new_worlds[at] = pw @ loc
+        items = np.nonzero(moved[self.item_node])[0]
+        if len(items):
+            mirrored = np.linalg.det(self._worlds[self.item_node[items], :3, :3]) < 0
+            if np.any(mirrored != self._item_mirrored[items]):
+                # A mirror flip changes the winding batch: a structural change.
+                raise StructureChangedError
+        rec = self.instance_data
+        rec["prev_model"] = rec["model"]
+        self._fill_instances(items)
+        self.ctx.device.queue.write_buffer(self.instance_buffer, 0, rec)
+        if self._gpu_culling is not None:
+            self._gpu_culling.write_items(self)
+        if self.n_items:
+            lo = (self.centers - self.extents).min(axis=0)
+            hi = (self.centers + self.extents).max(axis=0)
+            self.bounds = (lo, hi)
+            self._bounds_rev += 1
+        self.transform_updates += 1
+        return True
+
+    def _update_materials(self) -> None:
+        from ..scene.model import revision
+
+        for k, m in enumerate(self.materials):
+            rev = revision(m, "material")
+            if rev != self._material_revs[k]:
+                self._material_revs[k] = rev
+                self.ctx.device.queue.write_buffer(
+                    self._material_buffers[k], 0, material_uniforms(m)
+                )
+                self.material_version += 1
+
+    def extension(self, key: str, make):
+        """Per-scene data a path adds to this upload (made by ``make()`` once,
+        kept as long as the upload)."""
+        data = self._extensions.get(key)
+        if data is None:
+            data = make()
+            self._extensions[key] = data
+        return data
+
+    def sun_frame(self, sun_dir: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """Light view anchored at the world origin and the depth range that holds
+        every caster in the scene bounds (cached per direction and bounds)."""
+        key = (tuple(np.round(sun_dir, 12)), self._bounds_rev)
+        if self._sun_frame_cache is not None and self._sun_frame_cache[0] == key:
+            return self._sun_frame_cache[1]
+        from .common import look_at
+
+        light_view = look_at(sun_dir, np.zeros(3))
+        lo, hi = self.bounds
+        box = np.array(
+            [
+                [x, y, z]
+                for x in (lo[0], hi[0])
+                for y in (lo[1], hi[1])
+                for z in (lo[2], hi[2])
+            ]
+        )
+        zs = box @ light_view[2, :3] + light_view[2, 3]
+        out = (light_view, -float(zs.max()) - 0.1, -float(zs.min()) + 0.1)
+        self._sun_frame_cache = (key, out)
+        return out
 
     # -- per frame -----------------------------------------------------------
 
-    def gpu_culling(self, rc):
+    def gpu_culling(self, f):
         """The culling pass's buffers for this scene (made on first use)."""
         if self._gpu_culling is None:
             from .culling import GpuCulling
 
-            self._gpu_culling = GpuCulling(rc, self)
+            self._gpu_culling = GpuCulling(f, self)
         return self._gpu_culling
 
     def cull(

@@ -6,6 +6,15 @@ uploads what it needs and tracks changes through :attr:`Scene.version`.
 Conventions (those of glTF 2.0): right-handed, +Y up, cameras look down -Z,
 metres, quaternions as ``(x, y, z, w)``, light intensities in candela (point,
 spot) and lux (directional) as in ``KHR_lights_punctual``.
+
+Changes are tracked: setting a node's transform, a light's or a camera's
+fields, or a material's factors counts as a change of that kind
+(:func:`change_counts`), and the renderer updates its GPU copy in place.
+Changing what the scene holds (a node's mesh, light or camera, its children,
+the root nodes, a primitive's arrays, a material's textures, alpha mode or
+sidedness) counts as a change of structure and makes the renderer upload the
+scene again. Arrays changed element by element in place are not seen: assign
+a new array, or call :meth:`Scene.touch`.
 """
 
 from __future__ import annotations
@@ -13,7 +22,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -40,6 +49,74 @@ WrapMode = Literal["repeat", "clamp-to-edge", "mirror-repeat"]
 FilterMode = Literal["nearest", "linear"]
 
 _ids = itertools.count(1)
+
+#: Kinds of change, each with its own counter (see :func:`change_counts`).
+CHANGE_KINDS = ("structure", "transform", "light", "material", "camera")
+_STRUCTURE, _TRANSFORM, _LIGHT, _MATERIAL, _CAMERA = range(len(CHANGE_KINDS))
+_counts = [0] * len(CHANGE_KINDS)
+
+
+def change_counts() -> tuple[int, ...]:
+    """How many tracked changes of each kind (:data:`CHANGE_KINDS`) any scene
+    object has seen in this process; a renderer compares them with the last
+    frame's to know what to update."""
+    return tuple(_counts)
+
+
+def revision(obj, kind: str) -> int:
+    """How many changes of ``kind`` (one of :data:`CHANGE_KINDS`) ``obj`` has
+    seen."""
+    return obj.__dict__.get(f"_rev_{kind}", 0)
+
+
+class _Tracked:
+    """Counts assignments to the fields listed in ``_TRACK`` (field -> kind)."""
+
+    _TRACK: ClassVar[dict[str, int]] = {}
+
+    def __setattr__(self, name: str, value) -> None:
+        kind = self._TRACK.get(name)
+        if kind is not None and isinstance(value, list) and name in self._LISTS:
+            value = _TrackedList(value)
+        object.__setattr__(self, name, value)
+        if kind is not None:
+            key = f"_rev_{CHANGE_KINDS[kind]}"
+            d = self.__dict__
+            d[key] = d.get(key, 0) + 1
+            _counts[kind] += 1
+
+    _LISTS: ClassVar[frozenset[str]] = frozenset()
+
+
+def _counted(name: str):
+    method = getattr(list, name)
+
+    def changed(self, *args, **kwargs):
+        out = method(self, *args, **kwargs)
+        _counts[_STRUCTURE] += 1
+        return out
+
+    changed.__name__ = name
+    return changed
+
+
+class _TrackedList(list):
+    """A list whose changes count as changes of structure (children, nodes,
+    primitives)."""
+
+    __slots__ = ()
+    append = _counted("append")
+    extend = _counted("extend")
+    insert = _counted("insert")
+    remove = _counted("remove")
+    pop = _counted("pop")
+    clear = _counted("clear")
+    sort = _counted("sort")
+    reverse = _counted("reverse")
+    __setitem__ = _counted("__setitem__")
+    __delitem__ = _counted("__delitem__")
+    __iadd__ = _counted("__iadd__")
+    __imul__ = _counted("__imul__")
 
 
 @dataclass(eq=False)
@@ -132,7 +209,7 @@ class TextureRef:
 
 
 @dataclass(eq=False)
-class Material:
+class Material(_Tracked):
     """A glTF 2.0 metallic-roughness material.
 
     Attributes
@@ -181,6 +258,32 @@ class Material:
     double_sided: bool = False
     id: int = field(default_factory=lambda: next(_ids), init=False)
 
+    _TRACK: ClassVar[dict[str, int]] = {
+        **{
+            f: _MATERIAL
+            for f in (
+                "base_color_factor",
+                "metallic_factor",
+                "roughness_factor",
+                "emissive_factor",
+                "emissive_strength",
+                "alpha_cutoff",
+            )
+        },
+        **{
+            f: _STRUCTURE
+            for f in (
+                "base_color_texture",
+                "metallic_roughness_texture",
+                "normal_texture",
+                "occlusion_texture",
+                "emissive_texture",
+                "alpha_mode",
+                "double_sided",
+            )
+        },
+    }
+
     def __post_init__(self) -> None:
         if self.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
             raise ValueError(
@@ -222,7 +325,7 @@ class Material:
 
 
 @dataclass(eq=False)
-class Primitive:
+class Primitive(_Tracked):
     """Indexed triangles with one material.
 
     Attributes
@@ -248,6 +351,11 @@ class Primitive:
     uvs: np.ndarray | None = None
     material: Material | None = None
     id: int = field(default_factory=lambda: next(_ids), init=False)
+
+    _TRACK: ClassVar[dict[str, int]] = {
+        f: _STRUCTURE
+        for f in ("positions", "indices", "normals", "tangents", "uvs", "material")
+    }
 
     def __post_init__(self) -> None:
         p = np.ascontiguousarray(self.positions, dtype=np.float32)
@@ -290,12 +398,15 @@ class Primitive:
 
 
 @dataclass(eq=False)
-class Mesh:
+class Mesh(_Tracked):
     """A list of primitives, shared by every node that references it."""
 
     primitives: list[Primitive]
     name: str = "mesh"
     id: int = field(default_factory=lambda: next(_ids), init=False)
+
+    _TRACK: ClassVar[dict[str, int]] = {"primitives": _STRUCTURE}
+    _LISTS: ClassVar[frozenset[str]] = frozenset({"primitives"})
 
     @property
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -306,7 +417,7 @@ class Mesh:
 
 
 @dataclass(eq=False)
-class Light:
+class Light(_Tracked):
     """A punctual light (``KHR_lights_punctual``). It shines down the node's -Z.
 
     Attributes
@@ -334,6 +445,19 @@ class Light:
     outer_cone_angle: float = np.pi / 4
     cast_shadows: bool = True
     name: str = "light"
+
+    _TRACK: ClassVar[dict[str, int]] = {
+        f: _LIGHT
+        for f in (
+            "kind",
+            "color",
+            "intensity",
+            "range",
+            "inner_cone_angle",
+            "outer_cone_angle",
+            "cast_shadows",
+        )
+    }
 
     def __post_init__(self) -> None:
         if self.kind not in ("directional", "point", "spot"):
@@ -364,7 +488,7 @@ class Light:
 
 
 @dataclass(eq=False)
-class Camera:
+class Camera(_Tracked):
     """A perspective camera looking down the node's -Z.
 
     Attributes
@@ -387,6 +511,10 @@ class Camera:
     zfar: float | None = None
     aspect: float | None = None
     name: str = "camera"
+
+    _TRACK: ClassVar[dict[str, int]] = {
+        f: _CAMERA for f in ("yfov", "znear", "zfar", "aspect")
+    }
 
     def __post_init__(self) -> None:
         if not 0 < self.yfov < np.pi:
@@ -423,10 +551,13 @@ class Camera:
 
 
 @dataclass(eq=False)
-class Node:
+class Node(_Tracked):
     """A transform in the hierarchy, optionally holding a mesh, light or camera.
 
-    The local transform is ``matrix`` when given, else T * R * S.
+    The local transform is ``matrix`` when given, else T * R * S. Setting
+    ``translation``, ``rotation``, ``scale`` or ``matrix`` moves the node (the
+    renderer updates its instances in place); changing ``mesh``, ``light``,
+    ``camera`` or ``children`` changes the scene's structure.
     """
 
     name: str = "node"
@@ -439,6 +570,12 @@ class Node:
     light: Light | None = None
     camera: Camera | None = None
     id: int = field(default_factory=lambda: next(_ids), init=False)
+
+    _TRACK: ClassVar[dict[str, int]] = {
+        **{f: _TRANSFORM for f in ("translation", "rotation", "scale", "matrix")},
+        **{f: _STRUCTURE for f in ("children", "mesh", "light", "camera")},
+    }
+    _LISTS: ClassVar[frozenset[str]] = frozenset({"children"})
 
     def local_matrix(self) -> np.ndarray:
         """The local 4x4 transform (float64)."""
@@ -453,7 +590,7 @@ class Node:
 
 
 @dataclass(eq=False)
-class Scene:
+class Scene(_Tracked):
     """Root nodes plus scene-wide lighting defaults.
 
     Attributes
@@ -472,6 +609,9 @@ class Scene:
     sky_color: tuple[float, float, float] = (0.35, 0.45, 0.65)
     ground_color: tuple[float, float, float] = (0.12, 0.11, 0.10)
     version: int = 0
+
+    _TRACK: ClassVar[dict[str, int]] = {"nodes": _STRUCTURE}
+    _LISTS: ClassVar[frozenset[str]] = frozenset({"nodes"})
 
     def add(self, *nodes: Node) -> Scene:
         """Append root nodes; returns self."""

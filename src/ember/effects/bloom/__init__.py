@@ -32,7 +32,14 @@ import numpy as np
 import wgpu
 
 from ...errors import InputError
+from ...settings import check_number
 from ...gpu.shaders import load_wgsl
+from ...frame.passes import (
+    add_fullscreen_pass,
+    compute_pipeline,
+    fullscreen_pipeline,
+)
+from ...gpu.layout import Struct
 from ...graph import BufferDesc, TextureDesc
 from .kernels import airy_kernel, load_kernel_image
 
@@ -55,20 +62,6 @@ _MAX_FFT = 2048  # one line of one channel in 16 KiB of workgroup memory
 _PARAM_FLOATS = 16 + 64
 # Largest finite value each working format holds; the sanitize pass clamps to it.
 _LIMITS = {"rgba16float": "65504.0", "rgba32float": "3.0e38"}
-
-
-def _num(name: str, value, lo: float, hi: float, *, lo_open: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    ok = ok and math.isfinite(value) and value <= hi
-    ok = ok and (value > lo if lo_open else value >= lo)
-    if not ok:
-        bracket = "(" if lo_open else "["
-        raise InputError(f"Bloom.{name} must be in {bracket}{lo}, {hi}], got {value!r}")
-
-
-def _int(name: str, value, lo: int, hi: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
-        raise InputError(f"Bloom.{name} must be an int in [{lo}, {hi}], got {value!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -146,14 +139,20 @@ class Bloom:
             raise InputError(
                 f"Bloom.method must be one of {_METHODS}, got {self.method!r}"
             )
-        _num("intensity", self.intensity, 0.0, 1.0 if self.energy_conserving else 10.0)
-        _num("threshold", self.threshold, 0.0, 65504.0)
-        _num("knee", self.knee, 0.0, 1.0)
+        check_number(
+            "Bloom",
+            "intensity",
+            self.intensity,
+            0.0,
+            1.0 if self.energy_conserving else 10.0,
+        )
+        check_number("Bloom", "threshold", self.threshold, 0.0, 65504.0)
+        check_number("Bloom", "knee", self.knee, 0.0, 1.0)
         if not isinstance(self.energy_conserving, bool):
             raise InputError("Bloom.energy_conserving must be a bool")
         if not isinstance(self.karis_average, bool):
             raise InputError("Bloom.karis_average must be a bool")
-        _int("levels", self.levels, 1, 12)
+        check_number("Bloom", "levels", self.levels, 1, 12)
         # Lists (from TOML) are accepted and stored as tuples, keeping it hashable.
         for seq in ("level_weights", "wavelengths_nm"):
             if isinstance(getattr(self, seq), list):
@@ -166,11 +165,11 @@ class Bloom:
                     f"(one per level), got {w!r}"
                 )
             for i, v in enumerate(w):
-                _num(f"level_weights[{i}]", v, 0.0, 1e6)
+                check_number("Bloom", f"level_weights[{i}]", v, 0.0, 1e6)
             if sum(w) <= 0:
                 raise InputError("Bloom.level_weights must not all be 0")
-        _num("low_frequency_boost", self.low_frequency_boost, 0.0, 4.0)
-        _num("blur_sigma", self.blur_sigma, 0.0, 21.0)
+        check_number("Bloom", "low_frequency_boost", self.low_frequency_boost, 0.0, 4.0)
+        check_number("Bloom", "blur_sigma", self.blur_sigma, 0.0, 21.0)
         if self.resolution_scale not in (1, 2, 4) or isinstance(
             self.resolution_scale, bool
         ):
@@ -182,17 +181,21 @@ class Bloom:
             raise InputError(
                 f"Bloom.kernel must be a path or None, got {self.kernel!r}"
             )
-        _int("kernel_size", self.kernel_size, 3, 1023)
+        check_number("Bloom", "kernel_size", self.kernel_size, 3, 1023)
         if self.kernel_size % 2 == 0:
             raise InputError(f"Bloom.kernel_size must be odd, got {self.kernel_size}")
-        _num("aperture_mm", self.aperture_mm, 0.0, 1000.0, lo_open=True)
-        _num("focal_mm", self.focal_mm, 0.0, 10000.0, lo_open=True)
-        _num("pixel_pitch_um", self.pixel_pitch_um, 0.0, 1000.0, lo_open=True)
+        check_number(
+            "Bloom", "aperture_mm", self.aperture_mm, 0.0, 1000.0, lo_open=True
+        )
+        check_number("Bloom", "focal_mm", self.focal_mm, 0.0, 10000.0, lo_open=True)
+        check_number(
+            "Bloom", "pixel_pitch_um", self.pixel_pitch_um, 0.0, 1000.0, lo_open=True
+        )
         wl = self.wavelengths_nm
         if not isinstance(wl, tuple) or len(wl) != 3:
             raise InputError(f"Bloom.wavelengths_nm must be 3 floats, got {wl!r}")
         for i, v in enumerate(wl):
-            _num(f"wavelengths_nm[{i}]", v, 300.0, 1000.0)
+            check_number("Bloom", f"wavelengths_nm[{i}]", v, 300.0, 1000.0)
 
     def weights(self, levels: int | None = None) -> np.ndarray:
         """Per-level pyramid weights for ``levels`` levels, summing to 1."""
@@ -282,54 +285,31 @@ def bloom_kernel(settings: Bloom) -> np.ndarray:
 # -- GPU objects -----------------------------------------------------------------
 
 
-def _sampler(rc):
-    return rc.cache.get(
-        ("bloom-sampler",),
-        lambda: rc.ctx.device.create_sampler(
-            label="bloom-linear",
-            mag_filter="linear",
-            min_filter="linear",
-            address_mode_u="clamp-to-edge",
-            address_mode_v="clamp-to-edge",
-        ),
+def _render_pipeline(f, entry: str, fmt: str):
+    return fullscreen_pipeline(
+        f,
+        (entry, fmt),
+        code=lambda: load_wgsl(_PKG, "bloom.wgsl"),
+        label=f"bloom-{entry}",
+        entry=entry,
+        targets=[fmt],
     )
 
 
-def _render_pipeline(rc, entry: str, fmt: str):
-    def build():
-        mod = rc.cache.module(load_wgsl(_PKG, "bloom.wgsl"), "bloom")
-        return rc.ctx.device.create_render_pipeline(
-            label=f"bloom-{entry}",
-            layout="auto",
-            vertex={"module": mod, "entry_point": "vs_fullscreen", "buffers": []},
-            primitive={"topology": "triangle-list"},
-            fragment={
-                "module": mod,
-                "entry_point": entry,
-                "targets": [{"format": fmt}],
-            },
-        )
-
-    return rc.cache.get(("bloom", entry, fmt), build)
+def _compute_pipeline(f, file: str, entry: str, values: dict | None = None):
+    return compute_pipeline(
+        f,
+        (file, tuple(sorted((values or {}).items()))),
+        code=lambda: load_wgsl(_PKG, file, values),
+        label=f"bloom-{entry}",
+        entry=entry,
+    )
 
 
-def _compute_pipeline(rc, file: str, entry: str, values: dict | None = None):
-    def build():
-        mod = rc.cache.module(load_wgsl(_PKG, file, values), f"bloom-{file}")
-        return rc.ctx.device.create_compute_pipeline(
-            label=f"bloom-{entry}",
-            layout="auto",
-            compute={"module": mod, "entry_point": entry},
-        )
-
-    key = ("bloom", file, entry, tuple(sorted((values or {}).items())))
-    return rc.cache.get(key, build)
-
-
-def _counter(rc):
-    return rc.cache.get(
+def _counter(f):
+    return f.cache.get(
         ("bloom-nonfinite-counter",),
-        lambda: rc.ctx.device.create_buffer(
+        lambda: f.device.create_buffer(
             label="bloom-nonfinite-counter",
             size=16,
             usage=wgpu.BufferUsage.STORAGE
@@ -337,6 +317,27 @@ def _counter(rc):
             | wgpu.BufferUsage.COPY_DST,
         ),
     )
+
+
+#: ``BloomParams`` of ``bloom.wgsl``.
+BLOOM_PARAMS = Struct(
+    "BloomParams",
+    [
+        ("texel", "vec4f"),
+        ("bright", "vec4f"),
+        ("mix", "vec4f"),
+        ("blur", "vec4f"),
+        ("weights", "array<vec4f, 16>"),
+    ],
+    wgsl=(_PKG, "bloom.wgsl"),
+)
+
+#: ``FftParams`` of ``fft_io.wgsl``.
+FFT_PARAMS = Struct(
+    "FftParams",
+    [("size", "vec4u"), ("scale", "vec4u"), ("bright", "vec4f")],
+    wgsl=(_PKG, "fft_io.wgsl"),
+)
 
 
 def _params(
@@ -347,87 +348,40 @@ def _params(
     blur=(0.0, 0.0, 0.0, 0.0),
     weights=None,
 ) -> np.ndarray:
-    p = np.zeros(_PARAM_FLOATS, np.float32)
-    p[0:4] = (*texel_a, *texel_b)
-    p[4:8] = bright
-    p[8:12] = mix
-    p[12:16] = blur
+    p = BLOOM_PARAMS.pack(texel=(*texel_a, *texel_b), bright=bright, mix=mix, blur=blur)
     if weights is not None:
-        p[16 : 16 + len(weights)] = weights
+        p["weights"].reshape(-1)[: len(weights)] = weights
     return p
 
 
-def _entries(rc, a, params_buf, b=None, sampler=True):
-    e = [
-        {"binding": 0, "resource": a},
-        {"binding": 2, "resource": {"buffer": params_buf}},
-    ]
-    if sampler:
-        e.append({"binding": 1, "resource": _sampler(rc)})
-    if b is not None:
-        e.append({"binding": 3, "resource": b})
-    return e
-
-
 def _fullscreen_pass(
-    fg, rc, name: str, entry: str, size, a, b, params: np.ndarray, sampler: bool, fmt
+    f, name: str, entry: str, size, a, b, params: np.ndarray, sampler: bool, fmt
 ):
     """One full-screen pass writing a new ``size`` texture from ``a`` (and ``b``)."""
     w, h = size
-
-    def setup(bld):
-        bld.sample(a)
-        if b is not None:
-            bld.sample(b)
-        return bld.write(
-            bld.create_texture(name, TextureDesc(width=w, height=h, format=fmt))
-        )
-
-    def execute(ctx, out):
-        pipe = _render_pipeline(rc, entry, fmt)
-        ubo = rc.uniform(f"{name}-params", params.nbytes)
-        rc.queue_write(f"{name}-params", params)
-        tex_a = ctx.texture(a)
-        tex_b = ctx.texture(b) if b is not None else None
-        bg = rc.bind_group_cached(
-            (name, pipe, tex_a, tex_b, ubo),
-            lambda: rc.ctx.device.create_bind_group(
-                layout=pipe.get_bind_group_layout(0),
-                entries=_entries(
-                    rc,
-                    ctx.view(a),
-                    ubo,
-                    ctx.view(b) if b is not None else None,
-                    sampler,
-                ),
-            ),
-        )
-        rp = ctx.begin_render_pass(
-            color_attachments=[
-                {
-                    "view": ctx.view(out),
-                    "load_op": "clear",
-                    "store_op": "store",
-                    "clear_value": (0, 0, 0, 0),
-                }
-            ]
-        )
-        rp.set_pipeline(pipe)
-        rp.set_bind_group(0, bg)
-        rp.draw(3)
-        rp.end()
-
-    return fg.add_pass(name, setup, execute)
+    bindings = {0: a, 2: params}
+    if sampler:
+        bindings[1] = f.sampler("linear")
+    if b is not None:
+        bindings[3] = b
+    return add_fullscreen_pass(
+        f,
+        name,
+        pipeline=lambda: _render_pipeline(f, entry, fmt),
+        output=TextureDesc(width=w, height=h, format=fmt),
+        bindings=bindings,
+    )
 
 
 # -- passes ----------------------------------------------------------------------
 
 
-def _add_sanitize(fg, rc, hdr, name: str, stats: BloomStats | None, fmt: str):
-    w, h = rc.width, rc.height
-    counter = _counter(rc)
-    staging = rc.staging_buffer(f"{name}-nonfinite", 4)
-    counter_h = fg.import_buffer(
+def _add_sanitize(f, hdr, name: str, stats: BloomStats | None, fmt: str):
+    d = f.desc(hdr)
+    w, h = d.width, d.height
+    counter = _counter(f)
+    staging = f.staging_buffer(f"{name}-nonfinite", 4)
+    counter_h = f.graph.import_buffer(
         f"{name}_nonfinite_count", counter, BufferDesc(size=16)
     )
 
@@ -443,16 +397,16 @@ def _add_sanitize(fg, rc, hdr, name: str, stats: BloomStats | None, fmt: str):
 
     def execute(ctx, out):
         pipe = _compute_pipeline(
-            rc,
+            f,
             "sanitize.wgsl",
             "cs_sanitize",
             {"FORMAT": fmt, "LIMIT": _LIMITS[fmt]},
         )
         src = ctx.texture(hdr)
         dst = ctx.texture(out)
-        bg = rc.bind_group_cached(
+        bg = f.bind_group(
             (f"{name}-sanitize", pipe, src, dst, counter),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 layout=pipe.get_bind_group_layout(0),
                 entries=[
                     {"binding": 0, "resource": ctx.view(hdr)},
@@ -469,7 +423,7 @@ def _add_sanitize(fg, rc, hdr, name: str, stats: BloomStats | None, fmt: str):
         cp.end()
         ctx.encoder.copy_buffer_to_buffer(counter, 0, staging, 0, 4)
 
-    out = fg.add_pass(f"{name}_sanitize", setup, execute, kind="compute")
+    out = f.add_pass(f"{name}_sanitize", setup, execute, kind="compute")
 
     def read() -> int:
         staging.map_sync(wgpu.MapMode.READ, 0, 4)
@@ -481,7 +435,7 @@ def _add_sanitize(fg, rc, hdr, name: str, stats: BloomStats | None, fmt: str):
     holder = stats if stats is not None else BloomStats()
     holder._reader = read
     holder._value = None
-    rc.after_frame(lambda: {"nonfinite_pixels": holder.nonfinite_pixels})
+    f.after_frame(lambda: {"nonfinite_pixels": holder.nonfinite_pixels})
     return out
 
 
@@ -489,8 +443,9 @@ def _bright(settings: Bloom) -> tuple[float, float]:
     return float(settings.threshold), float(settings.knee * settings.threshold)
 
 
-def _add_pyramid(fg, rc, src, settings: Bloom, name: str, fmt: str):
-    w, h = rc.width, rc.height
+def _add_pyramid(f, src, settings: Bloom, name: str, fmt: str):
+    d = f.desc(src)
+    w, h = d.width, d.height
     sizes = []
     cw, ch = w, h
     for _ in range(settings.levels):
@@ -514,7 +469,7 @@ def _add_pyramid(fg, rc, src, settings: Bloom, name: str, fmt: str):
             blur=(0, 0, 0, 1.0 if first and settings.karis_average else 0.0),
         )
         prev = _fullscreen_pass(
-            fg, rc, f"{name}_down_{i}", "fs_downsample", size, prev, None, p, True, fmt
+            f, f"{name}_down_{i}", "fs_downsample", size, prev, None, p, True, fmt
         )
         prev_size = size
         downs.append(prev)
@@ -527,8 +482,7 @@ def _add_pyramid(fg, rc, src, settings: Bloom, name: str, fmt: str):
             mix=(float(weights[i]), 0.0, 0.0, acc_scale),
         )
         acc = _fullscreen_pass(
-            fg,
-            rc,
+            f,
             f"{name}_up_{i}",
             "fs_upsample",
             sizes[i],
@@ -542,17 +496,17 @@ def _add_pyramid(fg, rc, src, settings: Bloom, name: str, fmt: str):
     return acc, acc_size, acc_scale
 
 
-def _bloom_size(rc, scale: int) -> tuple[int, int]:
-    return (rc.width + scale - 1) // scale, (rc.height + scale - 1) // scale
+def _bloom_size(f, src, scale: int) -> tuple[int, int]:
+    d = f.desc(src)
+    return (d.width + scale - 1) // scale, (d.height + scale - 1) // scale
 
 
-def _add_gaussian(fg, rc, src, settings: Bloom, name: str, fmt: str):
+def _add_gaussian(f, src, settings: Bloom, name: str, fmt: str):
     s = settings.resolution_scale
-    size = _bloom_size(rc, s)
+    size = _bloom_size(f, src, s)
     t, knee = _bright(settings)
     pre = _fullscreen_pass(
-        fg,
-        rc,
+        f,
         f"{name}_prefilter",
         "fs_prefilter",
         size,
@@ -568,7 +522,7 @@ def _add_gaussian(fg, rc, src, settings: Bloom, name: str, fmt: str):
     for axis, d in (("h", (1.0, 0.0)), ("v", (0.0, 1.0))):
         p = _params(blur=(*d, float(r), 0.0), weights=wts)
         out = _fullscreen_pass(
-            fg, rc, f"{name}_blur_{axis}", "fs_blur", size, out, None, p, False, fmt
+            f, f"{name}_blur_{axis}", "fs_blur", size, out, None, p, False, fmt
         )
     return out, size
 
@@ -577,7 +531,7 @@ def _next_pow2(n: int) -> int:
     return 1 << max(1, (n - 1).bit_length())
 
 
-def _spectrum(rc, settings: Bloom, nw: int, nh: int):
+def _spectrum(f, settings: Bloom, nw: int, nh: int):
     if settings.kernel is not None:
         p = Path(settings.kernel)
         ident = ("file", str(p.resolve()), p.stat().st_mtime_ns if p.exists() else 0)
@@ -603,35 +557,35 @@ def _spectrum(rc, settings: Bloom, nw: int, nh: int):
         packed = np.empty((nh, nw, 3, 2), np.float32)
         packed[..., 0] = spec.real
         packed[..., 1] = spec.imag
-        buf = rc.ctx.device.create_buffer_with_data(
+        buf = f.device.create_buffer_with_data(
             label="bloom-kernel-spectrum",
             data=packed.tobytes(),
             usage=wgpu.BufferUsage.STORAGE,
         )
         return buf, (kh, kw)
 
-    return rc.cache.get(("bloom-spectrum", nw, nh, ident), build)
+    return f.cache.get(("bloom-spectrum", nw, nh, ident), build)
 
 
-def _twiddles(rc, n: int):
+def _twiddles(f, n: int):
     """``exp(-2 pi i j / n)`` for ``j < n / 2``, computed in float64, cached."""
 
     def build():
         j = np.arange(n // 2, dtype=np.float64)
         w = np.exp(-2j * np.pi * j / n)
         data = np.stack([w.real, w.imag], -1).astype(np.float32)
-        return rc.ctx.device.create_buffer_with_data(
+        return f.device.create_buffer_with_data(
             label=f"bloom-twiddles-{n}",
             data=data.tobytes(),
             usage=wgpu.BufferUsage.STORAGE,
         )
 
-    return rc.cache.get(("bloom-twiddles", n), build)
+    return f.cache.get(("bloom-twiddles", n), build)
 
 
-def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
+def _add_fft(f, src, settings: Bloom, name: str, fmt: str):
     s = settings.resolution_scale
-    bw, bh = _bloom_size(rc, s)
+    bw, bh = _bloom_size(f, src, s)
     spec_probe = bloom_kernel(settings) if settings.kernel is not None else None
     if spec_probe is not None:
         kh, kw = spec_probe.shape[:2]
@@ -644,20 +598,18 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
             f"Bloom FFT size {nw}x{nh} exceeds {_MAX_FFT}: raise "
             f"Bloom.resolution_scale (now {s}) or lower Bloom.kernel_size"
         )
-    spectrum, _ = _spectrum(rc, settings, nw, nh)
-    spec_h = fg.import_buffer(
+    spectrum, _ = _spectrum(f, settings, nw, nh)
+    spec_h = f.graph.import_buffer(
         f"{name}_kernel_spectrum", spectrum, BufferDesc(size=nw * nh * 24)
     )
     t, knee = _bright(settings)
-    params = np.zeros(12, np.uint32)
-    params[0:4] = (bw, bh, nw, nh)
-    params[4] = s
-    params[8:12] = np.array([t, knee, 0, 0], np.float32).view(np.uint32)
+    params = FFT_PARAMS.pack(
+        size=(bw, bh, nw, nh), scale=(s, 0, 0, 0), bright=(t, knee, 0, 0)
+    )
     pname = f"{name}-fft-params"
 
     def ubo():
-        rc.queue_write(pname, params)
-        return rc.uniform(pname, params.nbytes)
+        return f.uniform(pname, params)
 
     def pack_setup(b):
         b.sample(src)
@@ -667,11 +619,11 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
         )
 
     def pack_exec(ctx, data):
-        pipe = _compute_pipeline(rc, "fft_io.wgsl", "cs_pack", {"FORMAT": fmt})
+        pipe = _compute_pipeline(f, "fft_io.wgsl", "cs_pack", {"FORMAT": fmt})
         buf, tex, u = ctx.buffer(data), ctx.texture(src), ubo()
-        bg = rc.bind_group_cached(
+        bg = f.bind_group(
             (f"{name}-pack", pipe, tex, buf, u),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 layout=pipe.get_bind_group_layout(0),
                 entries=[
                     {"binding": 0, "resource": ctx.view(src)},
@@ -686,12 +638,10 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
         cp.dispatch_workgroups((nw + 7) // 8, (nh + 7) // 8)
         cp.end()
 
-    data = fg.add_pass(f"{name}_fft_pack", pack_setup, pack_exec, kind="compute")
+    data = f.add_pass(f"{name}_fft_pack", pack_setup, pack_exec, kind="compute")
 
     # WebGPU guarantees 16 KiB of workgroup storage; many devices give 32 KiB.
-    shared_bytes = int(
-        rc.ctx.device.limits.get("max-compute-workgroup-storage-size", 16384)
-    )
+    shared_bytes = int(f.device.limits.get("max-compute-workgroup-storage-size", 16384))
 
     def lines(
         data, label: str, n: int, stride: int, line_stride: int, count: int, sign
@@ -711,11 +661,11 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
             return b.write(data, "storage")
 
         def execute(ctx, out):
-            pipe = _compute_pipeline(rc, "fft.wgsl", "cs_fft", values)
-            buf, tw = ctx.buffer(out), _twiddles(rc, n)
-            bg = rc.bind_group_cached(
+            pipe = _compute_pipeline(f, "fft.wgsl", "cs_fft", values)
+            buf, tw = ctx.buffer(out), _twiddles(f, n)
+            bg = f.bind_group(
                 (f"{name}-fft", pipe, buf, tw),
-                lambda: rc.ctx.device.create_bind_group(
+                lambda: f.device.create_bind_group(
                     layout=pipe.get_bind_group_layout(0),
                     entries=[
                         {"binding": 0, "resource": {"buffer": buf}},
@@ -729,7 +679,7 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
             cp.dispatch_workgroups(count)
             cp.end()
 
-        return fg.add_pass(f"{name}_fft_{label}", setup, execute, kind="compute")
+        return f.add_pass(f"{name}_fft_{label}", setup, execute, kind="compute")
 
     data = lines(data, "rows", nw, 1, nw, bh, -1)
     data = lines(data, "cols", nh, nw, 1, nw, -1)
@@ -739,11 +689,11 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
         return b.write(data, "storage")
 
     def mul_exec(ctx, out):
-        pipe = _compute_pipeline(rc, "fft_io.wgsl", "cs_multiply", {"FORMAT": fmt})
+        pipe = _compute_pipeline(f, "fft_io.wgsl", "cs_multiply", {"FORMAT": fmt})
         buf, u = ctx.buffer(out), ubo()
-        bg = rc.bind_group_cached(
+        bg = f.bind_group(
             (f"{name}-multiply", pipe, buf, spectrum, u),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 layout=pipe.get_bind_group_layout(0),
                 entries=[
                     {"binding": 1, "resource": {"buffer": buf}},
@@ -758,7 +708,7 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
         cp.dispatch_workgroups((nw * nh + 255) // 256)
         cp.end()
 
-    data = fg.add_pass(f"{name}_fft_multiply", mul_setup, mul_exec, kind="compute")
+    data = f.add_pass(f"{name}_fft_multiply", mul_setup, mul_exec, kind="compute")
     data = lines(data, "cols_inverse", nh, nw, 1, nw, 1)
     data = lines(data, "rows_inverse", nw, 1, nw, bh, 1)
 
@@ -773,11 +723,11 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
         )
 
     def res_exec(ctx, out):
-        pipe = _compute_pipeline(rc, "fft_io.wgsl", "cs_resolve", {"FORMAT": fmt})
+        pipe = _compute_pipeline(f, "fft_io.wgsl", "cs_resolve", {"FORMAT": fmt})
         buf, tex, u = ctx.buffer(data), ctx.texture(out), ubo()
-        bg = rc.bind_group_cached(
+        bg = f.bind_group(
             (f"{name}-resolve", pipe, buf, tex, u),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 layout=pipe.get_bind_group_layout(0),
                 entries=[
                     {"binding": 1, "resource": {"buffer": buf}},
@@ -792,13 +742,12 @@ def _add_fft(fg, rc, src, settings: Bloom, name: str, fmt: str):
         cp.dispatch_workgroups((bw + 7) // 8, (bh + 7) // 8)
         cp.end()
 
-    out = fg.add_pass(f"{name}_fft_resolve", res_setup, res_exec, kind="compute")
+    out = f.add_pass(f"{name}_fft_resolve", res_setup, res_exec, kind="compute")
     return out, (bw, bh)
 
 
 def add_bloom(
-    fg,
-    rc,
+    f,
     hdr,
     settings: Bloom,
     *,
@@ -810,10 +759,7 @@ def add_bloom(
 
     Parameters
     ----------
-    fg : ember.graph.FrameGraph
-    rc : ember.Renderer
-        Supplies the device, caches and the image size (``rc.width x
-        rc.height``, which must be the size of ``hdr``).
+    f : ember.frame.FrameContext
     hdr : TextureHandle
         Scene-linear HDR image (any float format).
     settings : Bloom
@@ -829,7 +775,8 @@ def add_bloom(
     Returns
     -------
     TextureHandle
-        The composited image in ``working_format``, same size as ``hdr``.
+        The composited image in ``working_format``, the size of ``hdr`` (any
+        size: the passes take their sizes from it).
     """
     if not isinstance(settings, Bloom):
         raise InputError(
@@ -840,22 +787,23 @@ def add_bloom(
         raise InputError(
             f"bloom working_format must be one of {sorted(_LIMITS)}, got {fmt!r}"
         )
-    if fmt == "rgba32float" and "float32-filterable" not in rc.ctx.features:
+    if fmt == "rgba32float" and "float32-filterable" not in f.gpu.features:
         raise InputError(
             f"bloom working_format rgba32float needs float32-filterable, which "
-            f"{rc.ctx.name} lacks"
+            f"{f.gpu.name} lacks"
         )
-    w, h = rc.width, rc.height
-    src = _add_sanitize(fg, rc, hdr, name, stats, fmt)
+    d = f.desc(hdr)
+    w, h = d.width, d.height
+    src = _add_sanitize(f, hdr, name, stats, fmt)
     tent = 0.0
     if settings.method == "pyramid":
-        bloom, _, scale = _add_pyramid(fg, rc, src, settings, name, fmt)
+        bloom, _, scale = _add_pyramid(f, src, settings, name, fmt)
         tent = 1.0
     elif settings.method == "gaussian":
-        bloom, _ = _add_gaussian(fg, rc, src, settings, name, fmt)
+        bloom, _ = _add_gaussian(f, src, settings, name, fmt)
         scale = 1.0
     else:
-        bloom, _ = _add_fft(fg, rc, src, settings, name, fmt)
+        bloom, _ = _add_fft(f, src, settings, name, fmt)
         scale = 1.0
     t, knee = _bright(settings)
     p = _params(
@@ -871,9 +819,9 @@ def add_bloom(
     )
     if tent:
         desc_size = _pyramid_top_size(w, h)
-        p[2:4] = (1.0 / desc_size[0], 1.0 / desc_size[1])
+        p["texel"][0, 2:4] = (1.0 / desc_size[0], 1.0 / desc_size[1])
     return _fullscreen_pass(
-        fg, rc, f"{name}_composite", "fs_composite", (w, h), src, bloom, p, True, fmt
+        f, f"{name}_composite", "fs_composite", (w, h), src, bloom, p, True, fmt
     )
 
 

@@ -17,7 +17,9 @@ import numpy as np
 import wgpu
 
 from ...errors import InputError
+from ...settings import check_number
 from ...gpu.shaders import load_wgsl
+from ...gpu.layout import Struct
 from ...graph import BufferDesc
 
 __all__ = [
@@ -33,13 +35,6 @@ __all__ = [
 BINS = 128
 #: Reflected-light meter calibration constant used for EV100 (ISO 2720).
 K = 12.5
-
-
-def _num(owner: str, name: str, v, lo: float, hi: float) -> None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise InputError(f"{owner}.{name} must be a finite number, got {v!r}")
-    if not lo <= v <= hi:
-        raise InputError(f"{owner}.{name} must be in [{lo}, {hi}], got {v}")
 
 
 def ev100_from_camera(aperture: float, shutter: float, iso: float) -> float:
@@ -93,18 +88,18 @@ class AutoExposure:
 
     def __post_init__(self) -> None:
         o = "AutoExposure"
-        _num(o, "min_log2", self.min_log2, -20, 20)
-        _num(o, "max_log2", self.max_log2, -20, 20)
+        check_number(o, "min_log2", self.min_log2, -20, 20)
+        check_number(o, "max_log2", self.max_log2, -20, 20)
         if not self.max_log2 > self.min_log2:
             raise InputError(f"{o}.max_log2 must be > {o}.min_log2")
-        _num(o, "low_percent", self.low_percent, 0, 100)
-        _num(o, "high_percent", self.high_percent, 0, 100)
+        check_number(o, "low_percent", self.low_percent, 0, 100)
+        check_number(o, "high_percent", self.high_percent, 0, 100)
         if not self.high_percent > self.low_percent:
             raise InputError(f"{o}.high_percent must be > {o}.low_percent")
-        _num(o, "speed_up", self.speed_up, 0.01, 100)
-        _num(o, "speed_down", self.speed_down, 0.01, 100)
-        _num(o, "min_ev100", self.min_ev100, -20, 30)
-        _num(o, "max_ev100", self.max_ev100, -20, 30)
+        check_number(o, "speed_up", self.speed_up, 0.01, 100)
+        check_number(o, "speed_down", self.speed_down, 0.01, 100)
+        check_number(o, "min_ev100", self.min_ev100, -20, 30)
+        check_number(o, "max_ev100", self.max_ev100, -20, 30)
         if not self.max_ev100 >= self.min_ev100:
             raise InputError(f"{o}.max_ev100 must be >= {o}.min_ev100")
 
@@ -146,12 +141,12 @@ class Exposure:
         if sum(chosen) != 1:
             raise InputError(f"{o}: set exactly one of ev100, the camera or auto")
         if self.ev100 is not None:
-            _num(o, "ev100", self.ev100, -20, 30)
+            check_number(o, "ev100", self.ev100, -20, 30)
         if has_camera:
-            _num(o, "aperture", self.aperture, 0.5, 64)
-            _num(o, "shutter", self.shutter, 1e-6, 60)
-            _num(o, "iso", self.iso, 12, 204800)
-        _num(o, "compensation", self.compensation, -20, 20)
+            check_number(o, "aperture", self.aperture, 0.5, 64)
+            check_number(o, "shutter", self.shutter, 1e-6, 60)
+            check_number(o, "iso", self.iso, 12, 204800)
+        check_number(o, "compensation", self.compensation, -20, 20)
 
     def manual_ev100(self) -> float | None:
         """EV100 of a manual exposure (compensation applied), None for auto."""
@@ -163,36 +158,54 @@ class Exposure:
         return ev - self.compensation
 
 
-class ExposureState:
-    """The adapted exposure that lives across frames (16 bytes on the GPU:
-    EV100, scale, target EV100, frames seen), plus the histogram buffer."""
+#: ``ExposureParams`` of ``exposure.wgsl``.
+EXPOSURE_PARAMS = Struct(
+    "ExposureParams",
+    [("range", "vec4f"), ("adapt", "vec4f"), ("limits", "vec4f")],
+    wgsl=("ember.effects.exposure", "exposure.wgsl"),
+)
 
-    def __init__(self, rc) -> None:
-        dev = rc.ctx.device
+#: ``ExposureState`` of ``exposure.wgsl``: what survives from frame to frame.
+EXPOSURE_STATE = Struct(
+    "ExposureState",
+    [("ev100", "f32"), ("scale", "f32"), ("target_ev100", "f32"), ("frames", "f32")],
+    uniform=False,
+    wgsl=("ember.effects.exposure", "exposure.wgsl"),
+)
+
+
+class ExposureState:
+    """The adapted exposure that lives across frames (:data:`EXPOSURE_STATE`
+    on the GPU: EV100, scale, target EV100, frames seen). Frames keep it in
+    their :class:`~ember.frame.History` under ``"auto_exposure"``."""
+
+    def __init__(self, device) -> None:
+        dev = device
         self.buffer = dev.create_buffer(
             label="exposure-state",
-            size=16,
+            size=EXPOSURE_STATE.size,
             usage=wgpu.BufferUsage.STORAGE
             | wgpu.BufferUsage.COPY_SRC
             | wgpu.BufferUsage.COPY_DST,
         )
         self.frames = 0
 
-    def read(self, rc) -> dict:
+    def read(self, gpu) -> dict:
         """``{"ev100", "scale", "target_ev100", "frames"}`` (waits for the GPU)."""
         from ...gpu.resources import read_buffer
 
-        v = np.frombuffer(read_buffer(rc.ctx, self.buffer, 16), np.float32)
+        raw = read_buffer(gpu, self.buffer, EXPOSURE_STATE.size)
+        v = np.frombuffer(raw, EXPOSURE_STATE.dtype)[0]
         return {
-            "ev100": float(v[0]),
-            "scale": float(v[1]),
-            "target_ev100": float(v[2]),
-            "frames": int(v[3]),
+            "ev100": float(v["ev100"]),
+            "scale": float(v["scale"]),
+            "target_ev100": float(v["target_ev100"]),
+            "frames": int(v["frames"]),
         }
 
 
-def _pipelines(rc):
-    return rc.cache.compute_set(
+def _pipelines(f):
+    return f.cache.compute_set(
         "exposure",
         load_wgsl("ember.effects.exposure", "exposure.wgsl", {"BINS": BINS}),
         ["texture", "uniform", "storage", "storage"],
@@ -201,43 +214,41 @@ def _pipelines(rc):
 
 
 def add_auto_exposure(
-    fg,
-    rc,
+    f,
     hdr,
     auto: AutoExposure,
-    state: ExposureState,
+    state: ExposureState | None = None,
     *,
     compensation: float = 0.0,
-    dt: float = 1.0 / 60.0,
+    dt: float | None = None,
 ):
-    """Histogram ``hdr`` and adapt ``state`` toward its exposure.
+    """Histogram ``hdr`` and adapt the exposure state toward its exposure.
 
-    Returns the handle of the state buffer written this frame; a display
-    transform reads ``scale`` from it (bytes 4-8). The first frame jumps to the
-    target; later ones move toward it at the adaptation rates over ``dt``
-    seconds.
+    ``state`` defaults to the frame history's ``"auto_exposure"`` entry, so a
+    renderer's frames adapt from one to the next; ``dt`` defaults to the
+    frame's ``delta_time``. Returns the handle of the state buffer written this
+    frame, whose ``scale`` a display transform multiplies by. The first frame
+    jumps to the target; later ones move toward it at the adaptation rates.
     """
-    layout, pipes = _pipelines(rc)
-    params = np.array(
-        [
+    if state is None:
+        state = f.history.get("auto_exposure", lambda: ExposureState(f.device))
+    dt = f.delta_time if dt is None else dt
+    layout, pipes = _pipelines(f)
+    params = EXPOSURE_PARAMS.pack(
+        range=(
             auto.min_log2,
             auto.max_log2,
             auto.low_percent / 100,
             auto.high_percent / 100,
-            auto.speed_up,
-            auto.speed_down,
-            dt,
-            compensation,
-            auto.min_ev100,
-            auto.max_ev100,
-            1.0 if state.frames == 0 else 0.0,
-            0.0,
-        ],
-        np.float32,
+        ),
+        adapt=(auto.speed_up, auto.speed_down, dt, compensation),
+        limits=(auto.min_ev100, auto.max_ev100, 1.0 if state.frames == 0 else 0.0, 0),
     )
     state.frames += 1
-    name = f"exposure-params-{id(state)}"
-    state_h = fg.import_buffer("exposure_state", state.buffer, BufferDesc(size=16))
+    name = "exposure-params"
+    state_h = f.graph.import_buffer(
+        "exposure_state", state.buffer, BufferDesc(size=EXPOSURE_STATE.size)
+    )
 
     def setup(b):
         b.sample(hdr)
@@ -248,14 +259,14 @@ def add_auto_exposure(
 
     def execute(ctx, res):
         hist, st = res
-        rc.queue_write(name, params)
-        bg = rc.bind_group_cached(
+        ubo = f.uniform(name, params)
+        bg = f.bind_group(
             ("exposure", ctx.texture(hdr), ctx.buffer(hist), state.buffer),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 layout=layout,
                 entries=[
                     {"binding": 0, "resource": ctx.view(hdr)},
-                    {"binding": 1, "resource": {"buffer": rc.uniform(name, 48)}},
+                    {"binding": 1, "resource": {"buffer": ubo}},
                     {"binding": 2, "resource": {"buffer": ctx.buffer(hist)}},
                     {"binding": 3, "resource": {"buffer": ctx.buffer(st)}},
                 ],
@@ -272,7 +283,7 @@ def add_auto_exposure(
         cp.dispatch_workgroups(1)
         cp.end()
 
-    _hist, out = fg.add_pass("auto_exposure", setup, execute, kind="compute")
+    _hist, out = f.add_pass("auto_exposure", setup, execute, kind="compute")
     return out
 
 

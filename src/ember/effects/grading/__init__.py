@@ -1,6 +1,6 @@
 """Colour grading with 3D LUTs: settings, the GPU pass and the LUT library.
 
-``add_grading(fg, rc, image, lut, settings)`` adds a full-screen pass that
+``add_grading(f, image, lut, settings)`` adds a full-screen pass that
 applies a :class:`Lut3D` to an HDR (``"acescct"``) or display-referred
 (``"display"``) image. LUTs come from files (``.cube``, ``.3dl``, strip PNGs),
 from a :class:`Grade` baked with :func:`bake`, or from a reference photo with
@@ -16,7 +16,10 @@ import numpy as np
 import wgpu
 
 from ...errors import InputError
+from ...settings import check_number
 from ...gpu.shaders import load_wgsl
+from ...frame.passes import add_fullscreen_pass
+from ...gpu.layout import Struct
 from ...graph import TextureDesc
 from .lut import (
     Lut3D,
@@ -96,9 +99,7 @@ class Grading:
             raise InputError(
                 "Grading.hardware_filtering needs interpolation='trilinear'"
             )
-        s = self.strength
-        if isinstance(s, bool) or not isinstance(s, (int, float)) or not 0 <= s <= 1:
-            raise InputError(f"Grading.strength = {s!r} is outside [0, 1]")
+        check_number("Grading", "strength", self.strength, 0.0, 1.0)
 
 
 # GPU copies of LUTs, per LUT (weakly: a dropped LUT frees its textures) and per
@@ -106,15 +107,15 @@ class Grading:
 _GPU_LUTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _lut_format(rc, settings: Grading) -> str:
-    if settings.hardware_filtering and "float32-filterable" not in rc.ctx.features:
+def _lut_format(f, settings: Grading) -> str:
+    if settings.hardware_filtering and "float32-filterable" not in f.gpu.features:
         return "rgba16float"
     return "rgba32float"
 
 
-def _upload(rc, lut: Lut3D, fmt: str):
+def _upload(f, lut: Lut3D, fmt: str):
     per_lut = _GPU_LUTS.setdefault(lut, {})
-    dev = rc.ctx.device
+    dev = f.device
     key = (dev, fmt)
     if key in per_lut:
         return per_lut[key]
@@ -158,23 +159,36 @@ def _upload(rc, lut: Lut3D, fmt: str):
     return per_lut[key]
 
 
+#: ``GradingUniforms`` of ``grading.wgsl``.
+GRADING_UNIFORMS = Struct(
+    "GradingUniforms",
+    [
+        ("to_lut", "mat3x3f"),
+        ("from_lut", "mat3x3f"),
+        ("domain_min", "vec4f"),
+        ("domain_max", "vec4f"),
+        ("shaper_min", "vec4f"),
+        ("shaper_max", "vec4f"),
+    ],
+    wgsl=("ember.effects.grading", "grading.wgsl"),
+)
+
+
 def grading_uniforms(lut: Lut3D, settings: Grading) -> np.ndarray:
-    """The pass's uniform block (160 bytes) for ``lut`` and ``settings``."""
-    u = np.zeros(40, np.float32)
+    """The pass's uniform block (:data:`GRADING_UNIFORMS`) for ``lut`` and
+    ``settings``."""
     to_lut = REC709_TO_AP1 if settings.space == "acescct" else np.eye(3)
-    from_lut = np.linalg.inv(to_lut)
-    # mat3x3f: three columns, each padded to a vec4.
-    u[0:12] = np.pad(to_lut.T, ((0, 0), (0, 1))).ravel()
-    u[12:24] = np.pad(from_lut.T, ((0, 0), (0, 1))).ravel()
-    u[24:27], u[27] = lut.domain_min, lut.size
-    u[28:31], u[31] = lut.domain_max, settings.strength
-    u[32:35] = lut.shaper_min
-    u[35] = 0 if lut.shaper is None else lut.shaper.shape[0]
-    u[36:39] = lut.shaper_max
-    return u
+    return GRADING_UNIFORMS.pack(
+        to_lut=to_lut,
+        from_lut=np.linalg.inv(to_lut),
+        domain_min=(*lut.domain_min, lut.size),
+        domain_max=(*lut.domain_max, settings.strength),
+        shaper_min=(*lut.shaper_min, 0 if lut.shaper is None else lut.shaper.shape[0]),
+        shaper_max=(*lut.shaper_max, 0.0),
+    )
 
 
-def _pipeline(rc, settings: Grading, has_shaper: bool, out_format: str):
+def _pipeline(f, settings: Grading, has_shaper: bool, out_format: str):
     hardware = settings.hardware_filtering
     key = ("grading", settings.space, settings.interpolation, hardware)
     key = (*key, has_shaper, out_format)
@@ -190,7 +204,7 @@ def _pipeline(rc, settings: Grading, has_shaper: bool, out_format: str):
                 "SHAPER": has_shaper,
             },
         )
-        mod = rc.cache.module(code, "grading")
+        mod = f.cache.module(code, "grading")
         frag = wgpu.ShaderStage.FRAGMENT
         lut_sample = "float" if hardware else "unfilterable-float"
         entries = [
@@ -218,7 +232,7 @@ def _pipeline(rc, settings: Grading, has_shaper: bool, out_format: str):
                     "texture": {"sample_type": "unfilterable-float"},
                 }
             )
-        dev = rc.ctx.device
+        dev = f.device
         bgl = dev.create_bind_group_layout(label="grading", entries=entries)
         layout = dev.create_pipeline_layout(label="grading", bind_group_layouts=[bgl])
         pipe = dev.create_render_pipeline(
@@ -244,12 +258,11 @@ def _pipeline(rc, settings: Grading, has_shaper: bool, out_format: str):
             )
         return pipe, bgl, sampler
 
-    return rc.cache.get(key, build)
+    return f.cache.get(key, build)
 
 
 def add_grading(
-    fg,
-    rc,
+    f,
     image,
     lut: Lut3D,
     settings: Grading | None = None,
@@ -261,13 +274,12 @@ def add_grading(
 
     Parameters
     ----------
-    fg
-        The frame graph.
-    rc
-        The :class:`~ember.renderer.Renderer` (its size is the image's size).
+    f
+        The :class:`~ember.frame.FrameContext`.
     image
         Handle of an rgba16float or rgba32float texture: linear Rec.709 for
-        ``space="acescct"``, display-referred for ``"display"``.
+        ``space="acescct"``, display-referred for ``"display"``. The output has
+        its size.
     lut
         The LUT.
     settings
@@ -299,53 +311,18 @@ def add_grading(
             "(or rgba8unorm for a display grade)"
         )
     has_shaper = lut.shaper is not None
-
-    def setup(b):
-        b.sample(image)
-        return b.write(
-            b.create_texture(
-                name,
-                TextureDesc(width=rc.width, height=rc.height, format=output_format),
-            )
-        )
-
-    def execute(ctx, out):
-        pipe, bgl, sampler = _pipeline(rc, settings, has_shaper, output_format)
-        lut_view, shaper_view = _upload(rc, lut, _lut_format(rc, settings))
-        ubo_name = f"{name}-params"
-        rc.queue_write(ubo_name, grading_uniforms(lut, settings))
-        src = ctx.texture(image)
-
-        def build():
-            entries = [
-                {"binding": 0, "resource": ctx.view(image)},
-                {"binding": 1, "resource": lut_view},
-                {"binding": 2, "resource": {"buffer": rc.uniform(ubo_name, 160)}},
-            ]
-            if sampler is not None:
-                entries.append({"binding": 3, "resource": sampler})
-            if shaper_view is not None:
-                entries.append({"binding": 4, "resource": shaper_view})
-            return rc.ctx.device.create_bind_group(
-                label=name, layout=bgl, entries=entries
-            )
-
-        bg = rc.bind_group_cached(
-            ("grading", name, src, bgl, lut_view, shaper_view), build
-        )
-        rp = ctx.begin_render_pass(
-            color_attachments=[
-                {
-                    "view": ctx.view(out),
-                    "load_op": "clear",
-                    "store_op": "store",
-                    "clear_value": (0, 0, 0, 0),
-                }
-            ]
-        )
-        rp.set_pipeline(pipe)
-        rp.set_bind_group(0, bg)
-        rp.draw(3)
-        rp.end()
-
-    return fg.add_pass(name, setup, execute)
+    pipe, _bgl, sampler = _pipeline(f, settings, has_shaper, output_format)
+    lut_view, shaper_view = _upload(f, lut, _lut_format(f, settings))
+    bindings = {0: image, 1: lut_view, 2: grading_uniforms(lut, settings)}
+    if sampler is not None:
+        bindings[3] = sampler
+    if shaper_view is not None:
+        bindings[4] = shaper_view
+    d = f.desc(image)
+    return add_fullscreen_pass(
+        f,
+        name,
+        pipeline=pipe,
+        output=TextureDesc(width=d.width, height=d.height, format=output_format),
+        bindings=bindings,
+    )

@@ -7,19 +7,32 @@ Every operator has a float64 numpy mirror in :mod:`ember.reference.tonemap`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ...errors import InputError
+from ...settings import check_number
 from ...gpu.shaders import load_wgsl
+from ...frame.passes import Storage, add_fullscreen_pass, fullscreen_pipeline
+from ...gpu.layout import Struct
 from ...graph import TextureDesc
 from ...reference import tonemap as ref
 
-__all__ = ["OPERATORS", "OUTPUTS", "Tonemap", "add_tonemap"]
+__all__ = ["DEFAULT_OPERATOR", "OPERATORS", "OUTPUTS", "Tonemap", "add_tonemap"]
 
 OPERATORS = ref.OPERATORS
+#: The tone mapper used wherever none is named (``View``, :class:`Tonemap`,
+#: ``ember.post``, ``ember post``): Hill's fit of the ACES RRT+ODT, within a
+#: few 8-bit codes of the reference at a tenth of its cost.
+DEFAULT_OPERATOR = "aces_hill"
+
+#: ``TonemapUniforms`` of ``tonemap.wgsl``.
+TONEMAP_UNIFORMS = Struct(
+    "TonemapUniforms",
+    [("p0", "vec4f"), ("hable0", "vec4f"), ("hable1", "vec4f")],
+    wgsl=("ember.effects.tonemap", "tonemap.wgsl"),
+)
 OUTPUTS = ("srgb", "pq1000", "linear")
 LOOKS = tuple(ref.AGX_LOOKS)
 _FORMATS = {
@@ -27,13 +40,6 @@ _FORMATS = {
     "pq1000": ("rgba16float", "rgba32float"),
     "linear": ("rgba16float", "rgba32float"),
 }
-
-
-def _finite_positive(name: str, v: object, lo: float = 0.0) -> None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"Tonemap.{name}: expected a number, got {v!r}")
-    if not math.isfinite(v) or v <= lo:
-        raise InputError(f"Tonemap.{name}: must be finite and > {lo}, got {v!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,7 +51,8 @@ class Tonemap:
     operator
         One of ``linear``, ``reinhard``, ``reinhard_extended``, ``hable``,
         ``aces_narkowicz``, ``aces_hill``, ``aces`` (ACES 1.x reference RRT+ODT),
-        ``agx``, ``pbr_neutral``. Default ``"aces"``. Reinhard and Hable act per
+        ``agx``, ``pbr_neutral``. Default :data:`DEFAULT_OPERATOR`
+        (``"aces_hill"``), the default everywhere. Reinhard and Hable act per
         channel.
     output
         ``"srgb"`` (display-referred sRGB, default), ``"pq1000"`` (SMPTE ST 2084,
@@ -75,7 +82,7 @@ class Tonemap:
         Default 11.2.
     """
 
-    operator: str = "aces"
+    operator: str = DEFAULT_OPERATOR
     output: str = "srgb"
     format: str | None = None
     exposure_ev: float = 0.0
@@ -105,11 +112,7 @@ class Tonemap:
             )
         if self.look not in LOOKS:
             raise InputError(f"Tonemap.look: {self.look!r} is not one of {list(LOOKS)}")
-        ev = self.exposure_ev
-        if isinstance(ev, bool) or not isinstance(ev, (int, float)):
-            raise InputError(f"Tonemap.exposure_ev: expected a number, got {ev!r}")
-        if not math.isfinite(ev) or not -24.0 <= ev <= 24.0:
-            raise InputError(f"Tonemap.exposure_ev: must be in [-24, 24], got {ev!r}")
+        check_number("Tonemap", "exposure_ev", self.exposure_ev, -24.0, 24.0)
         for name in (
             "white",
             "hable_a",
@@ -120,7 +123,7 @@ class Tonemap:
             "hable_f",
             "hable_white",
         ):
-            _finite_positive(name, getattr(self, name))
+            check_number("Tonemap", name, getattr(self, name), 0.0, lo_open=True)
 
     @property
     def target_format(self) -> str:
@@ -130,23 +133,11 @@ class Tonemap:
         return "rgba8unorm" if self.output == "srgb" else "rgba16float"
 
     def uniforms(self) -> np.ndarray:
-        """The GPU uniform block (``TonemapUniforms`` in tonemap.wgsl)."""
-        return np.array(
-            [
-                2.0**self.exposure_ev,
-                self.white,
-                0.0,
-                0.0,
-                self.hable_a,
-                self.hable_b,
-                self.hable_c,
-                self.hable_d,
-                self.hable_e,
-                self.hable_f,
-                self.hable_white,
-                0.0,
-            ],
-            np.float32,
+        """The GPU uniform block (:data:`TONEMAP_UNIFORMS`)."""
+        return TONEMAP_UNIFORMS.pack(
+            p0=(2.0**self.exposure_ev, self.white, 0.0, 0.0),
+            hable0=(self.hable_a, self.hable_b, self.hable_c, self.hable_d),
+            hable1=(self.hable_e, self.hable_f, self.hable_white, 0.0),
         )
 
     def reference(self, rgb: np.ndarray) -> np.ndarray:
@@ -227,55 +218,43 @@ def shader_source(
     return load_wgsl("ember.effects.tonemap", "tonemap.wgsl", values)
 
 
-def _pipeline(rc, settings: Tonemap, auto_exposure: bool = False):
+def _pipeline(f, settings: Tonemap, auto_exposure: bool = False):
     look = settings.look if settings.operator == "agx" else "default"
-    key = (
-        "tonemap",
-        settings.operator,
-        look,
-        settings.output,
-        settings.target_format,
-        auto_exposure,
+    return fullscreen_pipeline(
+        f,
+        (
+            settings.operator,
+            look,
+            settings.output,
+            settings.target_format,
+            auto_exposure,
+        ),
+        code=lambda: shader_source(
+            settings.operator, settings.output, look, auto_exposure
+        ),
+        label=f"tonemap-{settings.operator}-{settings.output}",
+        entry="fs_tonemap",
+        targets=[settings.target_format],
     )
-
-    def build():
-        mod = rc.cache.module(
-            shader_source(settings.operator, settings.output, look, auto_exposure),
-            "tonemap",
-        )
-        return rc.ctx.device.create_render_pipeline(
-            label=f"tonemap-{settings.operator}-{settings.output}",
-            layout="auto",
-            vertex={"module": mod, "entry_point": "vs_fullscreen", "buffers": []},
-            primitive={"topology": "triangle-list"},
-            fragment={
-                "module": mod,
-                "entry_point": "fs_tonemap",
-                "targets": [{"format": settings.target_format}],
-            },
-        )
-
-    return rc.cache.get(key, build)
 
 
 def add_tonemap(
-    fg, rc, hdr, settings: Tonemap, *, name: str | None = None, exposure_state=None
+    f, hdr, settings: Tonemap, *, name: str | None = None, exposure_state=None
 ):
     """Add the tone-mapping pass: scene-linear ``hdr`` -> display-encoded image.
 
     Parameters
     ----------
-    fg
-        The frame graph.
-    rc
-        The :class:`~ember.renderer.Renderer` (pipeline cache, uniforms).
+    f
+        The :class:`~ember.frame.FrameContext`.
     hdr
         Texture handle of scene-linear Rec.709 colour (any float format).
     settings
         A :class:`Tonemap`.
     name
-        The pass's name (default ``tonemap_<operator>``); the renderer calls
-        its display pass ``display_transform``.
+        The pass's name (default ``tonemap_<operator>``); the post chain calls
+        its display pass ``display_transform``. Two tone-map passes of one
+        frame need different names (the name keys the uniform block).
     exposure_state
         Buffer handle of an automatic exposure's state
         (:func:`ember.effects.exposure.add_auto_exposure`): its scale then
@@ -284,61 +263,25 @@ def add_tonemap(
     Returns
     -------
     TextureHandle
-        The output image, ``settings.target_format``, of the renderer's size
-        (which ``hdr`` must have).
+        The output image, ``settings.target_format``, the size of ``hdr``.
     """
     if not isinstance(settings, Tonemap):
         raise InputError(
             f"add_tonemap: settings must be a Tonemap, got {type(settings).__name__}"
         )
-    width, height = rc.width, rc.height
-    fmt = settings.target_format
-    pass_name = name or f"tonemap_{settings.operator}"
-    # One uniform block per pass name: two tone-map passes in one frame need
-    # different names to keep their own settings.
-    name = f"{pass_name}-params"
-
+    d = f.desc(hdr)
     auto = exposure_state is not None
-
-    def setup(b):
-        b.sample(hdr)
-        if auto:
-            b.read(exposure_state, "storage")
-        return b.write(
-            b.create_texture(
-                "tonemapped", TextureDesc(width=width, height=height, format=fmt)
-            )
-        )
-
-    def execute(ctx, out):
-        pipe = _pipeline(rc, settings, auto)
-        rc.queue_write(name, settings.uniforms())
-        entries = [
-            {"binding": 0, "resource": ctx.view(hdr)},
-            {"binding": 1, "resource": {"buffer": rc.uniform(name, 48)}},
-        ]
-        state = ctx.buffer(exposure_state) if auto else None
-        if auto:
-            entries.append({"binding": 2, "resource": {"buffer": state}})
-        bg = rc.bind_group_cached(
-            ("tonemap", pipe, ctx.texture(hdr), state),
-            lambda: rc.ctx.device.create_bind_group(
-                layout=pipe.get_bind_group_layout(0), entries=entries
-            ),
-        )
-        rp = ctx.begin_render_pass(
-            color_attachments=[
-                {
-                    "view": ctx.view(out),
-                    "load_op": "clear",
-                    "store_op": "store",
-                    "clear_value": (0, 0, 0, 1),
-                }
-            ]
-        )
-        rp.set_pipeline(pipe)
-        rp.set_bind_group(0, bg)
-        rp.draw(3)
-        rp.end()
-
-    return fg.add_pass(pass_name, setup, execute)
+    bindings = {0: hdr, 1: settings.uniforms()}
+    if auto:
+        bindings[2] = Storage(exposure_state)
+    return add_fullscreen_pass(
+        f,
+        name or f"tonemap_{settings.operator}",
+        pipeline=lambda: _pipeline(f, settings, auto),
+        output=TextureDesc(
+            width=d.width, height=d.height, format=settings.target_format
+        ),
+        output_name="tonemapped",
+        bindings=bindings,
+        clear=(0.0, 0.0, 0.0, 1.0),
+    )

@@ -56,13 +56,9 @@ def cull_params(
 class GpuCulling:
     """Per-scene buffers and pipelines of the culling pass."""
 
-    def __init__(self, rc, sg) -> None:
-        dev = rc.ctx.device
+    def __init__(self, f, sg) -> None:
+        dev = f.device
         nb = max(len(sg.batches), 1)
-        items = np.zeros((max(sg.n_items, 1), 8), np.float32)
-        if sg.n_items:
-            items[:, 0:3] = sg.centers
-            items[:, 4:7] = sg.extents
         first = np.searchsorted(sg.item_batch, np.arange(len(sg.batches)))
         count = np.bincount(sg.item_batch, minlength=len(sg.batches))
         batches = np.zeros((nb, 8), np.uint32)
@@ -78,7 +74,9 @@ class GpuCulling:
                 0,
             )
         self.items = dev.create_buffer_with_data(
-            label="cull-items", data=items, usage=wgpu.BufferUsage.STORAGE
+            label="cull-items",
+            data=self._item_bounds(sg),
+            usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_DST,
         )
         self.batches = dev.create_buffer_with_data(
             label="cull-batches", data=batches, usage=wgpu.BufferUsage.STORAGE
@@ -98,7 +96,7 @@ class GpuCulling:
         )
         self.n_batches = len(sg.batches)
 
-        self.layout, self.pipelines = rc.cache.compute_set(
+        self.layout, self.pipelines = f.cache.compute_set(
             "culling",
             load_wgsl("ember.paths.culling", "culling.wgsl"),
             [
@@ -125,16 +123,29 @@ class GpuCulling:
             ],
         )
 
+    @staticmethod
+    def _item_bounds(sg) -> np.ndarray:
+        items = np.zeros((max(sg.n_items, 1), 8), np.float32)
+        if sg.n_items:
+            items[:, 0:3] = sg.centers
+            items[:, 4:7] = sg.extents
+        return items
 
-def add_gpu_culling(fg, rc, sg, prep):
+    def write_items(self, sg) -> None:
+        """Upload the items' world bounds again (they moved)."""
+        sg.ctx.device.queue.write_buffer(self.items, 0, self._item_bounds(sg))
+
+
+def add_gpu_culling(f):
     """The culling compute pass; returns ``(draw_args, visible)`` buffer handles
     that the render passes read."""
-    gc = sg.gpu_culling(rc)
+    sg, prep = f.scene, f.prep
+    gc = sg.gpu_culling(f)
     views = 2 if prep.shadow_enabled else 1
-    args_h = fg.import_buffer(
+    args_h = f.graph.import_buffer(
         "draw_args", sg.indirect_buffer, BufferDesc(size=sg.indirect_buffer.size)
     )
-    vis_h = fg.import_buffer(
+    vis_h = f.graph.import_buffer(
         "visible_instances", sg.visible_buffer, BufferDesc(size=sg.visible_buffer.size)
     )
 
@@ -154,4 +165,4 @@ def add_gpu_culling(fg, rc, sg, prep):
         cp.dispatch_workgroups(gc.n_batches, views)
         cp.end()
 
-    return fg.add_pass("gpu_culling", setup, execute, kind="compute")
+    return f.add_pass("gpu_culling", setup, execute, kind="compute")

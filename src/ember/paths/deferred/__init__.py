@@ -52,11 +52,11 @@ Why these:
 * World position is not stored: it is reconstructed from depth with
   ``frame.inv_view_proj`` (``gbuffer_position`` in ``common/gbuffer.wgsl``).
 
-The frame: shadow map -> ``gbuffer`` (opaque and masked batches, depth test
-greater, cleared to 0) -> ``deferred_lighting`` (full-screen resolve with every
-light, then the sky where depth is 0) -> ``forward_transparent`` (the forward
-path's blended pipeline over the resolved image). With ``normals=True`` a small
-``gbuffer_normals`` pass decodes the normals AOV from gb1.
+The path's stages: geometry is ``gbuffer`` (opaque and masked batches, depth
+test greater, cleared to 0) and ``gbuffer_normals`` (the normals resource
+decoded from gb1, culled unless something reads it); lighting is
+``deferred_lighting`` (a full-screen resolve with every light). The sky and the
+transparent surfaces are the frame's shared stages.
 
 ``add_gbuffer_pass``, :class:`GBuffer`, :func:`gbuffer_bind_group_layout`,
 :func:`gbuffer_bind_group` and the WGSL of ``common/gbuffer.wgsl``
@@ -72,27 +72,18 @@ import wgpu
 
 from ...gpu.shaders import load_wgsl
 from ...graph import FORMAT_BYTES, TextureDesc, TextureHandle
-from ..common import (
-    DEPTH_FORMAT,
-    HDR_FORMAT,
-    NORMAL_FORMAT,
-    FramePrep,
-    add_shadow_pass,
-    add_transparent_pass,
-    draw_opaque,
-    read_draw_inputs,
-    sky_pipeline,
-)
-from ..forward import forward_pipeline
-from ..scene_gpu import VERTEX_BUFFERS, SceneGpu
+from ...frame.passes import add_fullscreen_pass, fullscreen_pipeline
+from .. import RenderPath
+from ..common import DEPTH_FORMAT, HDR_FORMAT, NORMAL_FORMAT, draw_opaque
+from ..scene_gpu import VERTEX_BUFFERS
 
 __all__ = [
     "GBUFFER_LAYOUT",
+    "PATH",
     "GBuffer",
     "add_deferred_lighting_pass",
     "add_gbuffer_pass",
     "add_normals_from_gbuffer",
-    "add_path",
     "gbuffer_bind_group",
     "gbuffer_bind_group_layout",
     "gbuffer_bytes_per_pixel",
@@ -190,17 +181,17 @@ class GBuffer:
         b.sample(self.depth)
 
 
-def gbuffer_pipeline(rc, *, alpha_mask: bool, double_sided: bool):
+def gbuffer_pipeline(f, *, alpha_mask: bool, double_sided: bool):
     """The mesh pipeline that writes the G-buffer (depth test greater, writes)."""
-    formats = _color_formats(rc.ctx)
+    formats = _color_formats(f.gpu)
     key = ("gbuffer", alpha_mask, double_sided, tuple(formats))
 
     def build():
         code = load_wgsl(_PACKAGE, "gbuffer_pass.wgsl", {"ALPHA_MASK": alpha_mask})
-        mod = rc.cache.module(code, "gbuffer")
-        return rc.ctx.device.create_render_pipeline(
+        mod = f.cache.module(code, "gbuffer")
+        return f.device.create_render_pipeline(
             label="gbuffer",
-            layout=rc.layouts.mesh_basic,
+            layout=f.layouts.mesh_basic,
             vertex={"module": mod, "entry_point": "vs_main", "buffers": VERTEX_BUFFERS},
             primitive={
                 "topology": "triangle-list",
@@ -219,35 +210,26 @@ def gbuffer_pipeline(rc, *, alpha_mask: bool, double_sided: bool):
             },
         )
 
-    return rc.cache.get(key, build)
+    return f.cache.get(key, build)
 
 
-def add_gbuffer_pass(fg, rc, sg: SceneGpu, prep: FramePrep) -> GBuffer:
+def add_gbuffer_pass(f) -> GBuffer:
     """Draw the opaque and masked batches into a new G-buffer.
 
-    Parameters
-    ----------
-    fg : FrameGraph
-    rc : Renderer
-    sg : SceneGpu
-    prep : FramePrep
-
-    Returns
-    -------
-    GBuffer
-        The targets (cleared to 0 where nothing was drawn, so gb1's coverage
-        flag is 0 there) and the depth (cleared to 0, the reversed-Z far plane).
+    Sets ``f.resources.gbuffer`` and ``f.resources.depth``: the targets are
+    cleared to 0 where nothing was drawn (so gb1's coverage flag is 0 there),
+    the depth to 0 (the reversed-Z far plane).
     """
-    w, h = prep.width, prep.height
-    layout = gbuffer_layout(rc.ctx)
+    w, h = f.size
+    layout = gbuffer_layout(f.gpu)
     formats = [fmt for name, fmt, _, _ in layout if name != "depth"]
     names = [name for name, *_ in layout if name != "depth"]
 
     def setup(b):
-        read_draw_inputs(b, prep)
+        f.read_draw_lists(b)
         targets = [
-            b.write(b.create_texture(n, TextureDesc(width=w, height=h, format=f)))
-            for n, f in zip(names, formats, strict=True)
+            b.write(b.create_texture(n, TextureDesc(width=w, height=h, format=fm)))
+            for n, fm in zip(names, formats, strict=True)
         ]
         depth = b.write(
             b.create_texture(
@@ -276,13 +258,11 @@ def add_gbuffer_pass(fg, rc, sg: SceneGpu, prep: FramePrep) -> GBuffer:
         )
         draw_opaque(
             rp,
-            rc,
-            sg,
-            prep,
+            f,
             segment=0,
-            bind0=rc.frame_bind_group(sg),
+            bind0=f.frame_bind_group(),
             pipeline_for=lambda bt: gbuffer_pipeline(
-                rc, alpha_mask=bt.alpha_mask, double_sided=bt.double_sided
+                f, alpha_mask=bt.alpha_mask, double_sided=bt.double_sided
             ),
             key=("gbuffer", *formats),
             color_formats=formats,
@@ -290,10 +270,13 @@ def add_gbuffer_pass(fg, rc, sg: SceneGpu, prep: FramePrep) -> GBuffer:
         )
         rp.end()
 
-    return fg.add_pass("gbuffer", setup, execute)
+    gb = f.add_pass("gbuffer", setup, execute)
+    f.resources.gbuffer = gb
+    f.resources.depth = gb.depth
+    return gb
 
 
-def gbuffer_bind_group_layout(rc):
+def gbuffer_bind_group_layout(f):
     """Bind group layout of the G-buffer as the resolves read it: gb0..gb3 at
     bindings 0-3 (unfilterable float) and depth at 4, fragment and compute."""
 
@@ -310,197 +293,120 @@ def gbuffer_bind_group_layout(rc):
         entries.append(
             {"binding": 4, "visibility": vis, "texture": {"sample_type": "depth"}}
         )
-        return rc.ctx.device.create_bind_group_layout(label="gbuffer", entries=entries)
+        return f.device.create_bind_group_layout(label="gbuffer", entries=entries)
 
-    return rc.cache.get(("gbuffer-layout",), build)
+    return f.cache.get(("gbuffer-layout",), build)
 
 
-def gbuffer_bind_group(rc, ctx, gbuffer: GBuffer):
+def gbuffer_bind_group(f, ctx, gbuffer: GBuffer):
     """The G-buffer's bind group (:func:`gbuffer_bind_group_layout`) inside a
     pass's execute; the pass must have declared the reads (:meth:`GBuffer.sample`)."""
     views = [ctx.view(t) for t in gbuffer.targets] + [ctx.view(gbuffer.depth)]
-    return rc.bind_group_cached(
+    return f.bind_group(
         ("gbuffer", *views),
-        lambda: rc.ctx.device.create_bind_group(
+        lambda: f.device.create_bind_group(
             label="gbuffer",
-            layout=gbuffer_bind_group_layout(rc),
+            layout=gbuffer_bind_group_layout(f),
             entries=[{"binding": i, "resource": v} for i, v in enumerate(views)],
         ),
     )
 
 
-def _fullscreen_pipeline(rc, *, shader: str, entry: str, bind0, depth_compare):
-    """A full-screen-triangle pipeline over the G-buffer (group 1) writing one
-    HDR-format target, optionally depth-tested against the G-buffer depth."""
-
-    def build():
-        mod = rc.cache.module(load_wgsl(_PACKAGE, shader), shader)
-        layout = rc.ctx.device.create_pipeline_layout(
-            label=entry,
-            bind_group_layouts=[bind0, gbuffer_bind_group_layout(rc)],
-        )
-        depth = None
-        if depth_compare is not None:
-            depth = {
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                "depth_compare": depth_compare,
-            }
-        return rc.ctx.device.create_render_pipeline(
-            label=entry,
-            layout=layout,
-            vertex={"module": mod, "entry_point": "vs_fullscreen", "buffers": []},
-            primitive={"topology": "triangle-list"},
-            depth_stencil=depth,
-            fragment={
-                "module": mod,
-                "entry_point": entry,
-                "targets": [{"format": HDR_FORMAT}],
-            },
-        )
-
-    return rc.cache.get(("deferred", shader, entry), build)
-
-
-def add_deferred_lighting_pass(
-    fg, rc, sg: SceneGpu, prep: FramePrep, gbuffer: GBuffer, shadow
-) -> TextureHandle:
-    """Shade the G-buffer with the sun, every light, ambient and emissive, and
-    draw the sky where nothing was drawn; returns the new HDR colour.
+def add_deferred_lighting_pass(f) -> None:
+    """Shade the G-buffer (``f.resources.gbuffer``) into a new HDR colour with
+    the sun, every light, ambient and emissive.
 
     The G-buffer depth is also the pass's read-only depth attachment: the
     resolve's triangle lies on the far plane and passes only where a surface
-    is in front of it, the sky only where none is (``sky_pipeline``, depth
-    equal).
+    is in front of it, so sky pixels cost nothing here.
     """
-    w, h = prep.width, prep.height
+    gb = f.resources.gbuffer
 
-    def setup(b):
-        hdr = b.write(
-            b.create_texture(
-                "hdr_color", TextureDesc(width=w, height=h, format=HDR_FORMAT)
-            )
-        )
-        gbuffer.sample(b)
-        b.read(gbuffer.depth, "attachment")
-        if shadow is not None:
-            b.sample(shadow)
-        return hdr
-
-    def execute(ctx, hdr):
-        lit = rc.lit_bind_group(sg, ctx.view(shadow) if shadow is not None else None)
-        rp = ctx.begin_render_pass(
-            color_attachments=[
-                {
-                    "view": ctx.view(hdr),
-                    "load_op": "clear",
-                    "store_op": "store",
-                    "clear_value": (0, 0, 0, 1),
-                }
-            ],
-            depth_stencil_attachment={
-                "view": ctx.view(gbuffer.depth),
-                "depth_read_only": True,
+    def pipeline():
+        return fullscreen_pipeline(
+            f,
+            (),
+            code=lambda: load_wgsl(_PACKAGE, "resolve.wgsl"),
+            label="deferred-resolve",
+            entry="fs_resolve",
+            targets=[HDR_FORMAT],
+            layout=[f.layouts.frame_lit, gbuffer_bind_group_layout(f)],
+            depth={
+                "format": DEPTH_FORMAT,
+                "depth_write_enabled": False,
+                "depth_compare": "less",
             },
         )
-        rp.set_bind_group(0, lit)
-        rp.set_bind_group(1, gbuffer_bind_group(rc, ctx, gbuffer))
-        rp.set_pipeline(
-            _fullscreen_pipeline(
-                rc,
-                shader="resolve.wgsl",
-                entry="fs_resolve",
-                bind0=rc.layouts.frame_lit,
-                depth_compare="less",
-            )
+
+    r = f.resources
+    lighting_reads = [h for h in (r.ao, r.shadow_map and r.shadow_map.texture) if h]
+    r.hdr = add_fullscreen_pass(
+        f,
+        "deferred_lighting",
+        pipeline=pipeline,
+        output=TextureDesc(width=f.width, height=f.height, format=HDR_FORMAT),
+        output_name="hdr_color",
+        groups={
+            0: f.lit_bind_group,
+            1: lambda ctx: gbuffer_bind_group(f, ctx, gb),
+        },
+        reads=[*gb.targets, gb.depth, *lighting_reads],
+        depth=gb.depth,
+        clear=(0.0, 0.0, 0.0, 1.0),
+    )
+
+
+def add_normals_from_gbuffer(f) -> None:
+    """Decode the normals resource from the G-buffer: ``rgba16float`` world
+    shading normal xyz and perceptual roughness w, zero where no surface was
+    drawn, like the forward prepass's normals. Culled unless read."""
+    gb = f.resources.gbuffer
+
+    def pipeline():
+        return fullscreen_pipeline(
+            f,
+            (),
+            code=lambda: load_wgsl(_PACKAGE, "normals.wgsl"),
+            label="gbuffer-normals",
+            entry="fs_normals",
+            targets=[NORMAL_FORMAT],
+            layout=[_empty_layout(f), gbuffer_bind_group_layout(f)],
         )
-        rp.draw(3)
-        rp.set_pipeline(sky_pipeline(rc))
-        rp.draw(3)
-        rp.end()
 
-    return fg.add_pass("deferred_lighting", setup, execute)
-
-
-def add_normals_from_gbuffer(fg, rc, gbuffer: GBuffer, prep: FramePrep):
-    """Decode the normals AOV from the G-buffer.
-
-    Returns
-    -------
-    TextureHandle
-        ``rgba16float``: world-space shading normal xyz and perceptual roughness
-        w, zero where no surface was drawn, like the forward prepass's normals.
-    """
-    w, h = prep.width, prep.height
-
-    def setup(b):
-        out = b.write(
-            b.create_texture(
-                "normals", TextureDesc(width=w, height=h, format=NORMAL_FORMAT)
-            )
-        )
-        gbuffer.sample(b)
-        return out
-
-    def execute(ctx, out):
-        rp = ctx.begin_render_pass(
-            color_attachments=[
-                {"view": ctx.view(out), "load_op": "clear", "store_op": "store"}
-            ],
-        )
-        rp.set_bind_group(0, _empty_bind_group(rc))
-        rp.set_bind_group(1, gbuffer_bind_group(rc, ctx, gbuffer))
-        rp.set_pipeline(
-            _fullscreen_pipeline(
-                rc,
-                shader="normals.wgsl",
-                entry="fs_normals",
-                bind0=_empty_layout(rc),
-                depth_compare=None,
-            )
-        )
-        rp.draw(3)
-        rp.end()
-
-    return fg.add_pass("gbuffer_normals", setup, execute)
+    f.resources.normals = add_fullscreen_pass(
+        f,
+        "gbuffer_normals",
+        pipeline=pipeline,
+        output=TextureDesc(width=f.width, height=f.height, format=NORMAL_FORMAT),
+        output_name="normals",
+        groups={
+            0: lambda ctx: _empty_bind_group(f),
+            1: lambda ctx: gbuffer_bind_group(f, ctx, gb),
+        },
+        reads=[*gb.targets, gb.depth],
+    )
 
 
-def _empty_layout(rc):
-    return rc.cache.get(
+def _empty_layout(f):
+    return f.cache.get(
         ("empty-layout",),
-        lambda: rc.ctx.device.create_bind_group_layout(label="empty", entries=[]),
+        lambda: f.device.create_bind_group_layout(label="empty", entries=[]),
     )
 
 
-def _empty_bind_group(rc):
-    return rc.bind_group_cached(
+def _empty_bind_group(f):
+    return f.bind_group(
         ("empty",),
-        lambda: rc.ctx.device.create_bind_group(
-            label="empty", layout=_empty_layout(rc), entries=[]
+        lambda: f.device.create_bind_group(
+            label="empty", layout=_empty_layout(f), entries=[]
         ),
     )
 
 
-def add_path(fg, rc, sg: SceneGpu, prep: FramePrep, settings, *, normals: bool):
-    """Add the deferred path's passes; returns ``(hdr, depth, normals)`` handles."""
-    shadow = add_shadow_pass(fg, rc, sg, prep, settings)
-    gbuffer = add_gbuffer_pass(fg, rc, sg, prep)
-    nrm = None
-    if normals:
-        nrm = add_normals_from_gbuffer(fg, rc, gbuffer, prep)
-        if rc.normal_tap is not None:
-            rc.normal_tap(fg, nrm)
-    hdr = add_deferred_lighting_pass(fg, rc, sg, prep, gbuffer, shadow)
-    hdr = add_transparent_pass(
-        fg,
-        rc,
-        sg,
-        prep,
-        hdr,
-        gbuffer.depth,
-        shadow,
-        pipeline_for=lambda bt: forward_pipeline(
-            rc, alpha_mask=False, double_sided=bt.double_sided, blend=True
-        ),
-    )
-    return hdr, gbuffer.depth, nrm
+def add_geometry(f) -> None:
+    """The G-buffer, and the normals decoded from it (when read)."""
+    add_gbuffer_pass(f)
+    add_normals_from_gbuffer(f)
+
+
+PATH = RenderPath("deferred", add_geometry, add_deferred_lighting_pass)

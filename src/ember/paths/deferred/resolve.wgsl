@@ -1,12 +1,12 @@
 // Deferred lighting resolve: one full-screen pass that decodes the G-buffer and
 // shades every covered pixel with every light (the brute-force deferred
-// baseline of "Deferred Shading", Hargreaves and Harris, NVIDIA 2004), with the
-// BRDF, shadow and ambient terms the forward path uses. The pass's read-only
-// depth attachment (the G-buffer depth) rejects sky pixels before shading: the
-// triangle lies on the far plane (reversed Z 0) and passes only in front of it.
+// baseline of "Deferred Shading", Hargreaves and Harris, NVIDIA 2004) through
+// the surface shading every path shares. The pass's read-only depth attachment
+// (the G-buffer depth) rejects sky pixels before shading: the triangle lies on
+// the far plane (reversed Z 0) and passes only in front of it.
 #include <common/fullscreen.wgsl>
-#include <common/lighting.wgsl>
-#include <common/shadow.wgsl>
+#include <common/surface.wgsl>
+#include <common/lights_all.wgsl>
 #include <common/gbuffer.wgsl>
 #include "gbuffer_textures.wgsl"
 
@@ -17,7 +17,6 @@ fn fs_resolve(in: FullscreenOut) -> @location(0) vec4f {
     let s = gbuffer_decode(textureLoad(gb0, p, 0), textureLoad(gb1, p, 0), t2,
                            textureLoad(gb3, p, 0), textureLoad(gb_depth, p, 0),
                            in.position.xy);
-    let shadow = sun_shadow(s.position, gbuffer_geometric_normal(t2));
-    let c = shade_sun(s, shadow) + shade_all_lights(s) + shade_ambient(s) + s.emissive;
+    let c = shade_surface(s, gbuffer_geometric_normal(t2), in.position.xy, false);
     return vec4f(c, 1.0);
 }

@@ -1,37 +1,17 @@
-"""Forward path: every light for every shaded fragment, after a depth/normal
-prepass (so each pixel is shaded once), then the sky, then transparent surfaces
-sorted back to front."""
+"""Forward path: a depth prepass (so each pixel is shaded once), then every
+light for every shaded fragment (the brute-force baseline)."""
 
 from __future__ import annotations
 
-from ..common import FramePrep, add_forward_family, lit_mesh_pipeline
-from ..scene_gpu import SceneGpu
+from .. import RenderPath
+from ..common import add_lit_opaque_pass, add_prepass
 
-__all__ = ["add_path", "forward_pipeline"]
-
-
-def forward_pipeline(rc, *, alpha_mask: bool, double_sided: bool, blend: bool):
-    """The lit mesh pipeline: opaque (depth equal to the prepass) or blended."""
-    return lit_mesh_pipeline(
-        rc,
-        package="ember.paths.forward",
-        wgsl="forward.wgsl",
-        layout=rc.layouts.mesh_lit,
-        alpha_mask=alpha_mask,
-        double_sided=double_sided,
-        blend=blend,
-    )
+__all__ = ["PATH"]
 
 
-def add_path(fg, rc, sg: SceneGpu, prep: FramePrep, settings, *, normals: bool):
-    """Add the forward path's passes; returns ``(hdr, depth, normals)`` handles."""
-    return add_forward_family(
-        fg,
-        rc,
-        sg,
-        prep,
-        settings,
-        normals=normals,
-        name="forward",
-        pipeline=lambda **kw: forward_pipeline(rc, **kw),
-    )
+def add_lighting(f) -> None:
+    """Shade the prepass's surfaces with every light."""
+    add_lit_opaque_pass(f, name="forward_opaque", light_grid=False)
+
+
+PATH = RenderPath("forward", add_prepass, add_lighting)

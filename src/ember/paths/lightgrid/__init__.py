@@ -1,6 +1,10 @@
 """Light grids: per-tile or per-cluster light lists, shared by the tiled,
 forward+, clustered and visibility-buffer paths.
 
+The culling that fills them lives here too: :mod:`.tiles` (screen tiles from
+the opaque depth, for tiled deferred and forward+) and :mod:`.clusters`
+(froxels, for clustered and the visibility buffer).
+
 A grid is ``tiles_x * tiles_y * slices`` cells (a tile grid has one slice), each
 holding up to ``capacity`` light indices at ``cell * capacity`` in
 ``cell_lights`` and its count in ``cell_counts``. The culling pass of each path
@@ -20,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 import wgpu
 
-from ..errors import InputError
-from ..graph import BufferDesc
+from ...errors import InputError
+from ...graph import BufferDesc
 
 log = logging.getLogger("ember")
 
@@ -97,10 +101,15 @@ class LightGridHandles:
     """Frame-graph handles of one frame's light grid."""
 
     spec: GridSpec
-    params: object  # the wgpu uniform buffer (owned by the renderer)
+    params: object  # the wgpu uniform buffer (owned by the render services)
     counts: object  # BufferHandle, u32 per cell
     lights: object  # BufferHandle, capacity u32 per cell
     overflow: object  # BufferHandle, one u32
+
+    @property
+    def kind(self) -> str:
+        """``"tiles"`` (one depth slice) or ``"clusters"``."""
+        return "tiles" if self.spec.slices == 1 else "clusters"
 
     @property
     def reads(self) -> tuple:
@@ -108,11 +117,10 @@ class LightGridHandles:
         return (self.counts, self.lights)
 
 
-def add_grid_buffers(b, rc, spec: GridSpec, name: str) -> LightGridHandles:
+def add_grid_buffers(b, f, spec: GridSpec, name: str) -> LightGridHandles:
     """Inside a culling pass's setup: create and write the grid's buffers, and
     upload the grid parameters. Call from ``setup``."""
-    params = rc.uniform(f"{name}-params", 48)
-    rc.queue_write(f"{name}-params", spec.params())
+    params = f.uniform(f"{name}-params", spec.params())
     counts = b.write(
         b.create_buffer(
             f"{name}_counts", BufferDesc(size=4 * max(spec.total_cells, 1))
@@ -132,12 +140,12 @@ def add_grid_buffers(b, rc, spec: GridSpec, name: str) -> LightGridHandles:
     return LightGridHandles(spec, params, counts, lights, overflow)
 
 
-def grid_layout(rc):
+def grid_layout(f):
     """Bind group layout of group 3 (``common/light_grid.wgsl``)."""
 
     def build():
         vis = wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE
-        return rc.ctx.device.create_bind_group_layout(
+        return f.device.create_bind_group_layout(
             label="light-grid",
             entries=[
                 {"binding": 0, "visibility": vis, "buffer": {"type": "uniform"}},
@@ -154,35 +162,35 @@ def grid_layout(rc):
             ],
         )
 
-    return rc.cache.get(("layout", "light-grid"), build)
+    return f.cache.get(("layout", "light-grid"), build)
 
 
-def mesh_grid_layout(rc):
+def mesh_grid_layout(f):
     """Pipeline layout for mesh passes that shade with a light grid."""
 
     def build():
-        return rc.ctx.device.create_pipeline_layout(
+        return f.device.create_pipeline_layout(
             label="mesh-lit-grid",
             bind_group_layouts=[
-                rc.layouts.frame_lit,
-                rc.layouts.material,
-                rc.layouts.instances,
-                grid_layout(rc),
+                f.layouts.frame_lit,
+                f.layouts.material,
+                f.layouts.instances,
+                grid_layout(f),
             ],
         )
 
-    return rc.cache.get(("layout", "mesh-lit-grid"), build)
+    return f.cache.get(("layout", "mesh-lit-grid"), build)
 
 
-def grid_bind_group(rc, ctx, grid: LightGridHandles):
+def grid_bind_group(f, ctx, grid: LightGridHandles):
     """Group 3 for a pass that declared ``grid.reads`` (call from ``execute``)."""
     counts = ctx.buffer(grid.counts)
     lights = ctx.buffer(grid.lights)
-    return rc.bind_group_cached(
+    return f.bind_group(
         ("light-grid", grid.params, counts, lights),
-        lambda: rc.ctx.device.create_bind_group(
+        lambda: f.device.create_bind_group(
             label="light-grid",
-            layout=grid_layout(rc),
+            layout=grid_layout(f),
             entries=[
                 {"binding": 0, "resource": {"buffer": grid.params}},
                 {"binding": 1, "resource": {"buffer": counts}},
@@ -192,10 +200,10 @@ def grid_bind_group(rc, ctx, grid: LightGridHandles):
     )
 
 
-def add_overflow_readback(fg, rc, grid: LightGridHandles, what: str) -> None:
+def add_overflow_readback(f, grid: LightGridHandles, what: str) -> None:
     """Copy the overflow counter out after the frame; the renderer adds it to the
     frame stats as ``light_list_overflow`` and logs a warning when it is not 0."""
-    staging = rc.staging_buffer(f"{what}-overflow", 4)
+    staging = f.staging_buffer(f"{what}-overflow", 4)
 
     def setup(b):
         b.read(grid.overflow, "copy_src")
@@ -221,5 +229,5 @@ def add_overflow_readback(fg, rc, grid: LightGridHandles, what: str) -> None:
             )
         return {"light_list_overflow": n}
 
-    fg.add_pass(f"readback_{what}_overflow", setup, execute, kind="transfer")
-    rc.after_frame(after)
+    f.add_pass(f"readback_{what}_overflow", setup, execute, kind="transfer")
+    f.after_frame(after)

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from ...gpu.shaders import load_wgsl
-from ..lightgrid import (
+from . import (
     GridSpec,
     LightGridHandles,
     add_grid_buffers,
@@ -88,33 +88,26 @@ def _cull_params(spec: GridSpec, first: int, end: int) -> np.ndarray:
     return u
 
 
-def _pipelines(rc):
+def _pipelines(f):
     """Bind group layout and the two compute pipelines (cached per device)."""
-    return rc.cache.compute_set(
+    return f.cache.compute_set(
         "cluster-culling",
-        load_wgsl("ember.paths.clustered", "cluster_culling.wgsl"),
+        load_wgsl("ember.paths.lightgrid", "cluster_culling.wgsl"),
         ["uniform", "storage", "storage", "storage"],
         ("clear", "assign"),
-        groups_before=(rc.layouts.frame,),
+        groups_before=(f.layouts.frame,),
     )
 
 
-def add_cluster_culling(fg, rc, sg, prep, view) -> LightGridHandles:
+def add_cluster_culling(f) -> LightGridHandles:
     """Add the cluster light-assignment compute pass and the overflow readback.
 
     Parameters
     ----------
-    fg
-        The frame graph.
-    rc
-        The renderer (context, caches, uniforms).
-    sg
-        The scene on the GPU; its bounded lights ``[sg.global_light_count,
-        sg.light_count)`` are assigned.
-    prep
-        The frame's preparation (size; the camera comes from the frame uniforms).
-    view
-        The :class:`~ember.view.View`; its ``clusters`` shape the grid.
+    f
+        The frame context: its scene's bounded lights
+        ``[global_light_count, light_count)`` are assigned, ``f.view.clusters``
+        shapes the grid (the camera comes from the frame uniforms).
 
     Returns
     -------
@@ -127,25 +120,25 @@ def add_cluster_culling(fg, rc, sg, prep, view) -> LightGridHandles:
         When the grid needs more storage or workgroups than the device has
         (the message names ``View.clusters``).
     """
-    spec = cluster_grid_spec(view.clusters, prep.width, prep.height)
-    spec.check_limits(rc.ctx, "View.clusters")
-    layout, pipes = _pipelines(rc)
-    rc.queue_write(
+    sg = f.scene
+    spec = cluster_grid_spec(f.view.clusters, f.width, f.height)
+    spec.check_limits(f.gpu, "View.clusters")
+    layout, pipes = _pipelines(f)
+    cull_params = f.uniform(
         "cluster-cull-params",
         _cull_params(spec, sg.global_light_count, sg.light_count),
     )
-    cull_params = rc.uniform("cluster-cull-params", 48)
 
     def setup(b):
-        return add_grid_buffers(b, rc, spec, "clusters")
+        return add_grid_buffers(b, f, spec, "clusters")
 
     def execute(ctx, grid):
         counts = ctx.buffer(grid.counts)
         lights = ctx.buffer(grid.lights)
         overflow = ctx.buffer(grid.overflow)
-        bg = rc.bind_group_cached(
+        bg = f.bind_group(
             ("cluster-culling", counts, lights, overflow),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 label="cluster-culling",
                 layout=layout,
                 entries=[
@@ -157,7 +150,7 @@ def add_cluster_culling(fg, rc, sg, prep, view) -> LightGridHandles:
             ),
         )
         cp = ctx.begin_compute_pass()
-        cp.set_bind_group(0, rc.frame_bind_group(sg))
+        cp.set_bind_group(0, f.frame_bind_group())
         cp.set_bind_group(1, bg)
         # The overflow counter is a pooled buffer with old contents.
         cp.set_pipeline(pipes["clear"])
@@ -166,8 +159,8 @@ def add_cluster_culling(fg, rc, sg, prep, view) -> LightGridHandles:
         cp.dispatch_workgroups(spec.tiles_x, spec.tiles_y)
         cp.end()
 
-    grid = fg.add_pass("cluster_culling", setup, execute, kind="compute")
-    add_overflow_readback(fg, rc, grid, "clusters")
+    grid = f.add_pass("cluster_culling", setup, execute, kind="compute")
+    add_overflow_readback(f, grid, "clusters")
     return grid
 
 

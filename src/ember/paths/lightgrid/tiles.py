@@ -22,13 +22,12 @@ import wgpu
 
 from ...gpu.shaders import load_wgsl
 from ..common import FramePrep
-from ..lightgrid import (
+from . import (
     GridSpec,
     LightGridHandles,
     add_grid_buffers,
     add_overflow_readback,
 )
-from ..scene_gpu import SceneGpu
 
 __all__ = [
     "add_light_grid_readback",
@@ -57,35 +56,25 @@ def tile_grid_spec(prep: FramePrep, view) -> GridSpec:
     )
 
 
-def _culling_pipeline(rc):
-    return rc.cache.compute_set(
+def _culling_pipeline(f):
+    return f.cache.compute_set(
         "tile-culling",
-        load_wgsl("ember.paths.tiled", "tile_culling.wgsl"),
+        load_wgsl("ember.paths.lightgrid", "tile_culling.wgsl"),
         ["uniform", "depth-texture", "storage", "storage", "storage"],
         ("clear", "cull"),
-        groups_before=(rc.layouts.frame,),
+        groups_before=(f.layouts.frame,),
     )
 
 
-def add_tile_culling(
-    fg, rc, sg: SceneGpu, prep: FramePrep, view, depth
-) -> LightGridHandles:
+def add_tile_culling(f, depth) -> LightGridHandles:
     """The tile light-culling compute pass.
 
     Parameters
     ----------
-    fg
-        The frame graph.
-    rc
-        The renderer.
-    sg
-        The uploaded scene; lights ``[sg.global_light_count, sg.light_count)``
-        are culled.
-    prep
-        The frame's preparation (viewport, camera near plane).
-    view
-        The :class:`~ember.View`; ``view.tiles`` sets the tile size and the list
-        capacity.
+    f
+        The frame context: its scene's bounded lights
+        ``[global_light_count, light_count)`` are culled, ``f.view.tiles`` sets
+        the tile size and the list capacity.
     depth
         Handle of the reversed-Z opaque depth (prepass or G-buffer), sampled.
 
@@ -96,13 +85,13 @@ def add_tile_culling(
         :func:`~ember.paths.lightgrid.grid_bind_group`. Lights beyond the
         capacity are reported as ``frame.stats["light_list_overflow"]``.
     """
-    spec = tile_grid_spec(prep, view)
-    spec.check_limits(rc.ctx, "View.tiles")
-    layout, pipes = _culling_pipeline(rc)
+    spec = tile_grid_spec(f.prep, f.view)
+    spec.check_limits(f.gpu, "View.tiles")
+    layout, pipes = _culling_pipeline(f)
 
     def setup(b):
         b.sample(depth)
-        return add_grid_buffers(b, rc, spec, "tile_lights")
+        return add_grid_buffers(b, f, spec, "tile_lights")
 
     def execute(ctx, grid):
         dv = ctx.view(depth)
@@ -111,9 +100,9 @@ def add_tile_culling(
             ctx.buffer(grid.lights),
             ctx.buffer(grid.overflow),
         )
-        bg = rc.bind_group_cached(
+        bg = f.bind_group(
             ("tile-culling", grid.params, dv, counts, lights, overflow),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 label="tile-culling",
                 layout=layout,
                 entries=[
@@ -126,7 +115,7 @@ def add_tile_culling(
             ),
         )
         cp = ctx.begin_compute_pass()
-        cp.set_bind_group(0, rc.frame_bind_group(sg))
+        cp.set_bind_group(0, f.frame_bind_group())
         cp.set_bind_group(1, bg)
         # The pooled counter holds an old frame's value; dispatches in one pass
         # are ordered, so zeroing it in a first dispatch needs no copy usage.
@@ -136,13 +125,13 @@ def add_tile_culling(
         cp.dispatch_workgroups(spec.tiles_x, spec.tiles_y)
         cp.end()
 
-    grid = fg.add_pass("tile_culling", setup, execute, kind="compute")
-    add_overflow_readback(fg, rc, grid, "View.tiles")
+    grid = f.add_pass("tile_culling", setup, execute, kind="compute")
+    add_overflow_readback(f, grid, "View.tiles")
     return grid
 
 
 def add_light_grid_readback(
-    fg, rc, grid: LightGridHandles, what: str
+    f, grid: LightGridHandles, what: str
 ) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
     """Copy a light grid's counts and lists out of the frame, for inspection.
 
@@ -154,8 +143,8 @@ def add_light_grid_readback(
     spec = grid.spec
     n_counts = 4 * max(spec.total_cells, 1)
     n_lights = 4 * max(spec.total_cells * spec.capacity, 1)
-    counts_st = rc.staging_buffer(f"{what}-counts", n_counts)
-    lights_st = rc.staging_buffer(f"{what}-lights", n_lights)
+    counts_st = f.staging_buffer(f"{what}-counts", n_counts)
+    lights_st = f.staging_buffer(f"{what}-lights", n_lights)
 
     def setup(b):
         b.read(grid.counts, "copy_src")
@@ -167,7 +156,7 @@ def add_light_grid_readback(
         enc.copy_buffer_to_buffer(ctx.buffer(grid.counts), 0, counts_st, 0, n_counts)
         enc.copy_buffer_to_buffer(ctx.buffer(grid.lights), 0, lights_st, 0, n_lights)
 
-    fg.add_pass(f"readback_{what}_lists", setup, execute, kind="transfer")
+    f.add_pass(f"readback_{what}_lists", setup, execute, kind="transfer")
 
     def read() -> tuple[np.ndarray, np.ndarray]:
         out = []

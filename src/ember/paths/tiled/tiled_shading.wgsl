@@ -2,10 +2,9 @@
 // G-buffer of the tile's pixels and shades each with the unbounded lights and
 // the tile's culled list ("Tiled Shading", Olsson & Assarsson, JGT 2011; the
 // compute formulation of "DirectX 11 Rendering in Battlefield 3", Andersson,
-// GDC 2011), using the forward path's BRDF, shadow and ambient terms.
-// Pixels where nothing was drawn (depth 0) get the sky pass's background.
-#include <common/lighting.wgsl>
-#include <common/shadow.wgsl>
+// GDC 2011), through the surface shading every path shares. Pixels where
+// nothing was drawn (depth 0) are left for the sky stage.
+#include <common/surface.wgsl>
 #include <common/light_grid.wgsl>
 #include <common/gbuffer.wgsl>
 
@@ -29,25 +28,19 @@ fn cs_shade(
     let screen = vec2u(frame.viewport.xy);
     let origin = wg.xy * size;
     let end_px = min(origin + size, screen);
-    // The tile's opaque list: the cell of this workgroup (one slice).
-    let cell = wg.y * grid.dims.x + wg.x;
     for (var y = origin.y + lid.y; y < end_px.y; y += WG_SIDE) {
         for (var x = origin.x + lid.x; x < end_px.x; x += WG_SIDE) {
             let p = vec2u(x, y);
             let frag_xy = vec2f(p) + 0.5;
             let depth = textureLoad(gb_depth, p, 0);
-            var c: vec3f;
             if (depth <= 0.0) {
-                let uv = frag_xy * frame.viewport.zw;
-                c = sky_background(vec2f(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0));
-            } else {
-                let t2 = textureLoad(gb2, p, 0);
-                let s = gbuffer_decode(textureLoad(gb0, p, 0), textureLoad(gb1, p, 0),
-                                       t2, textureLoad(gb3, p, 0), depth, frag_xy);
-                let shadow = sun_shadow(s.position, gbuffer_geometric_normal(t2));
-                c = shade_sun(s, shadow) + shade_grid_lights(s, cell) + shade_ambient(s)
-                    + s.emissive;
+                continue;
             }
+            let t2 = textureLoad(gb2, p, 0);
+            let s = gbuffer_decode(textureLoad(gb0, p, 0), textureLoad(gb1, p, 0),
+                                   t2, textureLoad(gb3, p, 0), depth, frag_xy);
+            // The workgroup's tile is the fragment's cell (one slice).
+            let c = shade_surface(s, gbuffer_geometric_normal(t2), frag_xy, false);
             textureStore(hdr_out, p, vec4f(c, 1.0));
         }
     }

@@ -42,26 +42,17 @@ from ...gpu.shaders import load_wgsl
 from ...graph import BufferDesc, TextureDesc
 from ...graph.resources import FORMAT_BYTES
 from ...scene.model import Scene
-from ..common import (
-    DEPTH_FORMAT,
-    HDR_FORMAT,
-    NORMAL_FORMAT,
-    FramePrep,
-    add_shadow_pass,
-    add_transparent_pass,
-    draw_opaque,
-    read_draw_inputs,
-    sky_pipeline,
-)
-from ..clustered import add_cluster_culling
-from ..forward import forward_pipeline
-from ..lightgrid import LightGridHandles, grid_bind_group, grid_layout
+from .. import RenderPath
+from ..common import DEPTH_FORMAT, HDR_FORMAT, draw_opaque
+from ..lightgrid import grid_bind_group, grid_layout
+from ..lightgrid.clusters import add_cluster_culling
 from ..scene_gpu import VERTEX_BUFFERS, SceneGpu, material_uniforms
+from ..stages import add_mesh_normals
 
 __all__ = [
+    "PATH",
     "TILE",
     "IdLayout",
-    "add_path",
     "id_layout",
     "pack_ids",
     "scene_id_layout",
@@ -210,15 +201,15 @@ def visibility_bytes_per_pixel(ctx_or_scene=None) -> int:
 # -- per-scene GPU data ----------------------------------------------------------
 
 
-def _use_primitive_index(rc) -> bool:
-    return "primitive-index" in rc.ctx.features
+def _use_primitive_index(f) -> bool:
+    return "primitive-index" in f.gpu.features
 
 
 class _SceneData:
     """What the visibility passes add to one uploaded scene."""
 
-    def __init__(self, rc, sg: SceneGpu) -> None:
-        dev = rc.ctx.device
+    def __init__(self, f, sg: SceneGpu) -> None:
+        dev = f.device
         self.layout = scene_id_layout(sg)
         self.n_materials = len(sg.materials)
         # Opaque materials are the only ones the resolve draws.
@@ -236,10 +227,10 @@ class _SceneData:
         self.item_info = dev.create_buffer_with_data(
             label="visibility-items", data=info, usage=wgpu.BufferUsage.STORAGE
         )
-        self.params = rc.uniform("visibility-params", 32)
+        self.params = f.services.uniform_buffer("visibility-params", 32)
         self.index_buffer = sg.index_buffer
         self.draw_scene = sg
-        if not _use_primitive_index(rc):
+        if not _use_primitive_index(f):
             # The identity index buffer turns each indexed draw into a walk over
             # its own index range: vertex_index = pool position + base vertex.
             n = max(int(sg.index_buffer.size) // 4, 3)
@@ -251,10 +242,11 @@ class _SceneData:
                     usage=wgpu.BufferUsage.INDEX,
                 ),
             )
-        self.material_groups = [_resolve_material_group(rc, m) for m in sg.materials]
+        self.material_groups = [_resolve_material_group(f, m) for m in sg.materials]
+        self.material_version = sg.material_version
         self.geometry_group = dev.create_bind_group(
             label="visibility-geometry",
-            layout=_geometry_layout(rc),
+            layout=_geometry_layout(f),
             entries=[
                 {"binding": 2, "resource": {"buffer": sg.vertex_buffer}},
                 {"binding": 3, "resource": {"buffer": sg.index_buffer}},
@@ -270,10 +262,10 @@ def _anisotropic(sampler_key: tuple) -> bool:
     return mag == mn == "linear" and mip == "linear"
 
 
-def _isotropic_sampler(rc, key: tuple):
+def _isotropic_sampler(f, key: tuple):
     def build():
         ws, wt, mag, mn, mip = key
-        return rc.ctx.device.create_sampler(
+        return f.device.create_sampler(
             label="visibility-isotropic",
             address_mode_u=ws,
             address_mode_v=wt,
@@ -283,15 +275,15 @@ def _isotropic_sampler(rc, key: tuple):
             lod_max_clamp=32.0 if mip else 0.0,
         )
 
-    return rc.cache.get(("visibility-sampler", key), build)
+    return f.cache.get(("visibility-sampler", key), build)
 
 
-def _resolve_material_group(rc, m):
+def _resolve_material_group(f, m):
     """Material ``m`` for the resolve: its textures with isotropic samplers and
     the anisotropic slots flagged, so that the shader filters them itself from
     the analytic gradients (explicit gradients on an anisotropic sampler are
     ignored by some drivers, lavapipe among them)."""
-    tex = rc.textures
+    tex = f.services.textures
     slots = (
         (m.base_color_texture, "white_srgb"),
         (m.metallic_roughness_texture, "white"),
@@ -306,20 +298,20 @@ def _resolve_material_group(rc, m):
         view = tex.view(ref.texture) if ref else tex.defaults[default]
         if ref:
             key = ref.texture.sampler.key()
-            smp = _isotropic_sampler(rc, key)
+            smp = _isotropic_sampler(f, key)
             mask |= int(_anisotropic(key)) << i
         else:
             smp = tex.default_sampler
         entries.append({"binding": 1 + i, "resource": view})
         entries.append({"binding": 6 + i, "resource": smp})
-    u[15] = mask
-    dev = rc.ctx.device
+    u["alpha"][0, 3] = mask
+    dev = f.device
     ub = dev.create_buffer_with_data(
         label=f"visibility-material-{m.name}", data=u, usage=wgpu.BufferUsage.UNIFORM
     )
     return dev.create_bind_group(
         label=f"visibility-material-{m.name}",
-        layout=rc.layouts.material,
+        layout=f.layouts.material,
         entries=[{"binding": 0, "resource": {"buffer": ub}}, *entries],
     )
 
@@ -335,8 +327,13 @@ class _WithIndices:
         return getattr(self._sg, name)
 
 
-def _scene_data(rc, sg: SceneGpu) -> _SceneData:
-    return rc.bind_group_cached(("visibility-scene", sg), lambda: _SceneData(rc, sg))
+def _scene_data(f, sg: SceneGpu) -> _SceneData:
+    data = sg.extension("visibility", lambda: _SceneData(f, sg))
+    if data.material_version != sg.material_version:
+        # Material factors changed in place: the resolve's copies follow.
+        data.material_groups = [_resolve_material_group(f, m) for m in sg.materials]
+        data.material_version = sg.material_version
+    return data
 
 
 def _frame_params(data: _SceneData, width: int, height: int) -> np.ndarray:
@@ -373,12 +370,12 @@ def _uint_texture_entry(binding: int, visibility: int):
     }
 
 
-def _geometry_layout(rc):
+def _geometry_layout(f):
     """Group 3 of the visibility pass: geometry pool, item table, parameters."""
 
     def build():
         v = wgpu.ShaderStage.VERTEX
-        return rc.ctx.device.create_bind_group_layout(
+        return f.device.create_bind_group_layout(
             label="visibility-geometry",
             entries=[
                 _buffer_entry(2, v),
@@ -388,13 +385,13 @@ def _geometry_layout(rc):
             ],
         )
 
-    return rc.cache.get(("layout", "visibility-geometry"), build)
+    return f.cache.get(("layout", "visibility-geometry"), build)
 
 
-def _classify_layout(rc):
+def _classify_layout(f):
     def build():
         c = wgpu.ShaderStage.COMPUTE
-        return rc.ctx.device.create_bind_group_layout(
+        return f.device.create_bind_group_layout(
             label="visibility-classify",
             entries=[
                 _uint_texture_entry(1, c),
@@ -406,30 +403,30 @@ def _classify_layout(rc):
             ],
         )
 
-    return rc.cache.get(("layout", "visibility-classify"), build)
+    return f.cache.get(("layout", "visibility-classify"), build)
 
 
-def _resolve_layout(rc):
+def _resolve_layout(f):
     """Group 2 of the resolve: instances, geometry, tile lists, IDs, parameters."""
 
     def build():
-        f = wgpu.ShaderStage.FRAGMENT
+        frag = wgpu.ShaderStage.FRAGMENT
         v = wgpu.ShaderStage.VERTEX
-        return rc.ctx.device.create_bind_group_layout(
+        return f.device.create_bind_group_layout(
             label="visibility-resolve",
             entries=[
-                *[_buffer_entry(b, f) for b in (0, 1, 2, 3, 4)],
+                *[_buffer_entry(b, frag) for b in (0, 1, 2, 3, 4)],
                 _buffer_entry(5, v),
-                _uint_texture_entry(6, f),
-                _buffer_entry(7, v | f, "uniform"),
+                _uint_texture_entry(6, frag),
+                _buffer_entry(7, v | frag, "uniform"),
             ],
         )
 
-    return rc.cache.get(("layout", "visibility-resolve"), build)
+    return f.cache.get(("layout", "visibility-resolve"), build)
 
 
 def visibility_pipeline(
-    rc, *, alpha_mask: bool, double_sided: bool, wide: bool, primitive_index: bool
+    f, *, alpha_mask: bool, double_sided: bool, wide: bool, primitive_index: bool
 ):
     """The ID pipeline of the visibility pass for one batch kind."""
     key = ("visibility", alpha_mask, double_sided, wide, primitive_index)
@@ -446,21 +443,21 @@ def visibility_pipeline(
                 "GEOMETRY_GROUP": 3,
             },
         )
-        mod = rc.cache.module(code, "visibility")
+        mod = f.cache.module(code, "visibility")
         fmt = "rg32uint" if wide else "r32uint"
-        layout = rc.cache.get(
+        layout = f.cache.get(
             ("layout", "visibility-pass"),
-            lambda: rc.ctx.device.create_pipeline_layout(
+            lambda: f.device.create_pipeline_layout(
                 label="visibility-pass",
                 bind_group_layouts=[
-                    rc.layouts.frame,
-                    rc.layouts.material,
-                    rc.layouts.instances,
-                    _geometry_layout(rc),
+                    f.layouts.frame,
+                    f.layouts.material,
+                    f.layouts.instances,
+                    _geometry_layout(f),
                 ],
             ),
         )
-        return rc.ctx.device.create_render_pipeline(
+        return f.device.create_render_pipeline(
             label="visibility-ids",
             layout=layout,
             vertex={
@@ -485,10 +482,10 @@ def visibility_pipeline(
             },
         )
 
-    return rc.cache.get(key, build)
+    return f.cache.get(key, build)
 
 
-def _classify_pipelines(rc, mask_words: int):
+def _classify_pipelines(f, mask_words: int):
     """The clearing and the classifying compute pipelines."""
 
     def build():
@@ -497,10 +494,10 @@ def _classify_pipelines(rc, mask_words: int):
             "classify.wgsl",
             {"TILE": TILE, "MASK_WORDS": mask_words, "GEOMETRY_GROUP": 0},
         )
-        mod = rc.cache.module(code, "visibility-classify")
-        dev = rc.ctx.device
+        mod = f.cache.module(code, "visibility-classify")
+        dev = f.device
         layout = dev.create_pipeline_layout(
-            label="visibility-classify", bind_group_layouts=[_classify_layout(rc)]
+            label="visibility-classify", bind_group_layouts=[_classify_layout(f)]
         )
         return tuple(
             dev.create_compute_pipeline(
@@ -511,31 +508,24 @@ def _classify_pipelines(rc, mask_words: int):
             for name in ("clear", "classify")
         )
 
-    return rc.cache.get(("visibility-classify", mask_words), build)
+    return f.cache.get(("visibility-classify", mask_words), build)
 
 
-def _resolve_pipeline(rc, *, normals: bool):
+def _resolve_pipeline(f):
     def build():
         code = load_wgsl(
             _PKG,
             "resolve.wgsl",
-            {
-                "WRITE_NORMALS": normals,
-                "ALPHA_MASK": False,
-                "GEOMETRY_GROUP": 2,
-            },
+            {"ALPHA_MASK": False, "GEOMETRY_GROUP": 2},
         )
-        mod = rc.cache.module(code, "visibility-resolve")
-        dev = rc.ctx.device
+        mod = f.cache.module(code, "visibility-resolve")
+        dev = f.device
         groups = [
-            rc.layouts.frame_lit,
-            rc.layouts.material,
-            _resolve_layout(rc),
-            grid_layout(rc),
+            f.layouts.frame_lit,
+            f.layouts.material,
+            _resolve_layout(f),
+            grid_layout(f),
         ]
-        targets = [{"format": HDR_FORMAT}]
-        if normals:
-            targets.append({"format": NORMAL_FORMAT})
         return dev.create_render_pipeline(
             label="visibility-resolve",
             layout=dev.create_pipeline_layout(
@@ -549,24 +539,30 @@ def _resolve_pipeline(rc, *, normals: bool):
                 # Tiles lie on the far plane (0): covered pixels pass, sky fails.
                 "depth_compare": "less",
             },
-            fragment={"module": mod, "entry_point": "fs_resolve", "targets": targets},
+            fragment={
+                "module": mod,
+                "entry_point": "fs_resolve",
+                "targets": [{"format": HDR_FORMAT}],
+            },
         )
 
-    return rc.cache.get(("visibility-resolve", normals), build)
+    return f.cache.get(("visibility-resolve",), build)
 
 
 # -- passes ----------------------------------------------------------------------
 
 
-def add_visibility_pass(fg, rc, sg: SceneGpu, prep: FramePrep):
-    """Draw the opaque batches' IDs and depth; returns ``(ids, depth)``."""
-    data = _scene_data(rc, sg)
+def add_visibility_pass(f) -> None:
+    """Draw the opaque batches' IDs and depth into ``f.resources.visibility``
+    and ``f.resources.depth``."""
+    sg = f.scene
+    data = _scene_data(f, sg)
     lay = data.layout
-    w, h = prep.width, prep.height
-    prim = _use_primitive_index(rc)
+    w, h = f.size
+    prim = _use_primitive_index(f)
 
     def setup(b):
-        read_draw_inputs(b, prep)
+        f.read_draw_lists(b)
         ids = b.write(
             b.create_texture(
                 "visibility_ids", TextureDesc(width=w, height=h, format=lay.format)
@@ -599,13 +595,11 @@ def add_visibility_pass(fg, rc, sg: SceneGpu, prep: FramePrep):
         )
         draw_opaque(
             rp,
-            rc,
-            data.draw_scene,
-            prep,
+            f,
             segment=0,
-            bind0=rc.frame_bind_group(sg),
+            bind0=f.frame_bind_group(),
             pipeline_for=lambda bt: visibility_pipeline(
-                rc,
+                f,
                 alpha_mask=bt.alpha_mask,
                 double_sided=bt.double_sided,
                 wide=lay.wide,
@@ -615,21 +609,25 @@ def add_visibility_pass(fg, rc, sg: SceneGpu, prep: FramePrep):
             color_formats=[lay.format],
             depth_format=DEPTH_FORMAT,
             bind3=data.geometry_group,
+            scene=data.draw_scene,
         )
         rp.end()
 
-    return fg.add_pass("visibility", setup, execute)
+    ids, depth = f.add_pass("visibility", setup, execute)
+    f.resources.visibility = ids
+    f.resources.depth = depth
 
 
-def add_classify_pass(fg, rc, sg: SceneGpu, prep: FramePrep, ids):
+def add_classify_pass(f, ids):
     """Per material, the tiles that show it and their indirect draw arguments;
     returns ``(tile_lists, material_draws)`` buffer handles."""
-    data = _scene_data(rc, sg)
-    w, h = prep.width, prep.height
+    sg = f.scene
+    data = _scene_data(f, sg)
+    w, h = f.size
     tiles_x, tiles_y = -(-w // TILE), -(-h // TILE)
     n_mat = max(data.n_materials, 1)
     list_bytes = 4 * n_mat * tiles_x * tiles_y
-    limit = int(rc.ctx.limits.get("max-storage-buffer-binding-size", 1 << 27))
+    limit = int(f.gpu.limits.get("max-storage-buffer-binding-size", 1 << 27))
     if list_bytes > limit:
         raise InputError(
             f"visibility path: {data.n_materials} materials x {tiles_x * tiles_y} "
@@ -637,11 +635,11 @@ def add_classify_pass(fg, rc, sg: SceneGpu, prep: FramePrep, ids):
             f"this device's storage-buffer limit of {limit:,}; render smaller or "
             "use another View.path"
         )
-    rc.queue_write("visibility-params", _frame_params(data, w, h))
+    f.uniform("visibility-params", _frame_params(data, w, h))
 
     def setup(b):
         b.sample(ids)
-        read_draw_inputs(b, prep)
+        f.read_draw_lists(b)
         lists = b.write(
             b.create_buffer("visibility_tile_lists", BufferDesc(size=list_bytes)),
             "storage",
@@ -656,11 +654,11 @@ def add_classify_pass(fg, rc, sg: SceneGpu, prep: FramePrep, ids):
         lists, draws = res
         lbuf, dbuf = ctx.buffer(lists), ctx.buffer(draws)
         ids_view = ctx.view(ids)
-        group = rc.bind_group_cached(
+        group = f.bind_group(
             ("visibility-classify", sg, lbuf, dbuf, ids_view),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 label="visibility-classify",
-                layout=_classify_layout(rc),
+                layout=_classify_layout(f),
                 entries=[
                     {"binding": 1, "resource": ids_view},
                     {"binding": 4, "resource": {"buffer": data.item_info}},
@@ -671,7 +669,7 @@ def add_classify_pass(fg, rc, sg: SceneGpu, prep: FramePrep, ids):
                 ],
             ),
         )
-        clear, classify = _classify_pipelines(rc, data.mask_words)
+        clear, classify = _classify_pipelines(f, data.mask_words)
         cp = ctx.begin_compute_pass()
         cp.set_bind_group(0, group)
         cp.set_pipeline(clear)
@@ -680,27 +678,18 @@ def add_classify_pass(fg, rc, sg: SceneGpu, prep: FramePrep, ids):
         cp.dispatch_workgroups(tiles_x, tiles_y)
         cp.end()
 
-    return fg.add_pass("visibility_classify", setup, execute, kind="compute")
+    return f.add_pass("visibility_classify", setup, execute, kind="compute")
 
 
-def add_resolve_pass(
-    fg,
-    rc,
-    sg: SceneGpu,
-    prep: FramePrep,
-    ids,
-    depth,
-    tiles,
-    shadow,
-    *,
-    grid: LightGridHandles,
-    normals: bool,
-):
-    """Shade every covered pixel from its ID, material by material, then the
-    sky; returns ``(hdr, normals_or_None)``."""
-    data = _scene_data(rc, sg)
-    w, h = prep.width, prep.height
+def add_resolve_pass(f, tiles) -> None:
+    """Shade every covered pixel from its ID, material by material, with the
+    frame's cluster lists, into a new ``f.resources.hdr``."""
+    sg = f.scene
+    r = f.resources
+    data = _scene_data(f, sg)
+    w, h = f.size
     lists, draws = tiles
+    ids, depth, grid = r.visibility, r.depth, r.light_grid
 
     def setup(b):
         hdr = b.write(
@@ -708,34 +697,25 @@ def add_resolve_pass(
                 "hdr_color", TextureDesc(width=w, height=h, format=HDR_FORMAT)
             )
         )
-        nrm = None
-        if normals:
-            nrm = b.write(
-                b.create_texture(
-                    "normals", TextureDesc(width=w, height=h, format=NORMAL_FORMAT)
-                )
-            )
         b.read(depth, "attachment")
         b.sample(ids)
         b.read(lists, "storage")
         b.read(draws, "indirect")
-        read_draw_inputs(b, prep)
-        if shadow is not None:
-            b.sample(shadow)
-        for r in grid.reads:
-            b.read(r, "storage")
-        return hdr, nrm
+        f.read_draw_lists(b)
+        f.read_lighting_inputs(b)
+        for g in grid.reads:
+            b.read(g, "storage")
+        return hdr
 
-    def execute(ctx, res):
-        hdr, nrm = res
-        lit = rc.lit_bind_group(sg, ctx.view(shadow) if shadow is not None else None)
+    def execute(ctx, hdr):
+        lit = f.lit_bind_group(ctx)
         lbuf, dbuf = ctx.buffer(lists), ctx.buffer(draws)
         ids_view = ctx.view(ids)
-        g2 = rc.bind_group_cached(
+        g2 = f.bind_group(
             ("visibility-resolve", sg, lbuf, ids_view),
-            lambda: rc.ctx.device.create_bind_group(
+            lambda: f.device.create_bind_group(
                 label="visibility-resolve",
-                layout=_resolve_layout(rc),
+                layout=_resolve_layout(f),
                 entries=[
                     {"binding": 0, "resource": {"buffer": sg.instance_buffer}},
                     {"binding": 1, "resource": {"buffer": sg.visible_buffer}},
@@ -748,94 +728,60 @@ def add_resolve_pass(
                 ],
             ),
         )
-        g3 = grid_bind_group(rc, ctx, grid)
-        formats = [HDR_FORMAT] + ([NORMAL_FORMAT] if normals else [])
+        g3 = grid_bind_group(f, ctx, grid)
+        groups = tuple(data.material_groups)
 
         def build_bundle():
-            enc = rc.ctx.device.create_render_bundle_encoder(
+            enc = f.device.create_render_bundle_encoder(
                 label="bundle-visibility-resolve",
-                color_formats=formats,
+                color_formats=[HDR_FORMAT],
                 depth_stencil_format=DEPTH_FORMAT,
                 depth_read_only=True,
                 stencil_read_only=True,
             )
-            enc.set_pipeline(_resolve_pipeline(rc, normals=normals))
+            enc.set_pipeline(_resolve_pipeline(f))
             enc.set_bind_group(0, lit)
             enc.set_bind_group(2, g2)
             enc.set_bind_group(3, g3)
             for m in data.materials:
-                enc.set_bind_group(1, data.material_groups[m])
+                enc.set_bind_group(1, groups[m])
                 enc.draw_indirect(dbuf, 16 * m)
             return enc.finish()
 
-        bundle = rc.bind_group_cached(
-            (
-                "bundle",
-                "visibility-resolve",
-                sg,
-                dbuf,
-                lit,
-                g2,
-                g3,
-                normals,
-            ),
+        bundle = f.bind_group(
+            ("bundle", "visibility-resolve", sg, dbuf, lit, g2, g3, groups),
             build_bundle,
         )
-        colors = [
-            {
-                "view": ctx.view(hdr),
-                "load_op": "clear",
-                "store_op": "store",
-                "clear_value": (0, 0, 0, 1),
-            }
-        ]
-        if nrm is not None:
-            colors.append(
+        rp = ctx.begin_render_pass(
+            color_attachments=[
                 {
-                    "view": ctx.view(nrm),
+                    "view": ctx.view(hdr),
                     "load_op": "clear",
                     "store_op": "store",
-                    "clear_value": (0, 0, 0, 0),
+                    "clear_value": (0, 0, 0, 1),
                 }
-            )
-        rp = ctx.begin_render_pass(
-            color_attachments=colors,
+            ],
             depth_stencil_attachment={"view": ctx.view(depth), "depth_read_only": True},
         )
         rp.execute_bundles([bundle])
-        rp.set_bind_group(0, lit)
-        rp.set_pipeline(
-            sky_pipeline(rc, untouched=(NORMAL_FORMAT,))
-            if normals
-            else sky_pipeline(rc)
-        )
-        rp.draw(3)
         rp.end()
 
-    return fg.add_pass("visibility_resolve", setup, execute)
+    r.hdr = f.add_pass("visibility_resolve", setup, execute)
 
 
-def add_path(fg, rc, sg: SceneGpu, prep: FramePrep, settings, *, normals: bool):
-    """Add the visibility-buffer path's passes; returns ``(hdr, depth, normals)``."""
-    shadow = add_shadow_pass(fg, rc, sg, prep, settings)
-    ids, depth = add_visibility_pass(fg, rc, sg, prep)
-    tiles = add_classify_pass(fg, rc, sg, prep, ids)
-    grid = add_cluster_culling(fg, rc, sg, prep, settings)
-    hdr, nrm = add_resolve_pass(
-        fg, rc, sg, prep, ids, depth, tiles, shadow, grid=grid, normals=normals
-    )
-    if nrm is not None and rc.normal_tap is not None:
-        rc.normal_tap(fg, nrm)
-    hdr = add_transparent_pass(
-        fg,
-        rc,
-        sg,
-        prep,
-        hdr,
-        depth,
-        shadow,
-        pipeline_for=lambda bt: forward_pipeline(
-            rc, alpha_mask=False, double_sided=bt.double_sided, blend=True
-        ),
-    )
-    return hdr, depth, nrm
+def add_geometry(f) -> None:
+    """The ID target and depth, and normals drawn against that depth (when
+    something reads them)."""
+    add_visibility_pass(f)
+    add_mesh_normals(f)
+
+
+def add_lighting(f) -> None:
+    """Classify the tiles per material, assign the lights to clusters, then
+    resolve every pixel."""
+    tiles = add_classify_pass(f, f.resources.visibility)
+    f.resources.light_grid = add_cluster_culling(f)
+    add_resolve_pass(f, tiles)
+
+
+PATH = RenderPath("visibility", add_geometry, add_lighting)

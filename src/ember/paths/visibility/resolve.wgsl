@@ -9,11 +9,11 @@
 // Conversion using 2D Homogeneous Coordinates", Olano & Greer, 1997), which
 // stay valid when a vertex lies behind the eye. The uv derivatives drive
 // textureSampleGrad, so texture LOD matches a rasterized surface's.
-// Lights: the unbounded ones and the pixel's cluster list (group 3).
-// Template values: WRITE_NORMALS (bool), GEOMETRY_GROUP, ALPHA_MASK (unused
-// here: false).
+// Shading is the surface shading every path shares, with the pixel's cluster
+// list (group 3).
+// Template values: GEOMETRY_GROUP, ALPHA_MASK (unused here: false).
 #include <common/mesh.wgsl>
-#include <common/shadow.wgsl>
+#include <common/surface.wgsl>
 #include <common/light_grid.wgsl>
 #include "geometry.wgsl"
 
@@ -106,15 +106,8 @@ fn rebuild(frag_xy: vec2f, item: u32, info: vec4u, triangle: u32) -> Rebuilt {
     return r;
 }
 
-struct ResolveOut {
-    @location(0) color: vec4f,
-#if WRITE_NORMALS
-    @location(1) normal: vec4f,  // world-space shading normal, w: perceptual roughness
-#endif
-};
-
 @fragment
-fn fs_resolve(in: TileOut) -> ResolveOut {
+fn fs_resolve(in: TileOut) -> @location(0) vec4f {
     let id = unpack_id(textureLoad(ids, vec2u(in.position.xy), 0).xy);
     if (id.x == NO_SLOT) {
         discard;
@@ -130,13 +123,6 @@ fn fs_resolve(in: TileOut) -> ResolveOut {
     let v = normalize(frame.camera_pos.xyz - r.v.world_pos);
     let s = make_surface(r.v.world_pos, n, v, m.base_color, m.metallic, m.roughness,
                          m.occlusion, m.emissive, m.alpha);
-    let shadow = sun_shadow(r.v.world_pos, geometric_normal(r.v, r.front));
-    let view_z = -(frame.view * vec4f(r.v.world_pos, 1.0)).z;
-    let local = shade_grid_lights(s, light_cell(in.position.xy, view_z, false));
-    var out: ResolveOut;
-    out.color = vec4f(shade_sun(s, shadow) + local + shade_ambient(s) + s.emissive, 1.0);
-#if WRITE_NORMALS
-    out.normal = vec4f(n, m.roughness);
-#endif
-    return out;
+    let c = shade_surface(s, geometric_normal(r.v, r.front), in.position.xy, false);
+    return vec4f(c, 1.0);
 }

@@ -53,3 +53,11 @@ fn shade_grid_lights(s: Surface, cell: u32) -> vec3f {
     }
     return sum;
 }
+
+// The local lights of common/surface.wgsl: the cell of the fragment at pixel
+// `frag_xy` (transparent surfaces use the transparent lists where the grid
+// has them).
+fn shade_local_lights(s: Surface, frag_xy: vec2f, transparent: bool) -> vec3f {
+    let view_z = -(frame.view * vec4f(s.position, 1.0)).z;
+    return shade_grid_lights(s, light_cell(frag_xy, view_z, transparent));
+}

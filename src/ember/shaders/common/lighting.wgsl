@@ -86,13 +86,3 @@ fn shade_sun(s: Surface, shadow: f32) -> vec3f {
     }
     return brdf_direct(s, frame.sun_dir.xyz) * frame.sun_color.rgb * shadow;
 }
-
-// Every light in the list: the forward path's brute-force loop.
-fn shade_all_lights(s: Surface) -> vec3f {
-    var sum = vec3f(0.0);
-    let n = frame.counts.x;
-    for (var i = 0u; i < n; i++) {
-        sum += shade_light(s, lights[i]);
-    }
-    return sum;
-}

@@ -4,12 +4,14 @@
 #include <common/frame.wgsl>
 #include <common/color.wgsl>
 
+// One drawn instance (Python: ember.paths.scene_gpu.INSTANCE).
 struct Instance {
     model: mat4x4f,
     normal0: vec4f,  // rows of the inverse-transpose of the model's 3x3;
                      // normal0.w: -1 when the model mirrors (det < 0), else 1
     normal1: vec4f,
     normal2: vec4f,
+    prev_model: mat4x4f,  // the model matrix of the previous frame (motion)
 };
 
 @group(2) @binding(0) var<storage, read> instances: array<Instance>;

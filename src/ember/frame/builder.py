@@ -1,0 +1,281 @@
+"""The frame builder: every stage of a frame, in order, on one screen.
+
+::
+
+    prepare            culling (GPU), shadow fit and uniforms (CPU)
+    shadows            the sun's shadow map                     -> shadow_map
+    geometry           the path's: depth, normals (+ G-buffer | IDs); motion
+    screen_space       ambient occlusion (neutral until a method is on) -> ao
+    lighting           the path's: shading (+ light grid)       -> hdr, light_grid
+    sky                the background, once for every path      -> hdr
+    before_transparent a slot (volumetric fog goes here)
+    transparent        sorted, forward, shared by every path    -> hdr
+    post               POST_STAGES: auto_exposure, bloom, grading, tonemap,
+                       display_grading                          -> display
+    output             readbacks of the asked-for outputs, or a target texture
+
+Every stage reads and writes :class:`~ember.frame.FrameResources`; resources
+nobody reads are culled by the graph, so a stage may always offer them. Users'
+passes (``View(passes=[...])``) run at the named :data:`POINTS` of the colour's
+way through the frame, ``after=`` or ``before=`` one of them.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import wgpu
+
+from ..errors import InputError
+from ..graph import TextureDesc
+from .post import POST_STAGES, Post
+
+log = logging.getLogger("ember")
+
+__all__ = ["POINTS", "SCENE_POINTS", "STAGES", "build_frame", "build_post"]
+
+#: The frame's stages, in order (each pass's ``stage`` in the graph export).
+STAGES = (
+    "prepare",
+    "shadows",
+    "geometry",
+    "screen_space",
+    "lighting",
+    "sky",
+    "before_transparent",
+    "transparent",
+    "post",
+    "output",
+)
+
+#: Points of the scene-linear colour's way before the post chain.
+SCENE_POINTS = ("lighting", "sky", "before_transparent", "transparent")
+
+#: Every named point a user's pass can sit ``after`` or ``before``.
+POINTS = SCENE_POINTS + tuple(s.name for s in POST_STAGES)
+
+
+def check_placement(effect) -> tuple[str, str]:
+    """``(where, point)`` of an effect, checked against :data:`POINTS`."""
+    where, point = effect.placement()
+    if point not in POINTS:
+        raise InputError(
+            f"{type(effect).__name__}: {where}={point!r} is not a named point "
+            f"(choose from {', '.join(POINTS)})"
+        )
+    if where == "before" and point == "lighting":
+        raise InputError(
+            f"{type(effect).__name__}: there is no colour before 'lighting'; "
+            "use after='lighting' or a later point"
+        )
+    return where, point
+
+
+def _by_point(passes) -> dict[tuple[str, str], list]:
+    out: dict[tuple[str, str], list] = {}
+    for p in passes:
+        out.setdefault(check_placement(p), []).append(p)
+    return out
+
+
+def _run_user(f, placed, where: str, point: str, color):
+    """Run the users' passes placed ``where`` ``point`` on ``color``."""
+    for effect in placed.get((where, point), ()):
+        try:
+            color = effect.add(f, color)
+        except InputError as exc:
+            from .user import UserPassError
+
+            if not isinstance(exc, UserPassError) or f.strict:
+                raise
+            key = ("warned", str(exc))
+            if key not in f.services.failed_passes:
+                f.services.failed_passes[key] = str(exc)
+                log.warning("%s; rendering without pass %r", exc, effect.pass_name)
+    return color
+
+
+def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
+    """Add a whole frame to ``f.graph``; returns the display handle.
+
+    Parameters
+    ----------
+    f
+        The :class:`~ember.frame.FrameContext` (scene, prepared camera, view).
+    path
+        The :class:`~ember.paths.RenderPath`.
+    post
+        The post chain's settings (:class:`~ember.frame.post.Post`).
+    passes
+        Users' effects, each at its named point.
+    aovs
+        Outputs to read back beside the display image (``depth``, ``normal``,
+        ``hdr``).
+    target
+        A texture (e.g. a window surface's) to write the display image to,
+        instead of reading it back.
+    """
+    from ..paths import stages
+
+    r = f.resources
+    placed = _by_point(passes)
+
+    with f.stage("prepare"):
+        if f.prep.gpu_culling:
+            stages.add_gpu_culling_stage(f)
+            add_visible_count_readback(f)
+    with f.stage("shadows"):
+        stages.add_shadows(f)
+    with f.stage("geometry"):
+        path.add_geometry(f)
+        stages.add_motion_vectors(f)
+    with f.stage("screen_space"):
+        stages.add_neutral_ao(f)
+
+    scene_stages = (
+        ("lighting", path.add_lighting),
+        ("sky", stages.add_sky),
+        ("before_transparent", None),
+        ("transparent", stages.add_transparent),
+    )
+    for point, add in scene_stages:
+        with f.stage(point):
+            if point != "lighting":
+                r.hdr = _run_user(f, placed, "before", point, r.hdr)
+            if add is not None:
+                add(f)
+            r.hdr = _run_user(f, placed, "after", point, r.hdr)
+
+    with f.stage("post"):
+        r.display = build_post(f, post, r.hdr, placed)
+
+    with f.stage("output"):
+        add_outputs(f, aovs, target)
+    return r.display
+
+
+def build_post(f, post: Post, color, placed=None):
+    """The post chain on ``color`` (with users' passes at its points); returns
+    the display image. ``ember.post`` runs this on images from elsewhere."""
+    placed = placed or {}
+    for stage in POST_STAGES:
+        color = _run_user(f, placed, "before", stage.name, color)
+        color = stage.add(f, post, color)
+        color = _run_user(f, placed, "after", stage.name, color)
+    return color
+
+
+# -- output ---------------------------------------------------------------------
+
+
+def add_readback(f, handle, name: str) -> None:
+    """A side-effect pass copying ``handle`` into the renderer's staging buffer
+    ``name`` (read after the frame with ``services.readback(...).read()``)."""
+    d = f.desc(handle)
+    rb = f.services.readback(name, d.width, d.height, d.format)
+
+    def setup(b):
+        b.read(handle, "copy_src")
+        b.side_effect()
+
+    def execute(ctx, _):
+        rb.record(ctx.encoder, ctx.texture(handle))
+
+    f.add_pass(f"readback_{name}", setup, execute, kind="transfer")
+
+
+def add_outputs(f, aovs, target=None) -> None:
+    """The output stage: read back the asked-for AOVs and the display image,
+    or write the display image to ``target``."""
+    r = f.resources
+    if "depth" in aovs:
+        add_readback(f, r.depth, "depth")
+    if "normal" in aovs:
+        add_readback(f, r.normals, "normal")
+    if "hdr" in aovs:
+        add_readback(f, r.hdr, "hdr")
+    if target is None:
+        add_readback(f, r.display, "display")
+        f.graph.mark_output(r.display)
+    else:
+        add_present(f, r.display, target)
+
+
+def add_present(f, display, target) -> None:
+    """Write ``display`` into the imported ``target`` texture: a copy when the
+    formats match, else a full-screen conversion (e.g. to a window surface's
+    ``bgra8unorm``)."""
+    from .passes import add_fullscreen_pass, fullscreen_pipeline
+
+    d = f.desc(display)
+    fmt = target.format
+    if (target.width, target.height) != (d.width, d.height):
+        raise InputError(
+            f"output target is {target.width}x{target.height}, the frame "
+            f"{d.width}x{d.height}"
+        )
+    desc = TextureDesc(width=d.width, height=d.height, format=fmt)
+    h = f.graph.import_texture("output_target", target, desc)
+    if fmt == d.format:
+
+        def setup(b):
+            b.read(display, "copy_src")
+            return b.write(h, "copy_dst")
+
+        def execute(ctx, dst):
+            ctx.encoder.copy_texture_to_texture(
+                {"texture": ctx.texture(display)},
+                {"texture": ctx.texture(dst)},
+                (d.width, d.height, 1),
+            )
+
+        f.add_pass("present", setup, execute, kind="transfer")
+        return
+    from ..gpu.shaders import load_wgsl
+
+    # The display image holds sRGB-encoded values; an -srgb target encodes
+    # again on write, so the conversion decodes first.
+    decode = fmt.endswith("-srgb")
+    add_fullscreen_pass(
+        f,
+        "present",
+        pipeline=lambda: fullscreen_pipeline(
+            f,
+            (fmt, decode),
+            code=lambda: load_wgsl(
+                "ember.shaders", "common/present.wgsl", {"DECODE_SRGB": decode}
+            ),
+            label="present",
+            targets=[fmt],
+        ),
+        output=h,
+        bindings={0: display},
+    )
+
+
+def add_visible_count_readback(f) -> None:
+    """Copy the camera's draw arguments written by the culling pass; their
+    instance counts give the frame's visible-object count."""
+    gc = f.scene.gpu_culling(f)
+    size = 20 * max(gc.n_batches, 1)
+    staging = f.staging_buffer("visible-counts", size)
+    args = f.resources.draw_lists[0]
+
+    def setup(b):
+        b.read(args, "copy_src")
+        b.side_effect()
+
+    def execute(ctx, _):
+        ctx.encoder.copy_buffer_to_buffer(ctx.buffer(args), 0, staging, 0, size)
+
+    def after():
+        staging.map_sync(wgpu.MapMode.READ, 0, size)
+        try:
+            a = np.frombuffer(staging.read_mapped(0, size), np.uint32)
+            return {"_visible_opaque": int(a[1::5].sum())}
+        finally:
+            staging.unmap()
+
+    f.add_pass("readback_visible_counts", setup, execute, kind="transfer")
+    f.after_frame(after)

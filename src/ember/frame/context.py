@@ -1,0 +1,418 @@
+"""What a pass-building function sees: :class:`FrameContext`.
+
+Every stage, path, effect and user pass is written against this one typed
+object: the frame graph to add passes to, the frame's resources, its size,
+settings and clock, and the GPU services that outlive the frame (pipeline
+cache, bind-group cache, uniform buffers, samplers, history).
+
+:class:`RenderServices` is that long-lived part; a :class:`~ember.Renderer`
+owns one and hands each frame a fresh :class:`FrameContext` over it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Iterator
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import wgpu
+
+from ..gpu.resources import GpuTimer, PipelineCache, make_pool
+from ..graph import FrameGraph, TextureDesc
+from .resources import FrameResources, History
+
+if TYPE_CHECKING:
+    from ..gpu.context import GpuContext
+    from ..paths.common import FramePrep
+    from ..paths.scene_gpu import SceneGpu
+    from ..view import View
+
+log = logging.getLogger("ember")
+
+__all__ = ["FrameContext", "RenderServices"]
+
+#: Most bind groups (and render bundles) kept; the oldest go first.
+_BIND_GROUP_CAPACITY = 256
+
+
+class RenderServices:
+    """GPU objects and caches that outlive a frame (one per renderer).
+
+    Parameters
+    ----------
+    gpu
+        The GPU context (device, features, limits).
+    """
+
+    def __init__(self, gpu: GpuContext) -> None:
+        from ..paths.scene_gpu import GpuTextures, Layouts
+        from .uniforms import FRAME_UNIFORMS
+
+        self.gpu = gpu
+        dev = gpu.device
+        self.cache = PipelineCache(gpu)
+        self.layouts = Layouts(gpu)
+        self.textures = GpuTextures(gpu)
+        self.pool = make_pool(gpu)
+        self.timer = GpuTimer(gpu)
+        self.history = History(dev)
+        self.frame_ubo = dev.create_buffer(
+            label="frame-uniforms",
+            size=FRAME_UNIFORMS.size,
+            usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
+        )
+        self.samplers = {
+            "shadow": dev.create_sampler(
+                label="shadow-compare",
+                compare="less",
+                mag_filter="linear",
+                min_filter="linear",
+                address_mode_u="clamp-to-edge",
+                address_mode_v="clamp-to-edge",
+            ),
+            "linear": dev.create_sampler(
+                label="linear-clamp",
+                mag_filter="linear",
+                min_filter="linear",
+                address_mode_u="clamp-to-edge",
+                address_mode_v="clamp-to-edge",
+            ),
+            "nearest": dev.create_sampler(
+                label="nearest-clamp",
+                address_mode_u="clamp-to-edge",
+                address_mode_v="clamp-to-edge",
+            ),
+        }
+        self.no_shadow = dev.create_texture(
+            label="no-shadow",
+            size=(1, 1, 1),
+            format="depth32float",
+            usage=wgpu.TextureUsage.TEXTURE_BINDING,
+        ).create_view()
+        # Ambient occlusion of 1 everywhere, for frames without an AO method.
+        self.no_ao = dev.create_texture(
+            label="no-ao",
+            size=(1, 1, 1),
+            format="r8unorm",
+            usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
+        )
+        dev.queue.write_texture(
+            {"texture": self.no_ao, "mip_level": 0, "origin": (0, 0, 0)},
+            np.full((1, 4), 255, np.uint8),
+            {"offset": 0, "bytes_per_row": 256, "rows_per_image": 1},
+            (1, 1, 1),
+        )
+        self.no_ao_view = self.no_ao.create_view()
+        self._bind_groups: OrderedDict = OrderedDict()
+        self._uniforms: dict[str, Any] = {}
+        self._uniform_data: dict[str, np.ndarray] = {}
+        #: Bind groups and bundles created so far (steady frames create none).
+        self.bind_groups_built = 0
+        #: Replay opaque draws from render bundles with indirect arguments.
+        self.indirect_draws = "indirect-first-instance" in gpu.features
+        #: Cull on the GPU (needs indirect draws with a first instance).
+        self.gpu_culling = self.indirect_draws
+        #: Read back how many instances the GPU culling kept (frame stats).
+        self.count_visible = True
+        #: Users' passes that failed to build, by key: warned about once.
+        self.failed_passes: dict[Hashable, str] = {}
+        self._readbacks: dict[tuple, Any] = {}
+
+    @property
+    def device(self):
+        """The wgpu device."""
+        return self.gpu.device
+
+    def bind_group(self, key: Hashable, build: Callable[[], Any]) -> Any:
+        """A bind group (or render bundle) cached by ``key``.
+
+        The key must hold the GPU objects it binds themselves, not their
+        ``id()``: pooled objects are destroyed when idle, and an id can be
+        reused by a new object, which would hit a stale entry that binds a
+        destroyed texture. Holding the object in the key keeps its id taken.
+        """
+        bg = self._bind_groups.get(key)
+        if bg is None:
+            bg = build()
+            self.bind_groups_built += 1
+            self._bind_groups[key] = bg
+            if len(self._bind_groups) > _BIND_GROUP_CAPACITY:
+                self._bind_groups.popitem(last=False)
+        return bg
+
+    def forget_bind_groups(self) -> None:
+        """Drop every cached bind group and bundle (a new scene was uploaded)."""
+        self._bind_groups.clear()
+
+    def uniform_buffer(self, name: str, size: int):
+        """A named ``UNIFORM | COPY_DST`` buffer of at least ``size`` bytes."""
+        buf = self._uniforms.get(name)
+        if buf is None or buf.size < size:
+            buf = self.device.create_buffer(
+                label=name,
+                size=max(16, -(-size // 16) * 16),
+                usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
+            )
+            self._uniforms[name] = buf
+            self._uniform_data.pop(name, None)
+        return buf
+
+    def write_uniform(self, name: str, data: np.ndarray):
+        """Write ``data`` into the named uniform buffer (skipped when unchanged)
+        and return the buffer."""
+        raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
+        buf = self.uniform_buffer(name, raw.nbytes)
+        last = self._uniform_data.get(name)
+        if last is None or last.shape != raw.shape or not np.array_equal(last, raw):
+            self.device.queue.write_buffer(buf, 0, raw)
+            self._uniform_data[name] = raw.copy()
+        return buf
+
+    def readback(self, name: str, width: int, height: int, fmt: str):
+        """The staging buffer that reads texture ``name`` back (one per name,
+        size and format; a resize drops the others)."""
+        from ..gpu.resources import TextureReadback
+
+        key = (name, width, height, fmt)
+        rb = self._readbacks.get(key)
+        if rb is None:
+            for k in [k for k in self._readbacks if k[0] == name]:
+                self._readbacks.pop(k).buffer.destroy()
+            rb = TextureReadback(self.gpu, width, height, fmt)
+            self._readbacks[key] = rb
+        return rb
+
+    def read(self, name: str):
+        """The last frame's readback ``name`` as numpy (waits for the GPU)."""
+        for k, rb in self._readbacks.items():
+            if k[0] == name:
+                return rb.read()
+        raise KeyError(f"no readback named {name!r}")
+
+    def staging_buffer(self, name: str, size: int):
+        """A named ``MAP_READ | COPY_DST`` buffer for small readbacks."""
+        key = f"staging:{name}"
+        buf = self._uniforms.get(key)
+        if buf is None or buf.size < size:
+            buf = self.device.create_buffer(
+                label=name,
+                size=size,
+                usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ,
+            )
+            self._uniforms[key] = buf
+        return buf
+
+
+class FrameContext:
+    """Everything a pass-building function may use while a frame is built.
+
+    Attributes
+    ----------
+    graph
+        The frame graph (:class:`~ember.graph.FrameGraph`); add passes with
+        :meth:`add_pass` so that they carry the current stage.
+    resources
+        The frame's named handles (:class:`~ember.frame.FrameResources`).
+    view
+        The :class:`~ember.View` being rendered (None for an image that came
+        from elsewhere).
+    size
+        ``(width, height)`` of the output image in pixels.
+    frame_index
+        Frames rendered before this one by the same renderer (0 first).
+    time, delta_time
+        Seconds since the first frame and since the previous one; a fixed step
+        per frame unless the caller gives times, so sequences are reproducible.
+    scene
+        The uploaded scene (:class:`~ember.paths.scene_gpu.SceneGpu`), or None.
+    prep
+        The frame's camera, shadow fit and draw lists
+        (:class:`~ember.paths.common.FramePrep`), or None.
+    history
+        State kept across frames (:class:`~ember.frame.History`).
+    strict
+        Whether fallbacks (a user pass that does not compile) are errors.
+    """
+
+    def __init__(
+        self,
+        services: RenderServices,
+        graph: FrameGraph,
+        *,
+        size: tuple[int, int],
+        view: View | None = None,
+        scene: SceneGpu | None = None,
+        prep: FramePrep | None = None,
+        frame_index: int = 0,
+        time: float = 0.0,
+        delta_time: float = 1.0 / 60.0,
+        strict: bool = False,
+    ) -> None:
+        self.services = services
+        self.graph = graph
+        self.resources = FrameResources(graph)
+        self.view = view
+        self.size = (int(size[0]), int(size[1]))
+        self.scene = scene
+        self.prep = prep
+        self.frame_index = int(frame_index)
+        self.time = float(time)
+        self.delta_time = float(delta_time)
+        self.strict = bool(strict)
+        self.history = services.history
+        self._after: list[Callable[[], dict]] = []
+
+    # -- the GPU ---------------------------------------------------------------
+
+    @property
+    def gpu(self) -> GpuContext:
+        """The GPU context: ``device``, ``features``, ``limits``, ``name``."""
+        return self.services.gpu
+
+    @property
+    def device(self):
+        """The wgpu device."""
+        return self.services.gpu.device
+
+    @property
+    def cache(self) -> PipelineCache:
+        """Pipelines and shader modules, keyed by what changes their code."""
+        return self.services.cache
+
+    @property
+    def width(self) -> int:
+        """Output width in pixels."""
+        return self.size[0]
+
+    @property
+    def height(self) -> int:
+        """Output height in pixels."""
+        return self.size[1]
+
+    def sampler(self, kind: str = "linear"):
+        """A shared sampler: ``"linear"`` or ``"nearest"`` (clamp to edge), or
+        ``"shadow"`` (depth comparison)."""
+        return self.services.samplers[kind]
+
+    def bind_group(self, key: Hashable, build: Callable[[], Any]) -> Any:
+        """A bind group (or render bundle) cached across frames by ``key``,
+        which must hold the GPU objects it binds (see
+        :meth:`RenderServices.bind_group`)."""
+        return self.services.bind_group(key, build)
+
+    def uniform(self, name: str, data: np.ndarray):
+        """The uniform buffer ``name`` holding ``data`` (written only when the
+        bytes change). Give each pass's block its own name."""
+        return self.services.write_uniform(name, data)
+
+    def staging_buffer(self, name: str, size: int):
+        """A named mappable buffer for reading a few bytes back after the frame."""
+        return self.services.staging_buffer(name, size)
+
+    def after_frame(self, fn: Callable[[], dict | None]) -> None:
+        """Run ``fn()`` once the frame's GPU work is done; the dict it returns
+        is merged into the frame's stats."""
+        self._after.append(fn)
+
+    def run_after_frame(self) -> dict:
+        """Run the :meth:`after_frame` callbacks; returns their merged stats."""
+        stats: dict = {}
+        for fn in self._after:
+            out = fn()
+            if out:
+                stats.update(out)
+        self._after = []
+        return stats
+
+    # -- the graph -------------------------------------------------------------
+
+    @contextlib.contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """Label passes added inside the block with stage ``name``."""
+        saved = self.graph.current_stage
+        self.graph.current_stage = name
+        try:
+            yield
+        finally:
+            self.graph.current_stage = saved
+
+    def add_pass(self, name: str, setup, execute, *, kind: str = "render"):
+        """``graph.add_pass`` (the pass gets the current stage)."""
+        return self.graph.add_pass(name, setup, execute, kind=kind)
+
+    def desc(self, handle) -> TextureDesc:
+        """The description (size, format) of the resource behind ``handle``."""
+        return self.graph.desc(handle)
+
+    # -- shared bind groups of the mesh passes (paths) ------------------------------
+
+    @property
+    def layouts(self):
+        """Bind group and pipeline layouts the mesh passes share."""
+        return self.services.layouts
+
+    @property
+    def indirect_draws(self) -> bool:
+        """Whether opaque draws replay render bundles of indirect draws."""
+        return self.services.indirect_draws
+
+    def frame_bind_group(self):
+        """Group 0 of the unlit mesh passes: frame uniforms and lights."""
+        sg = self.scene
+        svc = self.services
+        return svc.bind_group(
+            ("frame", sg),
+            lambda: svc.device.create_bind_group(
+                label="frame",
+                layout=svc.layouts.frame,
+                entries=[
+                    {"binding": 0, "resource": {"buffer": svc.frame_ubo}},
+                    {"binding": 1, "resource": {"buffer": sg.light_buffer}},
+                ],
+            ),
+        )
+
+    def lit_bind_group(self, ctx):
+        """Group 0 of the lit passes, inside a pass's execute: frame uniforms,
+        lights, the shadow map and the ambient occlusion. The pass must have
+        declared its reads with :meth:`read_lighting_inputs`."""
+        r = self.resources
+        sg = self.scene
+        svc = self.services
+        shadow = (
+            ctx.view(r.shadow_map.texture)
+            if r.shadow_map is not None
+            else svc.no_shadow
+        )
+        ao = ctx.view(r.ao) if r.ao is not None else svc.no_ao_view
+        return svc.bind_group(
+            ("frame-lit", sg, shadow, ao),
+            lambda: svc.device.create_bind_group(
+                label="frame-lit",
+                layout=svc.layouts.frame_lit,
+                entries=[
+                    {"binding": 0, "resource": {"buffer": svc.frame_ubo}},
+                    {"binding": 1, "resource": {"buffer": sg.light_buffer}},
+                    {"binding": 2, "resource": shadow},
+                    {"binding": 3, "resource": svc.samplers["shadow"]},
+                    {"binding": 4, "resource": ao},
+                ],
+            ),
+        )
+
+    def read_lighting_inputs(self, b) -> None:
+        """In a lit pass's setup: declare the reads :meth:`lit_bind_group`
+        binds (shadow map, ambient occlusion) and the draw lists."""
+        r = self.resources
+        if r.shadow_map is not None:
+            b.sample(r.shadow_map.texture)
+        if r.ao is not None:
+            b.sample(r.ao)
+
+    def read_draw_lists(self, b) -> None:
+        """In a mesh pass's setup: declare the culling pass's outputs."""
+        for h in self.resources.draw_lists:
+            b.read(h, "indirect" if h.name == "draw_args" else "storage")

@@ -1,0 +1,187 @@
+"""The post chain: one ordered list of named stages, used by the renderer and
+by :func:`ember.post` alike.
+
+:data:`POST_STAGES` runs in the order the engines that got it right use
+(Filament's PostProcessManager, Bevy's core-pipeline order): exposure is metered
+and bloom is added on scene-linear HDR, grading happens in ACEScct before the
+tone map (or on the display image after it), then the display transform. Each
+stage is a function ``(f, post, color) -> color`` that returns its input
+unchanged when its settings are off; a user's pass placed ``after="bloom"``
+runs right after the bloom stage, whether or not bloom is on. Effects take
+their sizes from the handles they read, so the chain works on any input size.
+
+Later stages sit at named points of the same list: ``taa`` first (linear HDR,
+before bloom), ``fxaa``/``smaa`` after the display transform.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["POST_STAGES", "Post", "PostStage", "post_from_view"]
+
+
+@dataclass
+class Post:
+    """What the post chain does with one frame's colour.
+
+    Attributes
+    ----------
+    exposure_ev
+        Fixed exposure in stops applied at the display transform (compensation
+        plus a manual camera exposure).
+    auto_exposure
+        :class:`~ember.effects.exposure.AutoExposure` or None.
+    bloom
+        :class:`~ember.effects.bloom.Bloom` or None.
+    lut
+        A :class:`~ember.effects.grading.Lut3D` or None.
+    grading
+        :class:`~ember.effects.grading.Grading` (where the LUT applies).
+    tonemap
+        The :class:`~ember.effects.tonemap.Tonemap` of the display transform
+        (its ``exposure_ev`` and ``format`` are set by the chain).
+    display_format
+        The display image's format.
+    working_format
+        Format of the graded HDR image (and of the tone map's output when a
+        display-space LUT follows it).
+    bloom_format
+        Format of bloom's intermediates and result.
+    stats
+        Filled as the chain runs: ``bloom_stats`` (NaN/Inf counts), and the
+        automatic exposure's state handle under ``exposure_state``.
+    """
+
+    exposure_ev: float = 0.0
+    auto_exposure: Any = None
+    bloom: Any = None
+    lut: Any = None
+    grading: Any = None
+    tonemap: Any = None
+    display_format: str = "rgba8unorm"
+    working_format: str = "rgba16float"
+    bloom_format: str = "rgba16float"
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def display_grade(self) -> bool:
+        """Whether the LUT applies after the display transform."""
+        return self.lut is not None and self.grading.space == "display"
+
+
+@dataclass(frozen=True)
+class PostStage:
+    """One named stage of the chain: ``add(f, post, color) -> color``."""
+
+    name: str
+    add: Callable[[Any, Post, Any], Any]
+
+
+def _auto_exposure(f, post: Post, color):
+    if post.auto_exposure is not None:
+        from ..effects.exposure import add_auto_exposure
+
+        post.stats["exposure_state"] = add_auto_exposure(f, color, post.auto_exposure)
+    return color
+
+
+def _bloom(f, post: Post, color):
+    if post.bloom is None:
+        return color
+    from ..effects.bloom import BloomStats, add_bloom
+
+    post.stats["bloom_stats"] = BloomStats()
+    return add_bloom(
+        f,
+        color,
+        post.bloom,
+        stats=post.stats["bloom_stats"],
+        working_format=post.bloom_format,
+    )
+
+
+def _grading(f, post: Post, color):
+    if post.lut is None or post.grading.space != "acescct":
+        return color
+    from ..effects.grading import add_grading
+
+    return add_grading(
+        f, color, post.lut, post.grading, output_format=post.working_format
+    )
+
+
+def _tonemap(f, post: Post, color):
+    import dataclasses
+
+    from ..effects.tonemap import add_tonemap
+
+    fmt = post.working_format if post.display_grade else post.display_format
+    settings = dataclasses.replace(
+        post.tonemap, exposure_ev=post.exposure_ev, format=fmt
+    )
+    return add_tonemap(
+        f,
+        color,
+        settings,
+        name="display_transform",
+        exposure_state=post.stats.get("exposure_state"),
+    )
+
+
+def _display_grading(f, post: Post, color):
+    if not post.display_grade:
+        return color
+    from ..effects.grading import add_grading
+
+    return add_grading(
+        f,
+        color,
+        post.lut,
+        post.grading,
+        output_format=post.display_format,
+        name="display_grading",
+    )
+
+
+#: The chain, in order.
+POST_STAGES: tuple[PostStage, ...] = (
+    PostStage("auto_exposure", _auto_exposure),
+    PostStage("bloom", _bloom),
+    PostStage("grading", _grading),
+    PostStage("tonemap", _tonemap),
+    PostStage("display_grading", _display_grading),
+)
+
+
+def post_from_view(view, lut=None) -> Post:
+    """The :class:`Post` of a :class:`~ember.View` (``lut`` is its LUT, read)."""
+    from ..effects.tonemap import Tonemap
+
+    ev = view.exposure
+    if view.camera_exposure is not None:
+        from ..effects.exposure import exposure_scale
+
+        ev += math.log2(exposure_scale(view.camera_exposure.manual_ev100()))
+    tonemap = view.tonemap
+    if isinstance(tonemap, str):
+        tonemap = Tonemap(operator=tonemap)
+    elif tonemap.output != "srgb":
+        from ..errors import InputError
+
+        raise InputError(
+            f"View.tonemap: a renderer's display image is sRGB; output "
+            f"{tonemap.output!r} is for ember.post and `ember post`"
+        )
+    return Post(
+        exposure_ev=ev,
+        auto_exposure=view.auto_exposure,
+        bloom=view.bloom,
+        lut=lut,
+        grading=view.grading,
+        tonemap=tonemap,
+        display_format="rgba8unorm",
+    )

@@ -1,0 +1,245 @@
+"""The frame's named resources and the state that lives across frames.
+
+:class:`FrameResources` is the record every stage reads and writes: a later
+stage finds the depth, the normals or the light grid here, never in another
+stage's locals. Assigning a handle tags its graph resource with the field's
+name, so ``ember graph --format json`` lists which frame resources each pass
+reads and writes.
+
+:class:`History` holds what survives from one frame to the next (automatic
+exposure's state, a pass's previous output) and imports it into each frame's
+graph.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..graph import BufferDesc, TextureDesc
+
+if TYPE_CHECKING:
+    from ..graph import FrameGraph
+
+__all__ = ["RESOURCE_NAMES", "FrameResources", "History", "HistoryTexture", "ShadowMap"]
+
+#: The frame resources, in the order the stages produce them.
+RESOURCE_NAMES = (
+    "draw_lists",
+    "shadow_map",
+    "depth",
+    "normals",
+    "motion",
+    "gbuffer",
+    "visibility",
+    "ao",
+    "light_grid",
+    "hdr",
+    "display",
+)
+
+
+@dataclass
+class ShadowMap:
+    """The sun's shadow map.
+
+    Attributes
+    ----------
+    texture
+        ``depth32float`` handle, conventional depth (0 near the sun).
+    view_proj
+        World to the map's clip space (orthographic), float64 4x4.
+    resolution
+        Side in texels.
+    """
+
+    texture: Any
+    view_proj: np.ndarray
+    resolution: int
+
+
+class FrameResources:
+    """The handles a later stage may read, named after what they hold.
+
+    Attributes
+    ----------
+    draw_lists
+        Outputs of the GPU culling pass (indirect draw arguments and the
+        visible-instance list) that every mesh pass reads; empty when culling
+        runs on the CPU.
+    shadow_map
+        :class:`ShadowMap`, or None without a shadowed sun.
+    depth
+        ``depth32float`` reversed-Z depth (1 near, 0 far) of the opaque
+        surfaces. Every path provides it.
+    normals
+        ``rgba16float`` world-space shading normal (xyz) and perceptual
+        roughness (w), zero where nothing was drawn. Every path offers it; the
+        graph drops it when nothing reads it.
+    motion
+        ``rg16float`` screen motion in uv units (this frame's position minus
+        the previous frame's) of every pixel, sky included; culled unless read.
+    gbuffer, visibility
+        The deferred paths' G-buffer and the visibility path's ID target, or
+        None in other paths.
+    ao
+        Ambient occlusion, 1 = unoccluded, read by the lighting stage. A 1x1
+        texture of 1.0 when no AO method is on; otherwise the screen-space
+        stage's result (any size: lighting scales its coordinates).
+    light_grid
+        The tile or cluster light lists of the paths that cull lights
+        (:class:`~ember.paths.lightgrid.LightGridHandles`), else None.
+    hdr
+        ``rgba16float`` scene-linear colour: lit surfaces, then the sky, then
+        the transparent surfaces.
+    display
+        The display-referred image the post chain ends with.
+    """
+
+    __slots__ = ("_graph", *RESOURCE_NAMES)
+
+    def __init__(self, graph: FrameGraph | None = None) -> None:
+        object.__setattr__(self, "_graph", graph)
+        for name in RESOURCE_NAMES:
+            object.__setattr__(self, name, None)
+        object.__setattr__(self, "draw_lists", ())
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name not in RESOURCE_NAMES:
+            raise AttributeError(
+                f"FrameResources has no resource {name!r} "
+                f"(known: {', '.join(RESOURCE_NAMES)})"
+            )
+        object.__setattr__(self, name, value)
+        if self._graph is not None and value is not None:
+            for handle in _handles(value):
+                self._graph.tag(handle, name)
+
+    def __repr__(self) -> str:
+        have = [n for n in RESOURCE_NAMES if getattr(self, n)]
+        return f"FrameResources({', '.join(have)})"
+
+
+def _handles(value: Any):
+    """The graph handles inside a resource value (a handle, a tuple of them, or
+    a record with handle attributes such as a shadow map or a light grid)."""
+    from ..graph import BufferHandle, TextureHandle
+
+    if isinstance(value, (TextureHandle, BufferHandle)):
+        yield value
+    elif isinstance(value, (tuple, list)):
+        for v in value:
+            yield from _handles(v)
+    elif hasattr(value, "__dict__") or hasattr(value, "__dataclass_fields__"):
+        for v in vars(value).values():
+            if isinstance(v, (TextureHandle, BufferHandle, tuple, list)):
+                yield from _handles(v)
+
+
+class HistoryTexture:
+    """A texture that survives from frame to frame (see :meth:`History.texture`).
+
+    Attributes
+    ----------
+    texture
+        The wgpu texture.
+    desc
+        Its description.
+    valid
+        False until a frame has written it (its content is zero until then):
+        a temporal pass blends with it only when True.
+    """
+
+    def __init__(self, texture, desc: TextureDesc) -> None:
+        self.texture = texture
+        self.desc = desc
+        self.valid = False
+
+
+class History:
+    """State that lives across frames, keyed by name, reset on resize.
+
+    Frames import it into their graphs: :meth:`import_texture` gives a handle
+    whose version 0 holds last frame's content. The renderer owns one; so does
+    every :func:`~ember.effects.image.run_on_image` call's renderer.
+    """
+
+    def __init__(self, device) -> None:
+        self._device = device
+        self._items: dict[str, Any] = {}
+
+    def get(self, key: str, make: Callable[[], Any]) -> Any:
+        """The object stored under ``key``, made by ``make()`` the first time."""
+        item = self._items.get(key)
+        if item is None:
+            item = make()
+            self._items[key] = item
+        return item
+
+    def texture(self, key: str, desc: TextureDesc) -> HistoryTexture:
+        """A persistent texture for ``key``, made again (and invalid) when
+        ``desc`` changes; usable as a render target, storage texture, sampled
+        texture and copy source or destination."""
+        import wgpu
+
+        item = self._items.get(key)
+        if isinstance(item, HistoryTexture) and item.desc == desc:
+            return item
+        if isinstance(item, HistoryTexture):
+            item.texture.destroy()
+        usage = (
+            wgpu.TextureUsage.TEXTURE_BINDING
+            | wgpu.TextureUsage.RENDER_ATTACHMENT
+            | wgpu.TextureUsage.COPY_SRC
+            | wgpu.TextureUsage.COPY_DST
+        )
+        if not desc.format.endswith("-srgb"):
+            usage |= wgpu.TextureUsage.STORAGE_BINDING
+        tex = self._device.create_texture(
+            label=f"history-{key}",
+            size=(desc.width, desc.height, desc.depth_or_array_layers),
+            format=desc.format,
+            dimension=desc.dimension,
+            mip_level_count=desc.mip_level_count,
+            usage=usage,
+        )
+        item = HistoryTexture(tex, desc)
+        self._items[key] = item
+        return item
+
+    def import_texture(self, graph: FrameGraph, key: str, desc: TextureDesc):
+        """Import :meth:`texture` into ``graph``; returns ``(handle, history)``."""
+        h = self.texture(key, desc)
+        return graph.import_texture(f"history_{key}", h.texture, desc), h
+
+    def buffer(self, key: str, size: int, usage: int):
+        """A persistent wgpu buffer for ``key`` (made again when ``size`` changes)."""
+        item = self._items.get(key)
+        if item is not None and getattr(item, "size", None) == size:
+            return item
+        buf = self._device.create_buffer(label=f"history-{key}", size=size, usage=usage)
+        self._items[key] = buf
+        return buf
+
+    def import_buffer(self, graph: FrameGraph, key: str, size: int, usage: int):
+        """Import :meth:`buffer` into ``graph`` as ``history_<key>``."""
+        buf = self.buffer(key, size, usage)
+        return graph.import_buffer(f"history_{key}", buf, BufferDesc(size=size))
+
+    def reset(self) -> None:
+        """Forget everything (a resize or a camera cut); textures are freed."""
+        for item in self._items.values():
+            if isinstance(item, HistoryTexture):
+                item.texture.destroy()
+            elif hasattr(item, "destroy"):
+                item.destroy()
+        self._items.clear()
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._items
+
+    def __len__(self) -> int:
+        return len(self._items)

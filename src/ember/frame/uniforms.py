@@ -1,0 +1,155 @@
+"""The frame's uniform block and light records, declared once.
+
+:data:`FRAME_UNIFORMS` and :data:`LIGHT` are the Python twins of the structs in
+``shaders/common/frame_types.wgsl``; :func:`frame_uniforms` and
+:func:`pack_lights` fill them by member name, and a test checks each
+declaration against the WGSL file (names, types, offsets and size).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..gpu.layout import Struct
+
+__all__ = ["FRAME_UNIFORMS", "LIGHT", "frame_uniforms", "pack_lights"]
+
+_FRAME_WGSL = ("ember.shaders", "common/frame_types.wgsl")
+
+FRAME_UNIFORMS = Struct(
+    "FrameUniforms",
+    [
+        ("view", "mat4x4f"),
+        ("proj", "mat4x4f"),
+        ("view_proj", "mat4x4f"),
+        ("inv_view_proj", "mat4x4f"),
+        ("shadow_view_proj", "mat4x4f"),
+        ("prev_view_proj", "mat4x4f"),
+        ("camera_pos", "vec4f"),
+        ("sun_dir", "vec4f"),
+        ("sun_color", "vec4f"),
+        ("sky_color", "vec4f"),
+        ("ground_color", "vec4f"),
+        ("shadow_params", "vec4f"),
+        ("viewport", "vec4f"),
+        ("jitter", "vec4f"),
+        ("counts", "vec4u"),
+        ("time", "vec4f"),
+    ],
+    wgsl=_FRAME_WGSL,
+)
+
+LIGHT = Struct(
+    "Light",
+    [
+        ("position_range", "vec4f"),
+        ("color_kind", "vec4f"),
+        ("direction_scale", "vec4f"),
+        ("spot_offset", "vec4f"),
+    ],
+    uniform=False,
+    wgsl=_FRAME_WGSL,
+)
+
+KIND_CODE = {"directional": 0, "point": 1, "spot": 2}
+
+
+def frame_uniforms(
+    prep,
+    sg,
+    settings,
+    *,
+    frame_index: int = 0,
+    time: float = 0.0,
+    delta_time: float = 0.0,
+    prev_view_proj: np.ndarray | None = None,
+    jitter=(0.0, 0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """One :data:`FRAME_UNIFORMS` record for a prepared frame.
+
+    Parameters
+    ----------
+    prep
+        The frame's :class:`~ember.paths.common.FramePrep` (camera, shadow fit).
+    sg
+        The uploaded scene (sun, sky colours, light counts).
+    settings
+        The :class:`~ember.View` (exposure, shadow biases).
+    frame_index, time, delta_time
+        The frame's clock.
+    prev_view_proj
+        The previous frame's unjittered view-projection (this frame's when
+        None: no camera motion).
+    jitter
+        This frame's and the previous frame's projection offsets in NDC.
+    """
+    u = FRAME_UNIFORMS.array(1)
+    put = FRAME_UNIFORMS.set_matrix
+    put(u, "view", prep.view)
+    put(u, "proj", prep.proj)
+    put(u, "view_proj", prep.view_proj)
+    put(u, "inv_view_proj", np.linalg.inv(prep.view_proj))
+    put(u, "shadow_view_proj", prep.shadow_view_proj)
+    put(
+        u,
+        "prev_view_proj",
+        prep.view_proj if prev_view_proj is None else prev_view_proj,
+    )
+    u["camera_pos"] = (*prep.camera_pos, 2.0**settings.exposure)
+    if sg.sun is not None:
+        light, world = sg.sun
+        d = world[:3, 2]  # toward the sun: the light shines down -Z
+        u["sun_dir"] = (*(d / np.linalg.norm(d)), 1.0)
+        u["sun_color"] = (
+            *(np.asarray(light.color) * light.intensity),
+            1.0 if prep.shadow_enabled else 0.0,
+        )
+    u["sky_color"][0, :3] = sg.scene.sky_color
+    u["ground_color"][0, :3] = sg.scene.ground_color
+    if settings.shadows is not None and prep.shadow_enabled:
+        sh = settings.shadows
+        res = sh.resolution
+        svp = prep.shadow_view_proj
+        # The orthographic scale is along the light's rows, so read it as the
+        # length of each row's 3x3 part, not one entry of the rotated matrix.
+        radius = 1.0 / max(float(np.linalg.norm(svp[0, :3])), 1e-12)
+        depth_range = 1.0 / max(float(np.linalg.norm(svp[2, :3])), 1e-12)
+        texel_world = 2.0 * radius / res
+        u["shadow_params"] = (
+            1.0 / res,
+            sh.depth_bias * texel_world / depth_range,
+            sh.normal_bias * texel_world,
+            sh.pcf_radius,
+        )
+    u["viewport"] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
+    u["jitter"] = jitter
+    u["counts"] = (sg.light_count, sg.global_light_count, frame_index, 0)
+    u["time"] = (time, delta_time, 0.0, 0.0)
+    return u
+
+
+def pack_lights(lights) -> np.ndarray:
+    """:data:`LIGHT` records (at least one) for ``[(Light, world matrix)]``."""
+    n = len(lights)
+    out = LIGHT.array(max(n, 1))
+    if not n:
+        return out
+    worlds = np.array([w for _, w in lights], np.float64).reshape(n, 4, 4)
+    d = -worlds[:, :3, 2]
+    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    out["position_range"][:, :3] = worlds[:, :3, 3]
+    out["position_range"][:, 3] = [lt.range or 0.0 for lt, _ in lights]
+    out["color_kind"][:, :3] = [
+        np.asarray(lt.color, np.float64) * lt.intensity for lt, _ in lights
+    ]
+    out["color_kind"][:, 3] = [KIND_CODE[lt.kind] for lt, _ in lights]
+    out["direction_scale"][:, :3] = d
+    for i, (lt, _) in enumerate(lights):
+        if lt.kind == "spot":
+            # KHR_lights_punctual's angular attenuation as a scale and offset.
+            cos_outer = np.cos(lt.outer_cone_angle)
+            cos_inner = np.cos(lt.inner_cone_angle)
+            scale = 1.0 / max(1e-4, cos_inner - cos_outer)
+            out["direction_scale"][i, 3] = scale
+            out["spot_offset"][i, 0] = -cos_outer * scale
+    return out

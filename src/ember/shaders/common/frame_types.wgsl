@@ -1,0 +1,30 @@
+// The per-view uniform block and the light record, shared by every pass.
+// Python declares the same structs once (ember.frame.uniforms.FRAME_UNIFORMS
+// and LIGHT) and packs them by name; a test checks the two against each other.
+
+struct FrameUniforms {
+    view: mat4x4f,
+    proj: mat4x4f,
+    view_proj: mat4x4f,
+    inv_view_proj: mat4x4f,
+    shadow_view_proj: mat4x4f,
+    prev_view_proj: mat4x4f,  // the previous frame's view_proj, without its jitter
+    camera_pos: vec4f,     // xyz world position, w: exposure multiplier
+    sun_dir: vec4f,        // xyz unit vector toward the sun, w: 1 when there is a sun
+    sun_color: vec4f,      // rgb: colour * illuminance, w: 1 when the sun casts shadows
+    sky_color: vec4f,      // rgb zenith radiance
+    ground_color: vec4f,   // rgb nadir radiance
+    shadow_params: vec4f,  // x: 1/resolution, y: depth bias, z: normal bias (m), w: PCF radius (texels)
+    viewport: vec4f,       // width, height, 1/width, 1/height
+    jitter: vec4f,         // xy: this frame's projection offset in NDC, zw: the previous frame's
+    counts: vec4u,         // x: light count, y: lights [0, y) are unbounded, z: frame index
+    time: vec4f,           // x: seconds since the first frame, y: seconds since the previous
+};
+
+// A punctual light. 64 bytes.
+struct Light {
+    position_range: vec4f,   // xyz position, w: range (0 = unbounded)
+    color_kind: vec4f,       // rgb colour * intensity, w: kind (0 directional, 1 point, 2 spot)
+    direction_scale: vec4f,  // xyz unit direction the light points to, w: spot angle scale
+    spot_offset: vec4f,      // x: spot angle offset
+};

@@ -1,0 +1,44 @@
+// Lit mesh surfaces of the forward family (forward, forward+, clustered) and
+// the transparent surfaces of every path: the material is sampled here and
+// shaded by common/surface.wgsl. Opaque surfaces are drawn after a prepass,
+// where the depth equals it, so that each pixel is shaded once.
+// Template values: ALPHA_MASK (bool), LIGHT_GRID (bool: the local lights come
+// from the tile or cluster lists of bind group 3; otherwise every light).
+#include <common/mesh.wgsl>
+#include <common/surface.wgsl>
+#if LIGHT_GRID
+#include <common/light_grid.wgsl>
+#else
+#include <common/lights_all.wgsl>
+#endif
+
+struct LitOut {
+    @location(0) color: vec4f,
+};
+
+fn shade_fragment(in: VertexOut, front: bool, transparent: bool) -> vec4f {
+    let m = sample_material(in.uv);
+    let n = material_normal(in, front);
+    let v = normalize(frame.camera_pos.xyz - in.world_pos);
+    let s = make_surface(in.world_pos, n, v, m.base_color, m.metallic, m.roughness,
+                         m.occlusion, m.emissive, m.alpha);
+    let c = shade_surface(s, geometric_normal(in, front), in.clip.xy, transparent);
+    return vec4f(c, m.alpha);
+}
+
+@fragment
+fn fs_opaque(in: VertexOut, @builtin(front_facing) front: bool) -> LitOut {
+    alpha_test(in.uv);
+    var out: LitOut;
+    out.color = vec4f(shade_fragment(in, front, false).rgb, 1.0);
+    return out;
+}
+
+// Transparent surfaces: premultiplied output, blended over the opaque image.
+@fragment
+fn fs_transparent(in: VertexOut, @builtin(front_facing) front: bool) -> LitOut {
+    let c = shade_fragment(in, front, true);
+    var out: LitOut;
+    out.color = vec4f(c.rgb * c.a, c.a);
+    return out;
+}

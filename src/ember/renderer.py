@@ -13,7 +13,7 @@ from .errors import InputError
 from .frame.builder import build_frame
 from .frame.context import FrameContext, RenderServices
 from .frame.post import post_from_view
-from .frame.uniforms import frame_uniforms
+from .frame.uniforms import FRAME_UNIFORMS, frame_uniforms
 from .gpu.context import GpuContext, get_context
 from .graph import FrameGraph
 from .paths import render_path
@@ -200,6 +200,7 @@ class Renderer:
         self._lut_cache = None
         self._post_cache: tuple | None = None
         self._prev_view_proj: np.ndarray | None = None
+        self._uniform_writer = FRAME_UNIFORMS.writer()
         #: Seconds per frame that time and automatic exposure advance by (a fixed
         #: step, so that sequences render the same bytes wherever they run).
         self.frame_seconds = 1.0 / 60.0
@@ -374,6 +375,7 @@ class Renderer:
                 time=t,
                 delta_time=dt,
                 prev_view_proj=self._prev_view_proj,
+                out=self._uniform_writer,
             ),
         )
         self._prev_view_proj = prep.view_proj
@@ -400,16 +402,24 @@ class Renderer:
         )
         if gpu_cull:
             gc = sg.gpu_culling(f)
-            q.write_buffer(
-                gc.params,
-                0,
-                cull_params(
+            params = sg.memo(
+                "cull-params",
+                (
+                    prep.view_proj,
+                    prep.shadow_view_proj,
+                    prep.shadow_enabled,
+                    self.view.frustum_culling,
+                ),
+                lambda: cull_params(
                     sg,
                     prep.view_proj,
                     prep.shadow_view_proj if prep.shadow_enabled else None,
                     self.view.frustum_culling,
                 ),
             )
+            if gc.params_written is not params:
+                q.write_buffer(gc.params, 0, params)
+                gc.params_written = params
         post = self._post()
         build_frame(
             f,

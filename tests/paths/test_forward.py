@@ -158,12 +158,8 @@ def test_unused_pass_is_culled(gpu):
 
     fg.add_pass("debug_overlay", setup, lambda ctx, out: ran.append(1))
     fg.compile()
-    # The frame offers motion vectors too; nothing reads them here either.
-    assert fg.stats.passes_culled == 2
-    assert [p.name for p in fg.passes if p.culled] == [
-        "motion_vectors",
-        "debug_overlay",
-    ]
+    assert fg.stats.passes_culled == 1
+    assert [p.name for p in fg.passes if p.culled] == ["debug_overlay"]
 
 
 def test_frustum_culling_skips_objects_behind(gpu):

@@ -81,6 +81,8 @@ def _by_point(passes) -> dict[tuple[str, str], list]:
 
 def _run_user(f, placed, where: str, point: str, color):
     """Run the users' passes placed ``where`` ``point`` on ``color``."""
+    if not placed:
+        return color
     for effect in placed.get((where, point), ()):
         try:
             color = effect.add(f, color)
@@ -129,7 +131,8 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
         stages.add_shadows(f)
     with f.stage("geometry"):
         path.add_geometry(f)
-        stages.add_motion_vectors(f)
+        # Offered: the pass is added when a later stage first reads it.
+        r.offer("motion", lambda: stages.add_motion_vectors(f))
     with f.stage("screen_space"):
         stages.add_neutral_ao(f)
 

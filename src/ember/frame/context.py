@@ -11,10 +11,9 @@ owns one and hands each frame a fresh :class:`FrameContext` over it.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 from collections import OrderedDict
-from collections.abc import Callable, Hashable, Iterator
+from collections.abc import Callable, Hashable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -206,6 +205,20 @@ class RenderServices:
         return buf
 
 
+class _Stage:
+    __slots__ = ("graph", "name", "saved")
+
+    def __init__(self, graph: FrameGraph, name: str) -> None:
+        self.graph, self.name = graph, name
+
+    def __enter__(self) -> None:
+        self.saved = self.graph.current_stage
+        self.graph.current_stage = self.name
+
+    def __exit__(self, *exc) -> None:
+        self.graph.current_stage = self.saved
+
+
 class FrameContext:
     """Everything a pass-building function may use while a frame is built.
 
@@ -329,15 +342,10 @@ class FrameContext:
 
     # -- the graph -------------------------------------------------------------
 
-    @contextlib.contextmanager
-    def stage(self, name: str) -> Iterator[None]:
-        """Label passes added inside the block with stage ``name``."""
-        saved = self.graph.current_stage
-        self.graph.current_stage = name
-        try:
-            yield
-        finally:
-            self.graph.current_stage = saved
+    def stage(self, name: str) -> _Stage:
+        """``with f.stage(name):`` labels the passes added inside with stage
+        ``name``."""
+        return _Stage(self.graph, name)
 
     def add_pass(self, name: str, setup, execute, *, kind: str = "render"):
         """``graph.add_pass`` (the pass gets the current stage)."""

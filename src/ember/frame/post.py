@@ -16,6 +16,7 @@ before bloom), ``fxaa``/``smaa`` after the display transform.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -72,6 +73,23 @@ class Post:
         """Whether the LUT applies after the display transform."""
         return self.lut is not None and self.grading.space == "display"
 
+    def display_transform(self):
+        """The :class:`~ember.effects.tonemap.Tonemap` of the display transform:
+        ``tonemap`` with this chain's exposure and output format."""
+        key = (self.exposure_ev, self.display_grade, self.display_format)
+        cached = self.__dict__.get("_display_transform")
+        if cached is None or cached[0] != key or cached[2] is not self.tonemap:
+            fmt = self.working_format if self.display_grade else self.display_format
+            cached = (
+                key,
+                dataclasses.replace(
+                    self.tonemap, exposure_ev=self.exposure_ev, format=fmt
+                ),
+                self.tonemap,
+            )
+            self.__dict__["_display_transform"] = cached
+        return cached[1]
+
 
 @dataclass(frozen=True)
 class PostStage:
@@ -115,18 +133,12 @@ def _grading(f, post: Post, color):
 
 
 def _tonemap(f, post: Post, color):
-    import dataclasses
-
     from ..effects.tonemap import add_tonemap
 
-    fmt = post.working_format if post.display_grade else post.display_format
-    settings = dataclasses.replace(
-        post.tonemap, exposure_ev=post.exposure_ev, format=fmt
-    )
     return add_tonemap(
         f,
         color,
-        settings,
+        post.display_transform(),
         name="display_transform",
         exposure_state=post.stats.get("exposure_state"),
     )

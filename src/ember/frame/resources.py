@@ -99,13 +99,48 @@ class FrameResources:
         The display-referred image the post chain ends with.
     """
 
-    __slots__ = ("_graph", *RESOURCE_NAMES)
+    __slots__ = ("_graph", "_offers", *RESOURCE_NAMES)
 
     def __init__(self, graph: FrameGraph | None = None) -> None:
         object.__setattr__(self, "_graph", graph)
+        object.__setattr__(self, "_offers", {})
         for name in RESOURCE_NAMES:
             object.__setattr__(self, name, None)
         object.__setattr__(self, "draw_lists", ())
+
+    def offer(self, name: str, produce: Callable[[], None]) -> None:
+        """Offer resource ``name`` without making it yet: the first read of
+        ``resources.<name>`` calls ``produce()``, which assigns it, with the
+        graph's stage label of the moment of the offer. A resource nobody
+        reads costs nothing, not even the Python of declaring its passes."""
+        if name not in RESOURCE_NAMES:
+            raise AttributeError(f"FrameResources has no resource {name!r}")
+        stage = self._graph.current_stage if self._graph is not None else None
+        self._offers[name] = (produce, stage)
+        object.__delattr__(self, name)
+
+    def __getattr__(self, name: str) -> Any:
+        # Only reached for a slot left unset by offer().
+        offer = self._offers.pop(name, None)
+        if offer is None:
+            raise AttributeError(name)
+        produce, stage = offer
+        object.__setattr__(self, name, None)
+        g = self._graph
+        saved = g.current_stage if g is not None else None
+        if g is not None:
+            g.current_stage = stage
+        try:
+            produce()
+        finally:
+            if g is not None:
+                g.current_stage = saved
+        return object.__getattribute__(self, name)
+
+    @property
+    def offered(self) -> tuple[str, ...]:
+        """Resources offered but not (yet) read."""
+        return tuple(self._offers)
 
     def __setattr__(self, name: str, value: Any) -> None:
         if name not in RESOURCE_NAMES:
@@ -115,11 +150,11 @@ class FrameResources:
             )
         object.__setattr__(self, name, value)
         if self._graph is not None and value is not None:
-            for handle in _handles(value):
-                self._graph.tag(handle, name)
+            # Tagged when an export asks (tagging every frame costs Python time).
+            self._graph.tag_later(name, value, _handles)
 
     def __repr__(self) -> str:
-        have = [n for n in RESOURCE_NAMES if getattr(self, n)]
+        have = [n for n in RESOURCE_NAMES if n not in self._offers and getattr(self, n)]
         return f"FrameResources({', '.join(have)})"
 
 

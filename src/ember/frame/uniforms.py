@@ -64,6 +64,7 @@ def frame_uniforms(
     delta_time: float = 0.0,
     prev_view_proj: np.ndarray | None = None,
     jitter=(0.0, 0.0, 0.0, 0.0),
+    out=None,
 ) -> np.ndarray:
     """One :data:`FRAME_UNIFORMS` record for a prepared frame.
 
@@ -82,30 +83,39 @@ def frame_uniforms(
         None: no camera motion).
     jitter
         This frame's and the previous frame's projection offsets in NDC.
+    out
+        A :class:`~ember.gpu.layout.StructWriter` of :data:`FRAME_UNIFORMS` to
+        fill (a renderer keeps one); a new one when None.
+
+    Returns
+    -------
+    numpy.ndarray
+        The record (``out.record``).
     """
-    u = FRAME_UNIFORMS.array(1)
-    put = FRAME_UNIFORMS.set_matrix
-    put(u, "view", prep.view)
-    put(u, "proj", prep.proj)
-    put(u, "view_proj", prep.view_proj)
-    put(u, "inv_view_proj", np.linalg.inv(prep.view_proj))
-    put(u, "shadow_view_proj", prep.shadow_view_proj)
-    put(
-        u,
-        "prev_view_proj",
-        prep.view_proj if prev_view_proj is None else prev_view_proj,
+    w = out if out is not None else FRAME_UNIFORMS.writer()
+    w.clear()
+    w.matrix("view", prep.view)
+    w.matrix("proj", prep.proj)
+    w.matrix("view_proj", prep.view_proj)
+    w.matrix("inv_view_proj", np.linalg.inv(prep.view_proj))
+    w.matrix("shadow_view_proj", prep.shadow_view_proj)
+    w.matrix(
+        "prev_view_proj", prep.view_proj if prev_view_proj is None else prev_view_proj
     )
-    u["camera_pos"] = (*prep.camera_pos, 2.0**settings.exposure)
+    cam = w["camera_pos"]
+    cam[:3] = prep.camera_pos
+    cam[3] = 2.0**settings.exposure
     if sg.sun is not None:
         light, world = sg.sun
         d = world[:3, 2]  # toward the sun: the light shines down -Z
-        u["sun_dir"] = (*(d / np.linalg.norm(d)), 1.0)
-        u["sun_color"] = (
-            *(np.asarray(light.color) * light.intensity),
-            1.0 if prep.shadow_enabled else 0.0,
-        )
-    u["sky_color"][0, :3] = sg.scene.sky_color
-    u["ground_color"][0, :3] = sg.scene.ground_color
+        sun = w["sun_dir"]
+        sun[:3] = d / np.linalg.norm(d)
+        sun[3] = 1.0
+        col = w["sun_color"]
+        col[:3] = np.asarray(light.color) * light.intensity
+        col[3] = 1.0 if prep.shadow_enabled else 0.0
+    w["sky_color"][:3] = sg.scene.sky_color
+    w["ground_color"][:3] = sg.scene.ground_color
     if settings.shadows is not None and prep.shadow_enabled:
         sh = settings.shadows
         res = sh.resolution
@@ -115,17 +125,17 @@ def frame_uniforms(
         radius = 1.0 / max(float(np.linalg.norm(svp[0, :3])), 1e-12)
         depth_range = 1.0 / max(float(np.linalg.norm(svp[2, :3])), 1e-12)
         texel_world = 2.0 * radius / res
-        u["shadow_params"] = (
+        w["shadow_params"] = (
             1.0 / res,
             sh.depth_bias * texel_world / depth_range,
             sh.normal_bias * texel_world,
             sh.pcf_radius,
         )
-    u["viewport"] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
-    u["jitter"] = jitter
-    u["counts"] = (sg.light_count, sg.global_light_count, frame_index, 0)
-    u["time"] = (time, delta_time, 0.0, 0.0)
-    return u
+    w["viewport"] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
+    w["jitter"] = jitter
+    w["counts"] = (sg.light_count, sg.global_light_count, frame_index, 0)
+    w["time"] = (time, delta_time, 0.0, 0.0)
+    return w.record
 
 
 def pack_lights(lights) -> np.ndarray:

@@ -26,7 +26,14 @@ import numpy as np
 
 from ..errors import EmberError
 
-__all__ = ["DECLARED", "LayoutError", "Member", "Struct", "wgsl_structs"]
+__all__ = [
+    "DECLARED",
+    "LayoutError",
+    "Member",
+    "Struct",
+    "StructWriter",
+    "wgsl_structs",
+]
 
 #: Every :class:`Struct` declared with ``wgsl=(package, file)``: the WGSL file
 #: that spells it out too. A test checks each against its file.
@@ -219,6 +226,11 @@ class Struct:
         else:
             dst[index, :cols, : mt.shape[-1]] = mt
 
+    def writer(self) -> StructWriter:
+        """A reusable record with its members' views cached, for blocks packed
+        every frame (see :class:`StructWriter`)."""
+        return StructWriter(self)
+
     @staticmethod
     def as_bytes(records: np.ndarray) -> np.ndarray:
         """The raw bytes of ``records`` as a uint8 array (for ``write_buffer``)."""
@@ -261,6 +273,39 @@ class Struct:
                     lines.append(f"  member {i}: Python {a}, WGSL {b}")
             lines.append(f"  size: Python {self.size}, WGSL {other.size}")
             raise LayoutError("\n".join(lines))
+
+
+class StructWriter:
+    """One record of a :class:`Struct` that is filled again and again.
+
+    ``w["camera_pos"] = (x, y, z, e)`` writes a member in place;
+    ``w.matrix("view", m)`` stores a matrix column-major; ``w.record`` is the
+    record to upload. Members not written keep their last value (call
+    :meth:`clear` to zero them).
+    """
+
+    __slots__ = ("_bytes", "_views", "record", "struct")
+
+    def __init__(self, struct: Struct) -> None:
+        self.struct = struct
+        self.record = struct.array(1)
+        self._bytes = self.record.view(np.uint8)
+        self._views = {m.name: self.record[m.name][0] for m in struct.members}
+
+    def __setitem__(self, name: str, value) -> None:
+        self._views[name][...] = value
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._views[name]
+
+    def matrix(self, name: str, m: np.ndarray) -> None:
+        """Store ``m`` (rows, columns as usual) column-major."""
+        v = self._views[name]
+        v[:, : m.shape[0]] = m.T
+
+    def clear(self) -> None:
+        """Zero every member."""
+        self._bytes.fill(0)
 
 
 _COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)

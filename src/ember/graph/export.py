@@ -45,6 +45,7 @@ def to_dot(graph: FrameGraph) -> str:
     str
     """
     graph.compile()
+    graph._apply_roles()
     lines = [f"digraph {_quote(graph.name)} {{", "  rankdir=LR;"]
     versions: set[tuple[int, int]] = set()
     edges: list[str] = []
@@ -101,6 +102,7 @@ def to_json(graph: FrameGraph) -> dict[str, Any]:
         and ``dropped_outputs`` (optional writes nothing read).
     """
     graph.compile()
+    graph._apply_roles()
     res_list = graph._resources
     order = {info.order: info.name for info in graph._passes if info.order is not None}
 

@@ -169,11 +169,17 @@ class PassInfo:
         self.culled = False
         self.order: int | None = None
         self.cpu_ms: float | None = None
+        self._touched: set[int] | None = None
 
     @property
     def touched(self) -> set[int]:
         """Resources the pass reads or writes (any version)."""
-        return {r for r, _, _ in self.reads} | {r for r, _, _ in self.writes}
+        t = self._touched
+        if t is None:
+            t = {r for r, _, _ in self.reads} | {r for r, _, _ in self.writes}
+            if self.order is not None:  # fixed once compiled
+                self._touched = t
+        return t
 
     def __repr__(self) -> str:
         return f"PassInfo({self.name!r}, kind={self.kind!r}, order={self.order})"
@@ -438,6 +444,7 @@ class FrameGraph:
         self._order: list[PassInfo] = []
         #: Stage label given to passes added from now on (see ``PassInfo.stage``).
         self.current_stage: str | None = None
+        self._pending_roles: list[tuple[str, Any, Callable]] = []
         self._slots: list[_Slot] = []
         self._stats = GraphStats()
 
@@ -453,6 +460,18 @@ class FrameGraph:
         return res
 
     def _resolve(self, handle: Any, pass_name: str | None) -> _Resource:
+        try:
+            if handle.graph_id == self._id:
+                res = self._resources[handle.index]
+                if res.name == handle.name and handle.version < len(res.writers):
+                    if res.is_texture == (type(handle) is TextureHandle):
+                        return res
+        except (AttributeError, IndexError, TypeError):
+            pass
+        return self._resolve_error(handle, pass_name)
+
+    def _resolve_error(self, handle: Any, pass_name: str | None):
+        # The slow path of _resolve: say what is wrong with the handle.
         where = f"pass {pass_name!r}" if pass_name else f"graph {self.name!r}"
         if not isinstance(handle, (TextureHandle, BufferHandle)):
             raise GraphError(f"{where}: {handle!r} is not a resource handle")
@@ -466,9 +485,7 @@ class FrameGraph:
             or res.name != handle.name
         ):
             raise GraphError(f"{where}: handle of {handle.name!r} does not match")
-        if handle.version >= len(res.writers):
-            raise GraphError(f"{where}: {res.name!r} has no version {handle.version}")
-        return res
+        raise GraphError(f"{where}: {res.name!r} has no version {handle.version}")
 
     def add_pass(
         self,
@@ -536,8 +553,20 @@ class FrameGraph:
         ``"hdr"``, ...); exports list passes' reads and writes by these names."""
         self._resolve(handle, None).role = role
 
+    def tag_later(self, role: str, value: Any, handles: Callable) -> None:
+        """Tag every handle ``handles(value)`` yields with ``role``, once an
+        export or :meth:`role` needs it (a cheap append until then)."""
+        self._pending_roles.append((role, value, handles))
+
+    def _apply_roles(self) -> None:
+        pending, self._pending_roles = self._pending_roles, []
+        for role, value, handles in pending:
+            for h in handles(value):
+                self.tag(h, role)
+
     def role(self, handle: Handle) -> str | None:
         """The frame-resource name given by :meth:`tag`, or None."""
+        self._apply_roles()
         return self._resolve(handle, None).role
 
     def mark_output(self, handle: Handle) -> None:
@@ -623,17 +652,22 @@ class FrameGraph:
         # Write-after-read: the writer of version v + 1 of a resource follows
         # every pass that reads version v, since both versions share one
         # physical object. These edges order passes but keep none alive.
-        readers: dict[tuple[int, int], set[int]] = {}
+        readers: dict[tuple[int, int], list[int]] = {}
         for info in self._passes:
             for r, v, _ in info.reads:
-                readers.setdefault((r, v), set()).add(info.index)
+                readers.setdefault((r, v), []).append(info.index)
         out = []
         for info, ds in zip(self._passes, deps, strict=True):
-            extra = set()
+            extra = None
             for r, v, _ in info.writes:
-                extra |= readers.get((r, v - 1), set())
-            extra.discard(info.index)
-            out.append(ds | extra)
+                rd = readers.get((r, v - 1))
+                if rd:
+                    extra = ds | set(rd) if extra is None else extra | set(rd)
+            if extra is None:
+                out.append(ds)
+            else:
+                extra.discard(info.index)
+                out.append(extra)
         return out
 
     def _toposort(self, deps: list[set[int]]) -> list[int]:
@@ -717,18 +751,23 @@ class FrameGraph:
     def _drop_unread_optional(self) -> None:
         # An optional write survives when a surviving pass other than its writer
         # touches the resource at that version or later, or it is an output.
+        self._stats.outputs_culled = 0
+        optional = [i for i in self._passes if i.optional and not i.culled]
+        if not optional:
+            return
+        wanted = {r for info in optional for r, _, _ in info.writes}
         touched_by: dict[int, list[tuple[int, int]]] = {}
         for info in self._passes:
             if info.culled:
                 continue
             for r, v, _ in info.reads:
-                touched_by.setdefault(r, []).append((info.index, v))
+                if r in wanted:
+                    touched_by.setdefault(r, []).append((info.index, v))
             for r, v, _ in info.writes:
-                touched_by.setdefault(r, []).append((info.index, v))
+                if r in wanted:
+                    touched_by.setdefault(r, []).append((info.index, v))
         dropped = 0
-        for info in self._passes:
-            if info.culled or not info.optional:
-                continue
+        for info in optional:
             keep = []
             for i, (r, v, u) in enumerate(info.writes):
                 res = self._resources[r]

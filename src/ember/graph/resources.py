@@ -52,6 +52,7 @@ FORMAT_BYTES: dict[str, int] = {
 }
 
 _DIMENSIONS = ("1d", "2d", "3d")
+_VALID: set[tuple] = set()
 _SAMPLE_COUNTS = (1, 2, 4, 8)
 
 
@@ -94,6 +95,24 @@ class TextureDesc:
     sample_count: int = 1
 
     def __post_init__(self) -> None:
+        # Frames ask for the same few descriptions again and again: each is
+        # validated once.
+        key = (
+            self.width,
+            self.height,
+            self.format,
+            self.depth_or_array_layers,
+            self.dimension,
+            self.mip_level_count,
+            self.sample_count,
+        )
+        if key in _VALID and all(type(key[i]) is int for i in (0, 1, 3, 5, 6)):
+            return
+        self._validate()
+        if len(_VALID) < 4096:
+            _VALID.add(key)
+
+    def _validate(self) -> None:
         for name in ("width", "height", "depth_or_array_layers", "mip_level_count"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -154,6 +173,9 @@ class TextureDesc:
         int
             Bytes; each mip halves every extent (3d depth included), down to 1.
         """
+        cached = self.__dict__.get("_bytes")
+        if cached is not None:
+            return cached
         total = 0
         depth = self.depth_or_array_layers
         for level in range(self.mip_level_count):
@@ -162,7 +184,9 @@ class TextureDesc:
             # Array layers keep their count down the chain; 3d depth halves.
             d = max(1, depth >> level) if self.dimension == "3d" else depth
             total += w * h * d
-        return total * self.bytes_per_texel * self.sample_count
+        total *= self.bytes_per_texel * self.sample_count
+        self.__dict__["_bytes"] = total  # frozen: computed once
+        return total
 
 
 @dataclass(frozen=True, kw_only=True)

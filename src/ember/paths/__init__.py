@@ -43,10 +43,16 @@ class RenderPath:
     add_lighting: Callable
 
 
+_LOADED: dict[str, RenderPath] = {}
+
+
 def render_path(name: str) -> RenderPath:
     """The :class:`RenderPath` of rendering path ``name``."""
-    if name not in PATHS:
-        raise InputError(
-            f"unknown rendering path {name!r} (choose from {', '.join(PATHS)})"
-        )
-    return importlib.import_module(f"ember.paths.{name}").PATH
+    path = _LOADED.get(name)
+    if path is None:
+        if name not in PATHS:
+            raise InputError(
+                f"unknown rendering path {name!r} (choose from {', '.join(PATHS)})"
+            )
+        path = _LOADED[name] = importlib.import_module(f"ember.paths.{name}").PATH
+    return path

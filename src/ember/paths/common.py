@@ -22,6 +22,10 @@ NORMAL_FORMAT = "rgba16float"
 SHADOW_FORMAT = "depth32float"
 
 
+_EYE4 = np.eye(4)
+_EYE4.flags.writeable = False
+
+
 @dataclass
 class Draw:
     """One instanced draw: a batch and its slice of the visible-instance list."""
@@ -46,13 +50,13 @@ class FramePrep:
     opaque: list[Draw] = field(default_factory=list)
     transparent: list[Draw] = field(default_factory=list)
     shadow: list[Draw] = field(default_factory=list)
-    shadow_view_proj: np.ndarray = field(default_factory=lambda: np.eye(4))
+    shadow_view_proj: np.ndarray = field(default_factory=lambda: _EYE4)
     shadow_enabled: bool = False
     visible_objects: int = 0
     indirect: np.ndarray | None = None
     visible: np.ndarray | None = None
     transparent_visible: np.ndarray | None = None
-    camera_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    camera_world: np.ndarray = field(default_factory=lambda: _EYE4)
     #: Whether the opaque and shadow lists come from the GPU culling pass.
     gpu_culling: bool = False
 
@@ -169,16 +173,44 @@ def prepare_frame(
     Blended instances are always culled and sorted here, far to near, and listed
     from ``sg.transparent_base``.
     """
-    vp = proj @ view_m
-    cam_world = np.linalg.inv(view_m)
-    prep = FramePrep(width, height, view_m, proj, vp, cam_world[:3, 3], near, far)
-    prep.camera_world = cam_world
-    prep.gpu_culling = gpu_culling
+    vp, cam_world = sg.memo(
+        "camera", (view_m, proj), lambda: (proj @ view_m, np.linalg.inv(view_m))
+    )
+    prep = FramePrep(
+        width,
+        height,
+        view_m,
+        proj,
+        vp,
+        cam_world[:3, 3],
+        near,
+        far,
+        camera_world=cam_world,
+        gpu_culling=gpu_culling,
+    )
     if sg.sun is not None and settings.shadows is not None and sg.sun[0].cast_shadows:
         # Toward the sun: the light shines down its node's -Z.
-        sun_dir = sg.sun[1][:3, 2] / np.linalg.norm(sg.sun[1][:3, 2])
-        prep.shadow_view_proj = fit_shadow(
-            prep, sg, sun_dir, settings.shadows.resolution, settings.shadows.distance
+        sh = settings.shadows
+        sun_world = sg.sun[1]
+        prep.shadow_view_proj = sg.memo(
+            "shadow-fit",
+            (
+                view_m,
+                proj,
+                sun_world,
+                near,
+                far,
+                sh.resolution,
+                sh.distance,
+                sg.bounds_rev,
+            ),
+            lambda: fit_shadow(
+                prep,
+                sg,
+                sun_world[:3, 2] / np.linalg.norm(sun_world[:3, 2]),
+                sh.resolution,
+                sh.distance,
+            ),
         )
         prep.shadow_enabled = True
     culling = settings.frustum_culling

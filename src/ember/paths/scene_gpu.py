@@ -591,6 +591,7 @@ class SceneGpu:
         self._sun_frame_cache: tuple | None = None
         self._gpu_culling = None
         self._extensions: dict[str, object] = {}
+        self._memo: dict[str, tuple] = {}
         #: Counts in-place material updates (the visibility path's copies follow).
         self.material_version = 0
         #: Frames in which transforms changed (for tests and stats).
@@ -824,6 +825,23 @@ class SceneGpu:
                     self._material_buffers[k], 0, material_uniforms(m)
                 )
                 self.material_version += 1
+
+    @property
+    def bounds_rev(self) -> int:
+        """Counts changes of :attr:`bounds` (objects moved)."""
+        return self._bounds_rev
+
+    def memo(self, name: str, inputs: tuple, compute):
+        """``compute()``, reused while ``inputs`` (numbers and numpy arrays,
+        compared by value) stay the same as on the last call for ``name``: a
+        still camera's matrices and shadow fit cost nothing."""
+        key = tuple(x.tobytes() if isinstance(x, np.ndarray) else x for x in inputs)
+        hit = self._memo.get(name)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        value = compute()
+        self._memo[name] = (key, value)
+        return value
 
     def extension(self, key: str, make):
         """Per-scene data a path adds to this upload (made by ``make()`` once,

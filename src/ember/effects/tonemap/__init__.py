@@ -7,6 +7,7 @@ Every operator has a float64 numpy mirror in :mod:`ember.reference.tonemap`.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,13 +133,17 @@ class Tonemap:
             return self.format
         return "rgba8unorm" if self.output == "srgb" else "rgba16float"
 
-    def uniforms(self) -> np.ndarray:
-        """The GPU uniform block (:data:`TONEMAP_UNIFORMS`)."""
+    @functools.cached_property
+    def _uniforms(self) -> np.ndarray:
         return TONEMAP_UNIFORMS.pack(
             p0=(2.0**self.exposure_ev, self.white, 0.0, 0.0),
             hable0=(self.hable_a, self.hable_b, self.hable_c, self.hable_d),
             hable1=(self.hable_e, self.hable_f, self.hable_white, 0.0),
         )
+
+    def uniforms(self) -> np.ndarray:
+        """The GPU uniform block (:data:`TONEMAP_UNIFORMS`)."""
+        return self._uniforms
 
     def reference(self, rgb: np.ndarray) -> np.ndarray:
         """The float64 numpy result of this pass on ``(..., 3)`` scene-linear RGB."""

@@ -95,6 +95,8 @@ class GpuCulling:
             usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
         )
         self.n_batches = len(sg.batches)
+        #: The parameter block last uploaded (rewritten when it changes).
+        self.params_written = None
 
         self.layout, self.pipelines = f.cache.compute_set(
             "culling",

@@ -11,8 +11,19 @@ turns an optional feature off::
     resolution = 4096
     distance = 80.0
 
-Unknown keys, wrong types and values out of range are errors that name the file
-and the key.
+Users' passes are ``[[pass]]`` tables, in order: ``wgsl`` (a file, relative to
+the TOML file) or ``effect`` (a registered effect's name), ``after`` or
+``before`` (a named point), ``params`` (a table of settings), ``inputs`` (for a
+``wgsl`` pass; default ``["color"]``) and ``name``::
+
+    [[pass]]
+    wgsl = "vignette.wgsl"
+    after = "tonemap"
+    params = { strength = 0.4 }
+
+Relative paths in the file (``lut``, a pass's ``wgsl``, bloom's ``kernel``)
+are resolved next to it. Unknown keys, wrong types and values out of range are
+errors that name the file and the key.
 """
 
 from __future__ import annotations
@@ -57,11 +68,109 @@ _NESTED = {
 }
 
 
-def _build(cls, data: dict, where: str, origin: str):
+_PASS_KEYS = ("wgsl", "effect", "after", "before", "params", "inputs", "name")
+
+
+def _pass_from_table(t, i: int, origin: str, base_dir: Path | None):
+    """One users' pass from a ``[[pass]]`` table."""
+    from .effects import effect_class
+    from .frame.user import WgslPass
+
+    where = f"pass[{i}]"
+    if not isinstance(t, dict):
+        raise InputError(f"{origin}: '{where}' must be a table ([[pass]])")
+    for k in t:
+        if k not in _PASS_KEYS:
+            raise InputError(
+                f"{origin}: unknown key '{where}.{k}' (known keys: "
+                f"{', '.join(_PASS_KEYS)})"
+            )
+    if ("wgsl" in t) == ("effect" in t):
+        raise InputError(f"{origin}: '{where}' needs exactly one of wgsl and effect")
+    if ("after" in t) and ("before" in t):
+        raise InputError(f"{origin}: '{where}' has both after and before")
+    params = t.get("params", {})
+    if not isinstance(params, dict):
+        raise InputError(f"{origin}: '{where}.params' must be a table")
+    for k in ("after", "before", "name", "wgsl", "effect"):
+        if k in t and not isinstance(t[k], str):
+            raise InputError(f"{origin}: '{where}.{k}' must be a string")
+    try:
+        if "effect" in t:
+            if "inputs" in t:
+                raise InputError(f"'{where}.inputs': an effect declares its own inputs")
+            cls = effect_class(t["effect"])
+            hints = typing.get_type_hints(cls)
+            kwargs = {}
+            for k, v in params.items():
+                if (
+                    hints.get(k) is float
+                    and isinstance(v, int)
+                    and not isinstance(v, bool)
+                ):
+                    v = float(v)
+                if isinstance(v, list):
+                    v = tuple(v)
+                kwargs[k] = v
+            known = {f.name for f in dataclasses.fields(cls)}
+            for k in kwargs:
+                if k not in known:
+                    raise InputError(
+                        f"'{where}.params.{k}': {cls.__name__} has no setting {k!r} "
+                        f"(settings: {', '.join(sorted(known))})"
+                    )
+            effect = cls(**kwargs)
+            if "after" in t or "before" in t or "name" in t:
+                effect = effect.at(
+                    after=t.get("after"), before=t.get("before"), name=t.get("name")
+                )
+            return effect
+        path = Path(t["wgsl"])
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        inputs = t.get("inputs", ["color"])
+        if not isinstance(inputs, list) or not all(isinstance(x, str) for x in inputs):
+            raise InputError(f"'{where}.inputs' must be a list of names")
+        at = (
+            ("before", t["before"])
+            if "before" in t
+            else ("after", t.get("after", "tonemap"))
+        )
+        return WgslPass(
+            path=str(path),
+            params={
+                k: (tuple(v) if isinstance(v, list) else v) for k, v in params.items()
+            },
+            at=at,
+            input_names=tuple(inputs),
+            label=t.get("name"),
+        )
+    except InputError as exc:
+        raise InputError(f"{origin}: {where}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{origin}: {where}: {exc}") from None
+
+
+def _build(cls, data: dict, where: str, origin: str, base_dir: Path | None = None):
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     kwargs = {}
+    if cls is View and "pass" in data:
+        data = dict(data)
+        tables = data.pop("pass")
+        if not isinstance(tables, list):
+            raise InputError(f"{origin}: 'pass' must be [[pass]] tables")
+        data["passes"] = tuple(
+            _pass_from_table(t, i, origin, base_dir) for i, t in enumerate(tables)
+        )
     for key, value in data.items():
         dotted = f"{where}.{key}" if where else key
+        if cls is View and key == "tonemap" and isinstance(value, dict):
+            kwargs[key] = _build(Tonemap, value, dotted, origin, base_dir)
+            continue
+        if cls is View and key == "lut" and isinstance(value, str) and base_dir:
+            p = Path(value)
+            kwargs[key] = str(p if p.is_absolute() else base_dir / p)
+            continue
         if key not in fields:
             known = ", ".join(sorted(fields))
             raise InputError(f"{origin}: unknown key '{dotted}' (known keys: {known})")
@@ -76,7 +185,7 @@ def _build(cls, data: dict, where: str, origin: str):
                 raise InputError(
                     f"{origin}: '{dotted}' must be a table [{dotted}] or false"
                 )
-            kwargs[key] = _build(_NESTED[key], value, dotted, origin)
+            kwargs[key] = _build(_NESTED[key], value, dotted, origin, base_dir)
             continue
         hint = typing.get_type_hints(cls, localns=_HINT_NAMES).get(key)
         if (
@@ -101,9 +210,14 @@ def _build(cls, data: dict, where: str, origin: str):
 
 
 def view_from_dict(
-    data: dict, *, origin: str = "config", base: View | None = None
+    data: dict,
+    *,
+    origin: str = "config",
+    base: View | None = None,
+    base_dir: Path | None = None,
 ) -> View:
-    """A :class:`View` from a dict shaped like the TOML file (over ``base``)."""
+    """A :class:`View` from a dict shaped like the TOML file (over ``base``);
+    relative paths are resolved in ``base_dir`` when given."""
     if base is not None:
         merged = {}
         for f in dataclasses.fields(View):
@@ -117,7 +231,7 @@ def view_from_dict(
             else:
                 merged[k] = v
         data = merged
-    return _build(View, data, "", origin)
+    return _build(View, data, "", origin, base_dir)
 
 
 def load_view(path, *, base: View | None = None) -> View:
@@ -131,4 +245,4 @@ def load_view(path, *, base: View | None = None) -> View:
         raise InputError(f"{p}: invalid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise InputError(f"{p}: not UTF-8 text ({exc.reason})") from None
-    return view_from_dict(data, origin=str(p), base=base)
+    return view_from_dict(data, origin=str(p), base=base, base_dir=p.resolve().parent)

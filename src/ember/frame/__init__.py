@@ -8,13 +8,19 @@
 * :class:`FrameContext` is what every pass-building function receives.
 * :func:`add_fullscreen_pass` and :func:`add_compute_pass` are the few-line
   way to add a pass; :class:`ScreenPass` and :class:`ComputePass` make one
-  from a WGSL file and a settings dataclass, for ``View(passes=[...])``.
+  from a WGSL file and a settings dataclass, for ``View(passes=[...])``;
+  :func:`run_on_image` applies passes to a numpy image; :func:`load_wgsl` and
+  :func:`compose` compose WGSL with ember's shared includes
+  (``#include <common/fullscreen.wgsl>``, ``<common/frame_types.wgsl>``,
+  ``<common/color.wgsl>``) for effects with passes of their own.
 
 See ``docs/custom-pass.md`` for a walk-through.
 """
 
 from __future__ import annotations
 
+from ..effects.image import run_on_image
+from ..gpu.shaders import ShaderError, compose, load_wgsl
 from ..graph import BufferDesc, BufferHandle, TextureDesc, TextureHandle
 from .builder import POINTS, STAGES
 from .context import FrameContext, RenderServices
@@ -56,6 +62,7 @@ __all__ = [
     "PostStage",
     "RenderServices",
     "ScreenPass",
+    "ShaderError",
     "ShadowMap",
     "Storage",
     "TextureDesc",
@@ -64,7 +71,10 @@ __all__ = [
     "WgslPass",
     "add_compute_pass",
     "add_fullscreen_pass",
+    "compose",
     "compute_pipeline",
     "fullscreen_pipeline",
+    "load_wgsl",
     "param",
+    "run_on_image",
 ]

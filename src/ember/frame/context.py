@@ -305,6 +305,12 @@ class FrameContext:
         """Output height in pixels."""
         return self.size[1]
 
+    @property
+    def frame_uniforms(self) -> dict:
+        """The binding of the frame's uniform buffer (``FrameUniforms`` of
+        ``common/frame_types.wgsl``: matrices, camera, viewport, clock)."""
+        return {"buffer": self.services.frame_ubo}
+
     def sampler(self, kind: str = "linear"):
         """A shared sampler: ``"linear"`` or ``"nearest"`` (clamp to edge), or
         ``"shadow"`` (depth comparison)."""

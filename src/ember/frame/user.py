@@ -104,10 +104,47 @@ class Effect:
     @property
     def pass_name(self) -> str:
         """The name of the (first) pass in the frame graph."""
+        own = self.__dict__.get("_name")
+        if own is not None:
+            return own
         return getattr(type(self), "name", None) or _snake(type(self).__name__)
+
+    def at(
+        self,
+        *,
+        after: str | None = None,
+        before: str | None = None,
+        name: str | None = None,
+    ):
+        """A copy of this effect placed ``after`` or ``before`` another point,
+        or under another pass ``name`` (two of one effect in a frame need two
+        names): ``Vignette(strength=0.4).at(after="bloom")``."""
+        import copy
+
+        if after is not None and before is not None:
+            raise InputError(
+                f"{type(self).__name__}.at: give after or before, not both"
+            )
+        out = copy.copy(self)
+        if after is not None or before is not None:
+            object.__setattr__(
+                out,
+                "_at",
+                ("after", after) if after is not None else ("before", before),
+            )
+        if name is not None:
+            if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+                raise InputError(
+                    f"{type(self).__name__}.at: name {name!r} is not a name"
+                )
+            object.__setattr__(out, "_name", name)
+        return out
 
     def placement(self) -> tuple[str, str]:
         """``("after" | "before", point)``."""
+        own = self.__dict__.get("_at")
+        if own is not None:
+            return own
         after, before = self.after, self.before
         if (after is None) == (before is None):
             raise InputError(
@@ -225,36 +262,43 @@ def _prelude(struct: Struct, inputs: tuple[str, ...], *, compute: bool, fmt: str
 
 _LOCATION = re.compile(r"wgsl:(\d+):(\d+)")
 
+#: Names the prelude defines only when the pass declares an input.
+_HELPERS = {
+    **dict.fromkeys(("color", "sample_color", "load_color"), "color"),
+    **dict.fromkeys(("depth", "load_depth", "linear_depth"), "depth"),
+    **dict.fromkeys(("normals", "load_normal"), "normals"),
+    **dict.fromkeys(("ao", "sample_ao"), "ao"),
+    **dict.fromkeys(("motion", "load_motion"), "motion"),
+    **dict.fromkeys(("history", "sample_history"), "history"),
+}
+
 
 def _explain(message: str, source: str, prelude_lines: int) -> str:
-    """The compiler's message with composed-source lines mapped back to the
-    user's file (or to ember's prelude), on one line."""
+    """The compiler's (or pipeline validation's) message on one line, starting
+    with the user's ``file:line:column`` (or ember's prelude)."""
 
-    def where(m: re.Match) -> str:
-        line, col = int(m[1]), int(m[2])
+    def where(line: int, col: int) -> str:
         if line > prelude_lines:
             return f"{source}:{line - prelude_lines}:{col}"
-        return f"<ember prelude>:{line}:{col}"
+        return f"<ember prelude of {source}>:{line}:{col}"
 
-    text = _LOCATION.sub(where, message)
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    # The headline (after "Caused by" / "In wgpu..."), then the location.
-    keep = [
+    lines = [ln.strip() for ln in message.splitlines() if ln.strip()]
+    body = [
         ln
         for ln in lines
         if not ln.startswith(("Validation Error", "Caused by", "In wgpu"))
-        and not re.fullmatch(r"[│|^\s\d]*", ln)
+        and not re.match(r"^[┌│|^\d\s]", ln)
     ]
-    loc = next((ln for ln in keep if source in ln or "<ember prelude>" in ln), None)
-    head = next((ln for ln in keep if ln is not loc), "compile error")
-    head = head.replace("Shader '' parsing error: ", "").replace("Shader '' ", "")
-    if loc is not None:
-        m = re.search(re.escape(source) + r":(\d+):(\d+)", loc) or re.search(
-            r"<ember prelude>:(\d+):(\d+)", loc
-        )
-        prefix = loc[m.start() : m.end()] if m else source
-        return f"{prefix}: {head}"
-    return f"{source}: {head}"
+    m = _LOCATION.search(message)
+    if m:
+        head = next((ln for ln in body if "error" in ln), body[0] if body else "")
+        head = re.sub(r"^Shader '[^']*' (parsing |validation )?error:\s*", "", head)
+        missing = re.search(r"identifier: `(\w+)`", head)
+        if missing and missing[1] in _HELPERS:
+            head += f" (declare {_HELPERS[missing[1]]!r} in the pass's inputs)"
+        return f"{where(int(m[1]), int(m[2]))}: {head or 'compile error'}"
+    detail = "; ".join(body[-2:]) if body else "does not build"
+    return f"{source}: {detail}"
 
 
 class _ShaderPass(Effect):
@@ -303,7 +347,40 @@ class _ShaderPass(Effect):
             raise UserPassError(f"{p}: cannot read ({exc})") from None
         return str(p), text
 
-    def build(self, f, fmt: str):
+    def _layout(self, f, filterable: bool):
+        """The explicit bind group layout of the prelude's bindings (so that
+        bindings the user's code does not use still match)."""
+        import wgpu
+
+        stage = wgpu.ShaderStage.COMPUTE if self._compute else wgpu.ShaderStage.FRAGMENT
+        sample = "float" if filterable else "unfilterable-float"
+        entries = [
+            {"binding": b, "visibility": stage, "buffer": {"type": "uniform"}}
+            for b in (0, 1, 2)
+        ]
+        entries.append(
+            {
+                "binding": 3,
+                "visibility": stage,
+                "sampler": {"type": "filtering" if filterable else "non-filtering"},
+            }
+        )
+        inputs = self.declared_inputs()
+        for i, name in enumerate(INPUTS):
+            if name in inputs:
+                t = {"sample_type": "depth" if name == "depth" else sample}
+                entries.append({"binding": 4 + i, "visibility": stage, "texture": t})
+        if self._compute:
+            entries.append(
+                {
+                    "binding": 10,
+                    "visibility": stage,
+                    "storage_texture": {"access": "write-only", "format": self._fmt},
+                }
+            )
+        return f.device.create_bind_group_layout(label=self.pass_name, entries=entries)
+
+    def build(self, f, fmt: str, filterable: bool = True):
         """The pass's pipeline (cached per source and format); raises
         :class:`UserPassError` with the user's file and line when the WGSL
         does not compile."""
@@ -313,7 +390,7 @@ class _ShaderPass(Effect):
         prelude = _prelude(struct, inputs, compute=self._compute, fmt=fmt)
         code = prelude + text
         digest = hashlib.sha1(code.encode()).hexdigest()
-        key = ("user-pass", digest, fmt, self._compute)
+        key = ("user-pass", digest, fmt, self._compute, filterable)
         cached = f.cache.lookup(key)
         if cached is not None:
             return cached
@@ -321,18 +398,22 @@ class _ShaderPass(Effect):
         if failed is not None:
             raise UserPassError(failed)
         prelude_lines = prelude.count("\n")
+        object.__setattr__(self, "_fmt", fmt)
         try:
             mod = f.device.create_shader_module(label=source, code=code)
+            layout = f.device.create_pipeline_layout(
+                label=self.pass_name, bind_group_layouts=[self._layout(f, filterable)]
+            )
             if self._compute:
                 pipe = f.device.create_compute_pipeline(
                     label=self.pass_name,
-                    layout="auto",
+                    layout=layout,
                     compute={"module": mod, "entry_point": "cs_main"},
                 )
             else:
                 pipe = f.device.create_render_pipeline(
                     label=self.pass_name,
-                    layout="auto",
+                    layout=layout,
                     vertex={
                         "module": mod,
                         "entry_point": "vs_fullscreen",
@@ -352,7 +433,19 @@ class _ShaderPass(Effect):
         f.cache.get(key, lambda: pipe)
         return pipe
 
-    def _bindings(self, f, color, out_desc, history) -> dict:
+    def _filterable(self, f, color) -> bool:
+        """Whether every input can be sampled with a filtering sampler (32-bit
+        float textures need the device's float32-filterable)."""
+        if "float32-filterable" in f.gpu.features:
+            return True
+        r = f.resources
+        fmts = [f.desc(color).format]
+        for name, h in (("normals", r.normals), ("motion", r.motion), ("ao", r.ao)):
+            if name in self.declared_inputs() and h is not None:
+                fmts.append(f.desc(h).format)
+        return not any("32float" in x for x in fmts)
+
+    def _bindings(self, f, color, out_desc, history, filterable=True) -> dict:
         r = f.resources
         inputs = self.declared_inputs()
         info = np.zeros(8, np.float32)
@@ -365,10 +458,10 @@ class _ShaderPass(Effect):
         valid = int(history is not None and history[1].valid)
         info[4:8] = np.array([valid, 0, 0, 0], np.uint32).view(np.float32)
         b: dict[int, Any] = {
-            0: {"buffer": f.services.frame_ubo},
+            0: f.frame_uniforms,
             1: pack_params(self.struct(), self.values()),
             2: info,
-            3: f.sampler("linear"),
+            3: f.sampler("linear" if filterable else "nearest"),
         }
         sources = {
             "color": color,
@@ -453,7 +546,7 @@ class ComputePass(_ShaderPass):
             pipeline=pipe,
             outputs={10: out_desc},
             output_names={10: self.pass_name},
-            bindings=self._bindings(f, color, out_desc, history),
+            bindings=self._bindings(f, color, out_desc, history, filterable),
             workgroups=lambda desc: ((desc.width + 7) // 8, (desc.height + 7) // 8, 1),
         )
         if history is not None:

@@ -2,8 +2,9 @@
 context, asset paths and golden-image comparison.
 
 Golden images live in tests/goldens/ (or an effect's own folder, ``folder=``)
-and were rendered on lavapipe; compare with ``assert_golden``. ``pytest --regenerate-goldens`` rewrites them. On a mismatch
-the actual image and a diff image are written to tests/_failures/.
+and were rendered on lavapipe; compare with ``assert_golden``. ``pytest
+--regenerate-goldens`` rewrites them. On a mismatch the actual image and a diff
+image are written to tests/_failures/.
 """
 
 from __future__ import annotations

@@ -496,7 +496,8 @@ class ScreenPass(_ShaderPass):
         d = f.desc(color)
         fmt = self.output_format or d.format
         out_desc = TextureDesc(width=d.width, height=d.height, format=fmt)
-        pipe = self.build(f, fmt)
+        filterable = self._filterable(f, color)
+        pipe = self.build(f, fmt, filterable)
         history = None
         if "history" in self.declared_inputs():
             history = f.history.import_texture(
@@ -509,7 +510,7 @@ class ScreenPass(_ShaderPass):
             self.pass_name,
             pipeline=pipe,
             output=out_desc,
-            bindings=self._bindings(f, color, out_desc, history),
+            bindings=self._bindings(f, color, out_desc, history, filterable),
         )
         if history is not None:
             out = _keep_history(f, self.pass_name, out, history)
@@ -532,7 +533,8 @@ class ComputePass(_ShaderPass):
                 f"{type(self).__name__}: {fmt} cannot be a storage texture"
             )
         out_desc = TextureDesc(width=d.width, height=d.height, format=fmt)
-        pipe = self.build(f, fmt)
+        filterable = self._filterable(f, color)
+        pipe = self.build(f, fmt, filterable)
         history = None
         if "history" in self.declared_inputs():
             history = f.history.import_texture(

@@ -16,7 +16,9 @@ from ..errors import InputError
 __all__ = ["EFFECTS", "effect_class"]
 
 #: Effects by the name TOML's ``[[pass]] effect = "..."`` uses.
-EFFECTS: dict[str, str] = {}
+EFFECTS: dict[str, str] = {
+    "vignette": "ember.effects.vignette:Vignette",
+}
 
 
 def effect_class(name: str):

@@ -336,3 +336,140 @@ def test_package_imports_no_gpu_module():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
+
+
+# -- stages, roles, optional writes, ordering -------------------------------- #
+
+
+def _two_outputs(graph, name="prepass"):
+    """A pass writing a depth (needed) and a normals target (optional)."""
+
+    def setup(b):
+        d = b.write(b.create_texture("depth", HDR))
+        n = b.write(b.create_texture("normals", HDR), optional=True)
+        return d, n
+
+    return graph.add_pass(name, setup, noop)
+
+
+def _reader(graph, name, *handles):
+    def setup(b):
+        for h in handles:
+            b.sample(h)
+        b.side_effect()
+
+    graph.add_pass(name, setup, noop)
+
+
+def test_an_unread_optional_write_is_dropped_and_not_allocated():
+    g = FrameGraph()
+    depth, normals = _two_outputs(g)
+    _reader(g, "lighting", depth)
+    g.compile()
+    info = g.passes[0]
+    assert not info.culled and g.stats.outputs_culled == 1
+    assert g.physical_index(normals) is None
+    assert g.physical_index(depth) is not None
+    assert [r for r, _, _ in info.dropped] == [normals.index]
+    assert g.stats.textures_requested == 1
+    doc = g.to_json()
+    assert doc["passes"][0]["dropped_outputs"] == ["normals@1"]
+
+
+def test_a_read_optional_write_is_kept_and_ctx_has_tells():
+    seen = {}
+
+    def run(label):
+        g = FrameGraph()
+
+        def setup(b):
+            d = b.write(b.create_texture("depth", HDR))
+            n = b.write(b.create_texture("normals", HDR), optional=True)
+            return d, n
+
+        def execute(ctx, res):
+            seen[label] = ctx.has(res[1])
+            if not ctx.has(res[1]):
+                with pytest.raises(GraphError, match="dropped because nothing reads"):
+                    ctx.view(res[1])
+
+        depth, normals = g.add_pass("prepass", setup, execute)
+        _reader(g, "lighting", depth, normals) if label == "read" else _reader(
+            g, "lighting", depth
+        )
+        g.compile()
+        from ember.graph import ResourcePool
+
+        pool = ResourcePool(lambda *a: object(), lambda *a: object())
+        g.execute(object(), pool)
+        return g
+
+    g = run("read")
+    assert g.stats.outputs_culled == 0 and seen["read"] is True
+    run("unread")
+    assert seen["unread"] is False
+
+
+def test_only_a_new_resource_can_be_written_optionally():
+    g = FrameGraph()
+    a = producer(g, "a")
+
+    def setup(b):
+        b.write(a, optional=True)
+
+    with pytest.raises(GraphError, match="optional"):
+        g.add_pass("again", setup, noop)
+
+
+def test_write_after_read_waits_for_the_readers():
+    # "late" reads version 1, declared after the pass writing version 2: it
+    # must still run before that writer, since both versions share a texture.
+    g = FrameGraph()
+    a = producer(g, "a")
+
+    def overwrite(b):
+        return b.write(a)
+
+    a2 = g.add_pass("overwrite", overwrite, noop)
+    _reader(g, "late", a)
+    _reader(g, "final", a2)
+    g.compile()
+    order = {p.name: p.order for p in g.passes}
+    assert order["late"] < order["overwrite"] < order["final"]
+
+
+def test_transfers_run_as_soon_as_ready():
+    # A copy out of "a" declared last runs right after "a"'s producer, ending
+    # a's lifetime before "b" starts, so b can reuse a's memory.
+    g = FrameGraph()
+    a = producer(g, "a")
+    b = producer(g, "b")
+
+    def copy_out(bld):
+        bld.read(a, "copy_src")
+        bld.side_effect()
+
+    _reader(g, "use_b", b)
+    g.add_pass("copy_a", copy_out, noop, kind="transfer")
+    g.compile()
+    order = [p.name for p in sorted(g.passes, key=lambda p: p.order)]
+    assert order == ["a_pass", "copy_a", "b_pass", "use_b"]
+    assert g.stats.textures_allocated == 1 < g.stats.textures_requested
+
+
+def test_passes_carry_their_stage_and_resources_their_role():
+    g = FrameGraph()
+    g.current_stage = "geometry"
+    depth, normals = _two_outputs(g)
+    g.tag(depth, "depth")
+    g.tag_later("normals", normals, lambda v: [v])
+    g.current_stage = "lighting"
+    _reader(g, "lighting", depth)
+    doc = g.to_json()
+    by = {p["name"]: p for p in doc["passes"]}
+    assert by["prepass"]["stage"] == "geometry"
+    assert by["prepass"]["writes"] == ["depth"]  # normals were dropped
+    assert by["lighting"]["stage"] == "lighting"
+    assert by["lighting"]["reads"] == ["depth"]
+    assert {r["name"]: r["role"] for r in doc["resources"]}["normals"] == "normals"
+    assert "(geometry)" in g.to_dot()

@@ -88,7 +88,8 @@ def _add_scene_args(p) -> None:
     p.add_argument(
         "--strict",
         action="store_true",
-        help="treat missing textures and other fallbacks as errors",
+        help="treat fallbacks as errors: missing textures, users' passes that do "
+        "not compile",
     )
     p.add_argument(
         "--allow-external",
@@ -111,7 +112,7 @@ def cmd_render(args) -> int:
     scene = _load_scene(args)
     from ..renderer import Renderer
 
-    renderer = Renderer(w, h, view)
+    renderer = Renderer(w, h, view, strict=args.strict)
     frame = renderer.render(scene, args.camera)
     frame.save(out, overwrite=args.force)
     gpu = sum(p["gpu_ms"] or 0.0 for p in frame.passes)
@@ -146,16 +147,20 @@ def cmd_graph(args) -> int:
 
 
 def format_graph(fg) -> str:
-    """A text table of the compiled graph: passes, resources, reuse."""
+    """A text table of the compiled graph: passes by stage, resources, reuse."""
     doc = fg.to_json()
     lines = [f"frame graph {doc['name']!r}", "", "passes (execution order):"]
     for p in sorted(doc["passes"], key=lambda p: (p["order"] is None, p["order"] or 0)):
         mark = "culled" if p["culled"] else f"{p['order']:>2}"
-        reads = ", ".join(p["reads"]) or "-"
-        writes = ", ".join(p["writes"]) or "-"
+        reads = ", ".join(p["inputs"]) or "-"
+        writes = ", ".join(p["outputs"]) or "-"
         extra = "  [side effect]" if p["side_effect"] else ""
+        if p["dropped_outputs"]:
+            extra += f"  [unread, not made: {', '.join(p['dropped_outputs'])}]"
+        stage = p["stage"] or "-"
         lines.append(
-            f"  {mark:>6}  {p['name']:<22} reads {reads}  writes {writes}{extra}"
+            f"  {mark:>6}  {stage:<18} {p['name']:<24} reads {reads}  writes "
+            f"{writes}{extra}"
         )
     lines += ["", "transient textures:"]
     for r in doc["resources"]:
@@ -163,15 +168,17 @@ def format_graph(fg) -> str:
             continue
         d = r["desc"]
         phys = "-" if r["physical"] is None else f"#{r['physical']}"
+        role = f" ({r['role']})" if r["role"] else ""
         lines.append(
-            f"  {r['name']:<14} {d['format']:<13} {d['width']}x{d['height']:<6} "
+            f"  {r['name'] + role:<26} {d['format']:<15} {d['width']}x{d['height']:<6} "
             f"physical {phys:<4} live {r['first_pass']} .. {r['last_pass']}"
         )
     s = doc["stats"]
     lines += [
         "",
         f"passes: {s['passes_declared']} declared, {s['passes_culled']} culled, "
-        f"{s['passes_executed']} executed",
+        f"{s['passes_executed']} executed; {s['outputs_culled']} unread "
+        "optional outputs not made",
         f"textures: {s['textures_requested']} requested, {s['textures_allocated']} "
         f"allocated; bytes {s['bytes_requested']:,} requested, "
         f"{s['bytes_allocated']:,} allocated",

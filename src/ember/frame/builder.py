@@ -198,6 +198,8 @@ def add_outputs(f, aovs, target=None) -> None:
         add_readback(f, r.normals, "normal")
     if "hdr" in aovs:
         add_readback(f, r.hdr, "hdr")
+    if "motion" in aovs:
+        add_readback(f, r.motion, "motion")
     if target is None:
         add_readback(f, r.display, "display")
         f.graph.mark_output(r.display)

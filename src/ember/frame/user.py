@@ -67,6 +67,13 @@ Color = tuple[float, float, float]
 
 _WGSL_TYPES = {float: "f32", int: "i32", bool: "u32"}
 
+#: ``PassInfo`` of ``common/user_pass.wgsl``.
+PASS_INFO = Struct(
+    "PassInfo",
+    [("size", "vec4f"), ("flags", "vec4u")],
+    wgsl=("ember.shaders", "common/user_pass.wgsl"),
+)
+
 
 class UserPassError(InputError):
     """A user's pass does not compile or is declared wrongly."""
@@ -448,15 +455,15 @@ class _ShaderPass(Effect):
     def _bindings(self, f, color, out_desc, history, filterable=True) -> dict:
         r = f.resources
         inputs = self.declared_inputs()
-        info = np.zeros(8, np.float32)
-        info[:4] = (
-            out_desc.width,
-            out_desc.height,
-            1.0 / out_desc.width,
-            1.0 / out_desc.height,
+        info = PASS_INFO.pack(
+            size=(
+                out_desc.width,
+                out_desc.height,
+                1.0 / out_desc.width,
+                1.0 / out_desc.height,
+            ),
+            flags=(int(history is not None and history[1].valid), 0, 0, 0),
         )
-        valid = int(history is not None and history[1].valid)
-        info[4:8] = np.array([valid, 0, 0, 0], np.uint32).view(np.float32)
         b: dict[int, Any] = {
             0: f.frame_uniforms,
             1: pack_params(self.struct(), self.values()),
@@ -581,8 +588,9 @@ def _keep_history(f, name: str, out, history):
 @dataclasses.dataclass(frozen=True, eq=False)
 class WgslPass(ScreenPass):
     """A :class:`ScreenPass` made from a WGSL file and a dict of parameters
-    (each a float, int, bool or list of 2-4 floats), as a TOML ``[[pass]]``
-    table gives them.
+    (each a number, packed as ``f32`` however it is written; a boolean, packed
+    as ``u32``; or a list of 2-4 numbers, a ``vec2f``-``vec4f``), as a TOML
+    ``[[pass]]`` table gives them.
 
     Attributes
     ----------
@@ -650,11 +658,11 @@ class WgslPass(ScreenPass):
     def struct(self) -> Struct:
         members = []
         for k, v in self.params.items():
+            # Numbers are f32 whether written 2 or 2.0 (convert in WGSL for an
+            # integer); booleans are u32.
             if isinstance(v, bool):
                 t = "u32"
-            elif isinstance(v, int):
-                t = "i32"
-            elif isinstance(v, float):
+            elif isinstance(v, (int, float)):
                 t = "f32"
             else:
                 t = f"vec{len(v)}f"

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import wgpu
 
+from ...gpu.layout import Struct
 from ...gpu.shaders import load_wgsl
 from ...graph import BufferDesc
 
@@ -34,22 +35,47 @@ PLANE_COMBOS = np.array(
 )
 
 
+_WGSL = ("ember.paths.culling", "culling.wgsl")
+#: ``CullParams``, ``Item`` and ``Batch`` of ``culling.wgsl``.
+CULL_PARAMS = Struct(
+    "CullParams", [("planes", "array<vec4f, 12>"), ("counts", "vec4u")], wgsl=_WGSL
+)
+ITEM = Struct(
+    "Item", [("center", "vec4f"), ("extent", "vec4f")], uniform=False, wgsl=_WGSL
+)
+BATCH = Struct(
+    "Batch",
+    [
+        ("first_item", "u32"),
+        ("item_count", "u32"),
+        ("index_count", "u32"),
+        ("first_index", "u32"),
+        ("base_vertex", "i32"),
+        ("blend", "u32"),
+        ("pad0", "u32"),
+        ("pad1", "u32"),
+    ],
+    uniform=False,
+    wgsl=_WGSL,
+)
+
+
 def cull_params(
     sg, view_proj: np.ndarray, shadow_view_proj: np.ndarray | None, enabled: bool = True
 ) -> np.ndarray:
-    """The CullParams block of ``culling.wgsl`` (64 floats)."""
-    u = np.zeros(52, np.float32)
+    """The :data:`CULL_PARAMS` record: the camera's (and the sun's) frustum
+    planes and the counts."""
+    u = CULL_PARAMS.array(1)
+    planes = u["planes"][0]
     if enabled:
-        u[0:24] = (PLANE_COMBOS @ view_proj).ravel()
+        planes[0:6] = PLANE_COMBOS @ view_proj
         if shadow_view_proj is not None:
-            u[24:48] = (PLANE_COMBOS @ shadow_view_proj).ravel()
+            planes[6:12] = PLANE_COMBOS @ shadow_view_proj
     else:
         # Planes that pass everything: 0*x + 1 >= 0.
-        u[3:48:4] = 1.0
+        planes[:, 3] = 1.0
     views = 2 if shadow_view_proj is not None else 1
-    u[48:52] = np.array([len(sg.batches), views, sg.n_items, 0], np.uint32).view(
-        np.float32
-    )
+    u["counts"] = (len(sg.batches), views, sg.n_items, 0)
     return u
 
 
@@ -61,14 +87,14 @@ class GpuCulling:
         nb = max(len(sg.batches), 1)
         first = np.searchsorted(sg.item_batch, np.arange(len(sg.batches)))
         count = np.bincount(sg.item_batch, minlength=len(sg.batches))
-        batches = np.zeros((nb, 8), np.uint32)
+        batches = BATCH.array(nb)
         for i, b in enumerate(sg.batches):
             batches[i] = (
                 first[i],
                 count[i],
                 b.index_count,
                 b.first_index,
-                np.int32(b.base_vertex).view(np.uint32),
+                b.base_vertex,
                 int(b.blend),
                 0,
                 0,
@@ -91,7 +117,7 @@ class GpuCulling:
         )
         self.params = dev.create_buffer(
             label="cull-params",
-            size=52 * 4,
+            size=CULL_PARAMS.size,
             usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
         )
         self.n_batches = len(sg.batches)
@@ -127,10 +153,10 @@ class GpuCulling:
 
     @staticmethod
     def _item_bounds(sg) -> np.ndarray:
-        items = np.zeros((max(sg.n_items, 1), 8), np.float32)
+        items = ITEM.array(max(sg.n_items, 1))
         if sg.n_items:
-            items[:, 0:3] = sg.centers
-            items[:, 4:7] = sg.extents
+            items["center"][:, :3] = sg.centers
+            items["extent"][:, :3] = sg.extents
         return items
 
     def write_items(self, sg) -> None:

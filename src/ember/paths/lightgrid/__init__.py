@@ -25,11 +25,20 @@ import numpy as np
 import wgpu
 
 from ...errors import InputError
+from ...gpu.layout import Struct
 from ...graph import BufferDesc
 
 log = logging.getLogger("ember")
 
 __all__ = ["GridSpec", "LightGridHandles", "add_grid_buffers", "grid_bind_group"]
+
+
+#: ``LightGridParams`` of ``common/light_grid.wgsl``.
+LIGHT_GRID_PARAMS = Struct(
+    "LightGridParams",
+    [("dims", "vec4u"), ("tile", "vec4f"), ("lists", "vec4u")],
+    wgsl=("ember.shaders", "common/light_grid.wgsl"),
+)
 
 
 @dataclass(frozen=True)
@@ -69,15 +78,12 @@ class GridSpec:
         return self.z_near * (self.z_far / self.z_near) ** (k / self.slices)
 
     def params(self) -> np.ndarray:
-        """The LightGridParams block of ``common/light_grid.wgsl``."""
-        u = np.zeros(12, np.float32)
-        u[0:4] = np.array(
-            [self.tiles_x, self.tiles_y, self.slices, self.capacity], np.uint32
-        ).view(np.float32)
-        u[4:8] = (self.tile_w, self.tile_h, self.z_near, self.log_scale)
-        offset = self.cells if self.transparent_lists else 0
-        u[8:12] = np.array([offset, 0, 0, 0], np.uint32).view(np.float32)
-        return u
+        """The :data:`LIGHT_GRID_PARAMS` record of this grid."""
+        return LIGHT_GRID_PARAMS.pack(
+            dims=(self.tiles_x, self.tiles_y, self.slices, self.capacity),
+            tile=(self.tile_w, self.tile_h, self.z_near, self.log_scale),
+            lists=(self.cells if self.transparent_lists else 0, 0, 0, 0),
+        )
 
     def check_limits(self, ctx, what: str) -> None:
         """Refuse a grid the device cannot hold, naming the setting."""

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from ...gpu.layout import Struct
 from ...gpu.shaders import load_wgsl
 from . import (
     GridSpec,
@@ -76,16 +77,22 @@ def cluster_grid_spec(clusters, width: int, height: int) -> GridSpec:
     )
 
 
+#: ``ClusterCullParams`` of ``cluster_culling.wgsl``.
+CLUSTER_CULL_PARAMS = Struct(
+    "ClusterCullParams",
+    [("dims", "vec4u"), ("tile", "vec4f"), ("lights", "vec4u")],
+    wgsl=("ember.paths.lightgrid", "cluster_culling.wgsl"),
+)
+
+
 def _cull_params(spec: GridSpec, first: int, end: int) -> np.ndarray:
-    """The ClusterCullParams block of ``cluster_culling.wgsl``."""
-    u = np.zeros(12, np.float32)
-    u[0:4] = np.array(
-        [spec.tiles_x, spec.tiles_y, spec.slices, spec.capacity], np.uint32
-    ).view(np.float32)
+    """The :data:`CLUSTER_CULL_PARAMS` record of a grid and a light range."""
     step = math.log(spec.z_far / spec.z_near) / spec.slices
-    u[4:8] = (spec.tile_w, spec.tile_h, spec.z_near, step)
-    u[8:12] = np.array([first, end, 0, 0], np.uint32).view(np.float32)
-    return u
+    return CLUSTER_CULL_PARAMS.pack(
+        dims=(spec.tiles_x, spec.tiles_y, spec.slices, spec.capacity),
+        tile=(spec.tile_w, spec.tile_h, spec.z_near, step),
+        lights=(first, end, 0, 0),
+    )
 
 
 def _pipelines(f):

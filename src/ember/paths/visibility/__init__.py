@@ -38,6 +38,7 @@ import numpy as np
 import wgpu
 
 from ...errors import InputError
+from ...gpu.layout import Struct
 from ...gpu.shaders import load_wgsl
 from ...graph import BufferDesc, TextureDesc
 from ...graph.resources import FORMAT_BYTES
@@ -227,7 +228,7 @@ class _SceneData:
         self.item_info = dev.create_buffer_with_data(
             label="visibility-items", data=info, usage=wgpu.BufferUsage.STORAGE
         )
-        self.params = f.services.uniform_buffer("visibility-params", 32)
+        self.params = f.services.uniform_buffer("visibility-params", VIS_PARAMS.size)
         self.index_buffer = sg.index_buffer
         self.draw_scene = sg
         if not _use_primitive_index(f):
@@ -336,22 +337,19 @@ def _scene_data(f, sg: SceneGpu) -> _SceneData:
     return data
 
 
+#: ``VisParams`` of ``geometry.wgsl``.
+VIS_PARAMS = Struct(
+    "VisParams", [("ids", "vec4u"), ("size", "vec4u")], wgsl=(_PKG, "geometry.wgsl")
+)
+
+
 def _frame_params(data: _SceneData, width: int, height: int) -> np.ndarray:
     tiles_x = -(-width // TILE)
     tiles_y = -(-height // TILE)
     tri_bits, wide = data.layout.params()
-    return np.array(
-        [
-            tri_bits,
-            wide,
-            tiles_x,
-            tiles_x * tiles_y,
-            width,
-            height,
-            TILE,
-            data.n_materials,
-        ],
-        np.uint32,
+    return VIS_PARAMS.pack(
+        ids=(tri_bits, wide, tiles_x, tiles_x * tiles_y),
+        size=(width, height, TILE, data.n_materials),
     )
 
 

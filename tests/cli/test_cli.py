@@ -548,8 +548,14 @@ def test_demo_lights_with_a_scene_file(tmp_path, capsys):
 def test_graph_text(gpu, capsys):
     code, stdout, err = run(capsys, "graph", "--size", SIZE)
     assert code == 0, err
-    assert re.search(r"^passes: \d+ declared, \d+ culled, \d+ executed$", stdout, re.M)
+    assert re.search(
+        r"^passes: \d+ declared, \d+ culled, \d+ executed; \d+ unread optional",
+        stdout,
+        re.M,
+    )
     assert "textures:" in stdout
+    # Each pass is listed with its stage.
+    assert re.search(r"^\s+\d+\s+geometry\s+depth_prepass", stdout, re.M)
     for name in ("depth_prepass", "forward_opaque", "display_transform"):
         assert name in stdout
 

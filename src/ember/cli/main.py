@@ -15,31 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import EmberError, InputError
+from ..options import ArgumentParser as _Parser
+from ..options import parse_size
 
 __all__ = ["main"]
 
 log = logging.getLogger("ember")
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, exit 2, like every other bad input
-        raise InputError(f"{self.prog}: {message}")
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"1280x720"`` -> ``(1280, 720)``."""
-    parts = text.lower().split("x")
-    try:
-        if len(parts) != 2 or not all(p.strip().lstrip("-").isdecimal() for p in parts):
-            raise ValueError(text)
-        w, h = (int(p) for p in parts)
-    except ValueError:
-        raise InputError(
-            f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1280x720"
-        ) from None
-    if w < 1 or h < 1:
-        raise InputError(f"--size {text}: width and height must be >= 1")
-    return w, h
 
 
 def _load_scene(args):
@@ -318,7 +299,11 @@ def build_parser() -> argparse.ArgumentParser:
     lu.set_defaults(func=cmd_lut)
 
     b = sub.add_parser("bench", help="benchmarks (see benchmarks/)")
-    b.add_argument("what", choices=("frame", "lights"), help="which benchmark")
+    b.add_argument(
+        "what",
+        choices=("frame", "lights", "post", "tonemap-sheet"),
+        help="which benchmark (see `ember bench WHAT --help`)",
+    )
     b.add_argument("rest", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
     return p

@@ -20,6 +20,7 @@ See ``docs/custom-pass.md`` for a walk-through.
 from __future__ import annotations
 
 from ..effects.image import run_on_image
+from ..errors import InputError
 from ..gpu.shaders import ShaderError, compose, load_wgsl
 from ..graph import BufferDesc, BufferHandle, TextureDesc, TextureHandle
 from .builder import POINTS, STAGES
@@ -58,6 +59,7 @@ __all__ = [
     "FrameResources",
     "History",
     "HistoryTexture",
+    "InputError",
     "Post",
     "PostStage",
     "RenderServices",

@@ -1,4 +1,5 @@
-"""Frame benchmark: per-pass GPU and CPU time, and Python's own cost per frame.
+"""Frame benchmark: per-pass GPU and CPU time, and Python's own cost per frame
+(``ember bench frame``, ``python benchmarks/bench_frame.py``).
 
 Absolute times depend on the device; compare figures measured in one run on one
 device. On a software adapter (lavapipe) the "GPU" shares the CPU cores.
@@ -6,16 +7,15 @@ device. On a software adapter (lavapipe) the "GPU" shares the CPU cores.
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import statistics
 import sys
 from pathlib import Path
 
-from .errors import InputError
+from ..errors import InputError
 
-__all__ = ["bench_frame", "format_report", "run_cli"]
+__all__ = ["bench_frame", "format_report", "main", "moving_objects", "run_cli"]
 
 
 def _median(xs):
@@ -33,8 +33,12 @@ def bench_frame(
     view=None,
     camera=None,
     progress: bool = True,
+    step=None,
 ) -> dict:
     """Render ``warmup + frames`` frames and summarise the measured ones.
+
+    ``step(i)``, when given, changes the scene before frame ``i`` (e.g. moves
+    its objects); its own cost is not counted in ``python_ms``.
 
     Returns
     -------
@@ -49,7 +53,7 @@ def bench_frame(
 
     from tqdm import tqdm
 
-    from .renderer import Renderer
+    from ..renderer import Renderer
 
     r = Renderer(width, height, view)
     per_pass: dict[str, dict[str, list]] = {}
@@ -64,6 +68,8 @@ def bench_frame(
         leave=False,
     )
     for i in range(warmup + frames):
+        if step is not None:
+            step(i)
         frame = r.render(scene, camera)
         bar.update(1)
         if i < warmup:
@@ -137,26 +143,43 @@ def format_report(res: dict, title: str) -> str:
     return "\n".join(lines)
 
 
-def _parse_size(text: str) -> tuple[int, int]:
-    from .cli.main import parse_size
+def moving_objects(scene):
+    """A ``step(i)`` for :func:`bench_frame` that changes every mesh node's
+    transform each frame: a small orbit and spin around where it stood, so
+    that a renderer following the scene in place updates every instance."""
+    import numpy as np
 
-    return parse_size(text)
+    from ..scene.shapes import look_at_rotation
+
+    nodes = [n for n, _ in scene.walk() if n.mesh is not None and n.matrix is None]
+    base = [np.asarray(n.translation, float) for n in nodes]
+    phase = np.linspace(0.0, 2.0 * np.pi, len(nodes), endpoint=False)
+
+    def step(i: int) -> None:
+        t = 0.1 * i
+        for n, b, p in zip(nodes, base, phase, strict=True):
+            a = t + p
+            n.translation = (
+                b[0] + 0.05 * np.cos(a),
+                b[1] + 0.05 * np.sin(2 * a),
+                b[2] + 0.05 * np.sin(a),
+            )
+            n.rotation = look_at_rotation((0, 0, 0), (np.cos(a), 0.2, np.sin(a)))
+
+    step.nodes = len(nodes)
+    return step
 
 
-def run_cli(what: str, argv: list[str]) -> int:
-    """``ember bench frame [--scene demo|many|PATH] [--size WxH] ...``; ``ember
-    bench lights ...`` runs :func:`ember.bench_lights.run_cli`."""
-    if what == "lights":
-        from .bench_lights import run_cli as run_lights
+def run_cli(argv: list[str]) -> int:
+    """``ember bench frame [--scene demo|many|moving|PATH] [--size WxH] ...``."""
+    from ..options import ArgumentParser, parse_size
 
-        return run_lights(argv)
-    if what != "frame":
-        raise InputError(f"bench: unknown benchmark {what!r}")
-    p = argparse.ArgumentParser(prog="ember bench frame")
+    p = ArgumentParser(prog="ember bench frame")
     p.add_argument(
         "--scene",
         default="demo",
-        help="demo, many (1000 objects / 50 meshes / 20 materials) or a file",
+        help="demo, many (1000 objects / 50 meshes / 20 materials), moving (the "
+        "same with every object moving every frame) or a glTF file",
     )
     p.add_argument("--size", default="1280x720")
     p.add_argument("--frames", type=int, default=10)
@@ -169,35 +192,39 @@ def run_cli(what: str, argv: list[str]) -> int:
     p.add_argument("--demo-lights", type=int, default=0)
     p.add_argument("--json", metavar="PATH", help="write the result as JSON")
     p.add_argument("--force", action="store_true", help="overwrite the JSON file")
-    try:
-        args = p.parse_args(argv)
-    except SystemExit as exc:
-        if exc.code == 0:  # --help
-            return 0
-        raise InputError("bench frame: bad arguments (see --help)") from exc
+    args = p.parse_args(argv)
     if args.frames < 1 or args.warmup < 0:
         raise InputError("bench frame: --frames must be >= 1 and --warmup >= 0")
     if args.json:
-        from .io import check_writable
+        from ..io import check_writable
 
         check_writable(args.json, overwrite=args.force, what="benchmark JSON")
     import ember
 
-    from .view import View
+    from ..view import View
 
+    step = None
     if args.scene == "demo":
         scene = ember.demo_scene(point_lights=args.demo_lights)
-    elif args.scene == "many":
-        from .scene.demo import many_objects_scene
+    elif args.scene in ("many", "moving"):
+        from ..scene.demo import many_objects_scene
 
         scene = many_objects_scene()
+        if args.scene == "moving":
+            step = moving_objects(scene)
     else:
         scene = ember.load(args.scene)
     aovs = tuple(a for a in args.aovs.split(",") if a)
     view = View(aovs=aovs)
-    w, h = _parse_size(args.size)
+    w, h = parse_size(args.size)
     res = bench_frame(
-        scene, width=w, height=h, frames=args.frames, warmup=args.warmup, view=view
+        scene,
+        width=w,
+        height=h,
+        frames=args.frames,
+        warmup=args.warmup,
+        view=view,
+        step=step,
     )
     res["scene_name"] = args.scene
     res["aovs"] = list(aovs)
@@ -206,3 +233,49 @@ def run_cli(what: str, argv: list[str]) -> int:
         Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``benchmarks/bench_frame.py``: the demo scene, the 1,000-object scene
+    still and moving, at 1280x720; writes benchmarks/results/frame.json."""
+    from ..options import ArgumentParser
+    from ..scene.demo import many_objects_scene
+    from ..view import View
+    from . import results_dir
+
+    import ember
+
+    ap = ArgumentParser(prog="bench_frame", description=main.__doc__.split(";")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer frames, smaller size")
+    ap.add_argument("--out", default=str(results_dir() / "frame.json"))
+    args = ap.parse_args(argv)
+    frames = 3 if args.quick else 10
+    size = (320, 180) if args.quick else (1280, 720)
+    results = {}
+    # The demo scene as the README renders it, with every AOV read back.
+    demo = bench_frame(ember.demo_scene(), width=size[0], height=size[1], frames=frames)
+    print(format_report(demo, "demo scene"))
+    results["demo"] = demo
+    # Python's own cost: 1000 objects, 50 meshes, 20 materials, display only
+    # (a real-time loop reads no AOVs back), still and with every object moving.
+    for key, title, moving in (
+        ("many_objects", "1000 objects / 50 meshes / 20 materials", False),
+        ("moving_objects", "the same, every object moving every frame", True),
+    ):
+        scene = many_objects_scene()
+        res = bench_frame(
+            scene,
+            width=size[0],
+            height=size[1],
+            frames=5 * frames,
+            view=View(aovs=()),
+            step=moving_objects(scene) if moving else None,
+        )
+        print()
+        print(format_report(res, title))
+        results[key] = res
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # The results file is the benchmark's own output; it is replaced each run.
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print(f"\nwrote {out}")

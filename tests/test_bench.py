@@ -12,7 +12,7 @@ import types
 import pytest
 from PIL import Image
 
-from ember.bench_lights import (
+from ember.bench.lights import (
     format_report,
     main_target_bytes_per_pixel,
     parse_lights,
@@ -224,7 +224,7 @@ def test_main_target_bytes_per_pixel_asks_with_the_device_and_scene():
 
 def test_deferred_and_visibility_publish_their_bytes_per_pixel(gpu):
     import ember
-    from ember.bench_lights import load_paths
+    from ember.bench.lights import load_paths
 
     mods = load_paths(["deferred", "visibility"])
     scene = ember.demo_scene()
@@ -237,6 +237,6 @@ def test_deferred_and_visibility_publish_their_bytes_per_pixel(gpu):
 
 def test_every_path_is_a_choice():
     # The default sweep is every path the view accepts.
-    from ember.bench_lights import _parser
+    from ember.bench.lights import _parser
 
     assert _parser().parse_args([]).paths.split(",") == list(PATHS)

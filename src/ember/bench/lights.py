@@ -25,8 +25,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import EmberError, InputError
-from .view import PATHS, View
+from ..errors import EmberError, InputError
+from ..view import PATHS, View
 
 __all__ = [
     "DEFAULT_LIGHTS",
@@ -234,7 +234,7 @@ def bench_lights(
 
     import ember
 
-    from .renderer import Renderer
+    from ..renderer import Renderer
 
     views = {p: View(path=p, aovs=()) for p in paths}
     renderers = {p: Renderer(width, height, views[p]) for p in paths}
@@ -500,9 +500,9 @@ def write_chart(res: dict, path) -> bool:
 
 
 def _parser():
-    from .cli.main import _Parser
+    from ..options import ArgumentParser
 
-    p = _Parser(
+    p = ArgumentParser(
         prog="ember bench lights",
         description="GPU ms and transient memory of each rendering path "
         "against the number of point lights in the demo scene",
@@ -544,8 +544,8 @@ def _parser():
 def run_cli(argv: list[str]) -> int:
     """``ember bench lights [--paths P,..] [--lights N,..] [--size WxH]
     [--frames N] [--warmup N] [--json PATH] [--chart PATH] [--force]``."""
-    from .cli.main import parse_size
-    from .io import check_writable
+    from ..options import parse_size
+    from ..io import check_writable
 
     args = _parser().parse_args(argv)
     paths = parse_paths(args.paths)
@@ -579,3 +579,35 @@ def run_cli(argv: list[str]) -> int:
     if args.chart and write_chart(res, args.chart):
         print(f"wrote {args.chart}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python benchmarks/bench_lights.py``: every path from 1 to 4,096 lights
+    at 1280x720; writes benchmarks/results/lights.json and lights.png."""
+    from ..options import ArgumentParser
+    from . import results_dir
+
+    ap = ArgumentParser(prog="bench_lights", description=main.__doc__.split(";")[0])
+    ap.add_argument(
+        "--paths",
+        default=",".join(PATHS),
+        help="comma-separated rendering paths (default: all six)",
+    )
+    ap.add_argument("--frames", type=int, default=5, help="measured frames (5)")
+    args = ap.parse_args(argv)
+    res = bench_lights(
+        paths=parse_paths(args.paths),
+        lights=DEFAULT_LIGHTS,
+        width=1280,
+        height=720,
+        frames=args.frames,
+        warmup=2,
+    )
+    print(format_report(res))
+    out = results_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    # The results are the benchmark's own outputs: each run replaces them.
+    write_json(res, out / "lights.json")
+    print(f"\nwrote {out / 'lights.json'}")
+    if write_chart(res, out / "lights.png"):
+        print(f"wrote {out / 'lights.png'}")

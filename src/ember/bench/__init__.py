@@ -1,0 +1,47 @@
+"""Benchmarks: the frame, the many-light sweep, the post effects and the tone
+mapper contact sheet. Each module has ``run_cli(argv)`` (``ember bench <name>``)
+and ``main()`` (``python benchmarks/<script>.py``, which writes into
+``benchmarks/results/`` of a checkout). Absolute times depend on the device:
+compare figures measured in one run on one device.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from ..errors import InputError
+
+__all__ = ["BENCHMARKS", "results_dir", "run_cli"]
+
+#: ``ember bench`` names and their modules.
+BENCHMARKS = {
+    "frame": "ember.bench.frame",
+    "lights": "ember.bench.lights",
+    "post": "ember.bench.post",
+    "tonemap-sheet": "ember.bench.tonemap_sheet",
+}
+
+
+def results_dir() -> Path:
+    """``benchmarks/results`` of the checkout this package runs from, else
+    ``./benchmarks/results``."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "benchmarks").is_dir() and (parent / "pyproject.toml").is_file():
+            return parent / "benchmarks" / "results"
+    return Path.cwd() / "benchmarks" / "results"
+
+
+def run_cli(what: str, argv: list[str]) -> int:
+    """Run benchmark ``what`` with ``argv``."""
+    module = BENCHMARKS.get(what)
+    if module is None:
+        raise InputError(
+            f"bench: unknown benchmark {what!r} (choose from {', '.join(BENCHMARKS)})"
+        )
+    mod = importlib.import_module(module)
+    if hasattr(mod, "run_cli"):
+        return mod.run_cli(argv)
+    mod.main(argv)
+    return 0

@@ -13,7 +13,9 @@ again only when the scene's structure changes.
 
 from __future__ import annotations
 
+import itertools
 import logging
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -329,24 +331,61 @@ def _trs_batch(t: np.ndarray, q: np.ndarray, sc: np.ndarray) -> np.ndarray:
     """``(N, 4, 4)`` T * R * S matrices (float64) from ``(N, 3)`` translations,
     ``(N, 4)`` quaternions ``(x, y, z, w)`` and ``(N, 3)`` scales: the
     vectorised :func:`~ember.scene.model.trs_matrix`."""
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    n = x * x + y * y + z * z + w * w
-    s2 = np.where(n < 1e-12, 0.0, 2.0 / np.where(n < 1e-12, 1.0, n))
-    r = np.empty((len(q), 3, 3))
-    r[:, 0, 0] = 1 - s2 * (y * y + z * z)
-    r[:, 0, 1] = s2 * (x * y - z * w)
-    r[:, 0, 2] = s2 * (x * z + y * w)
-    r[:, 1, 0] = s2 * (x * y + z * w)
-    r[:, 1, 1] = 1 - s2 * (x * x + z * z)
-    r[:, 1, 2] = s2 * (y * z - x * w)
-    r[:, 2, 0] = s2 * (x * z - y * w)
-    r[:, 2, 1] = s2 * (y * z + x * w)
-    r[:, 2, 2] = 1 - s2 * (x * x + y * y)
+    n2 = np.einsum("ij,ij->i", q, q)
+    s2 = np.where(n2 < 1e-12, 0.0, 2.0 / np.where(n2 < 1e-12, 1.0, n2))
+    x, y, z, w = q.T
+    xs, ys, zs = x * s2, y * s2, z * s2
+    xx, yy, zz = x * xs, y * ys, z * zs
+    xy, xz, yz = x * ys, x * zs, y * zs
+    wx, wy, wz = w * xs, w * ys, w * zs
     m = np.zeros((len(q), 4, 4))
-    m[:, :3, :3] = r * sc[:, None, :]
+    r = m[:, :3, :3]
+    r[:, 0, 0] = 1 - (yy + zz)
+    r[:, 0, 1] = xy - wz
+    r[:, 0, 2] = xz + wy
+    r[:, 1, 0] = xy + wz
+    r[:, 1, 1] = 1 - (xx + zz)
+    r[:, 1, 2] = yz - wx
+    r[:, 2, 0] = xz - wy
+    r[:, 2, 1] = yz + wx
+    r[:, 2, 2] = 1 - (xx + yy)
+    r *= sc[:, None, :]
     m[:, :3, 3] = t
     m[:, 3, 3] = 1.0
     return m
+
+
+def normal_rows(m3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of the inverse-transpose of each ``(N, 3, 3)`` matrix (the normal
+    matrices, by cofactors) and their determinants; a singular matrix gets the
+    identity's rows."""
+    (a, b, c), (d, e, f), (g, h, i) = (
+        (m3[:, k, 0], m3[:, k, 1], m3[:, k, 2]) for k in range(3)
+    )
+    out = np.empty(m3.shape)
+    # Cofactor rows: row1 x row2, row2 x row0, row0 x row1.
+    out[:, 0, 0] = e * i - f * h
+    out[:, 0, 1] = f * g - d * i
+    out[:, 0, 2] = d * h - e * g
+    out[:, 1, 0] = h * c - i * b
+    out[:, 1, 1] = i * a - g * c
+    out[:, 1, 2] = g * b - h * a
+    out[:, 2, 0] = b * f - c * e
+    out[:, 2, 1] = c * d - a * f
+    out[:, 2, 2] = a * e - b * d
+    det = a * out[:, 0, 0] + b * out[:, 0, 1] + c * out[:, 0, 2]
+    ok = np.abs(det) > 1e-30
+    if ok.all():
+        out /= det[:, None, None]
+    else:
+        out[ok] /= det[ok, None, None]
+        out[~ok] = np.eye(3)
+    return out, det
+
+
+_TRS = operator.attrgetter("translation", "rotation", "scale")
+_REV = operator.attrgetter("_rev_transform")
+_MATRIX = operator.attrgetter("matrix")
 
 
 class SceneGpu:
@@ -380,23 +419,34 @@ class SceneGpu:
         self._nodes: list = []
         parents: list[int] = []
         worlds: list[np.ndarray] = []
+        locals_: list[np.ndarray] = []
         stack = [(n, -1) for n in reversed(scene.nodes)]
         while stack:
             node, parent = stack.pop()
             row = len(self._nodes)
             pw = worlds[parent] if parent >= 0 else np.eye(4)
-            worlds.append(pw @ node.local_matrix())
+            local = node.local_matrix()
+            locals_.append(local)
+            worlds.append(pw @ local)
             self._nodes.append(node)
             parents.append(parent)
             for c in reversed(node.children):
                 stack.append((c, row))
         self._parent = np.array(parents, np.int64)
         self._worlds = np.array(worlds, np.float64).reshape(-1, 4, 4)
-        self._depth = np.zeros(len(self._nodes), np.int64)
+        self._locals = np.array(locals_, np.float64).reshape(-1, 4, 4)
+        depth = np.zeros(len(self._nodes), np.int64)
         for i, p in enumerate(parents):
             if p >= 0:
-                self._depth[i] = self._depth[p] + 1
-        self._transform_revs = [model.revision(n, "transform") for n in self._nodes]
+                depth[i] = depth[p] + 1
+        # Rows of each depth of the hierarchy, to update worlds level by level.
+        self._levels = [
+            np.nonzero(depth == d)[0] for d in range(int(depth.max(initial=-1)) + 1)
+        ]
+        self._moved_rows = np.zeros(len(self._nodes), bool)
+        self._transform_revs = np.array(
+            [model.revision(n, "transform") for n in self._nodes], np.int64
+        )
         self._structure_revs = self._structure_snapshot()
 
         items = []  # (primitive, node row)
@@ -599,17 +649,18 @@ class SceneGpu:
 
     # -- derived per-item data ---------------------------------------------------
 
-    def _fill_instances(self, items: np.ndarray) -> None:
-        """Instance records, centres and extents of ``items`` from the node worlds."""
+    def _fill_instances(self, items: np.ndarray, m3=None, normals=None) -> None:
+        """Instance records, centres and extents of ``items`` from the node
+        worlds (``m3`` and ``normals``: their 3x3 parts and
+        :func:`normal_rows`, when the caller has them)."""
         if not len(items):
             return
         worlds = self._worlds[self.item_node[items]]
         rec = self.instance_data
         INSTANCE.set_matrix(rec, "model", worlds, items)
-        m3 = worlds[:, :3, :3]
-        det = np.linalg.det(m3)
-        safe = np.where(np.abs(det)[:, None, None] > 1e-30, m3, np.eye(3))
-        nm = np.linalg.inv(safe).transpose(0, 2, 1)
+        if m3 is None:
+            m3 = worlds[:, :3, :3]
+        nm, det = normal_rows(m3) if normals is None else normals
         rec["normal0"][items, :3] = nm[:, 0]
         rec["normal1"][items, :3] = nm[:, 1]
         rec["normal2"][items, :3] = nm[:, 2]
@@ -722,17 +773,19 @@ class SceneGpu:
                 raise StructureChangedError
             if "transform" in changed:
                 moved = self._update_transforms()
-            if "light" in changed or moved:
+            lights_moved = moved and bool(self._moved_rows[self._light_rows].any())
+            cameras_moved = moved and bool(self._moved_rows[self._camera_rows].any())
+            if "light" in changed or lights_moved:
                 revs = self._light_snapshot()
-                if moved or revs != self._light_revs:
+                if lights_moved or revs != self._light_revs:
                     self._light_revs = revs
                     self._pack_lights()
                     self.ctx.device.queue.write_buffer(
                         self.light_buffer, 0, self.light_data
                     )
-            if "camera" in changed or moved:
+            if "camera" in changed or cameras_moved:
                 revs = self._camera_snapshot()
-                if moved or revs != self._camera_revs:
+                if cameras_moved or revs != self._camera_revs:
                     self._camera_revs = revs
                     self._refresh_cameras()
             if "material" in changed:
@@ -747,62 +800,59 @@ class SceneGpu:
         return moved
 
     def _update_transforms(self) -> bool:
-        from ..scene.model import revision
-
         nodes = self._nodes
-        revs = [revision(n, "transform") for n in nodes]
-        dirty = [
-            i
-            for i, (a, b) in enumerate(zip(revs, self._transform_revs, strict=True))
-            if a != b
-        ]
-        self._transform_revs = revs
-        if not dirty:
-            return False
-        # Locals of the moved nodes, then worlds level by level for every node
-        # below one (a moved parent moves its whole subtree).
         n = len(nodes)
+        revs = np.fromiter(map(_REV, nodes), np.int64, n)
+        dirty = np.nonzero(revs != self._transform_revs)[0]
+        self._transform_revs = revs
+        if not len(dirty):
+            return False
+        # New locals of the moved nodes (T * R * S, vectorised; matrices as
+        # given), then the worlds level by level below them: a moved parent
+        # moves its whole subtree.
+        dnodes = [nodes[i] for i in dirty.tolist()]
+        given = list(map(_MATRIX, dnodes))
+        if given.count(None) == len(given):
+            trs, rows = dnodes, dirty
+        else:
+            keep = [k for k, m in enumerate(given) if m is None]
+            trs, rows = [dnodes[k] for k in keep], dirty[keep]
+            for k, m in enumerate(given):
+                if m is not None:
+                    self._locals[dirty[k]] = dnodes[k].local_matrix()
+        if trs:
+            flat = np.fromiter(
+                itertools.chain.from_iterable(
+                    itertools.chain.from_iterable(map(_TRS, trs))
+                ),
+                np.float64,
+                10 * len(trs),
+            ).reshape(-1, 10)
+            self._locals[rows] = _trs_batch(flat[:, :3], flat[:, 3:7], flat[:, 7:])
         moved = np.zeros(n, bool)
         moved[dirty] = True
-        locals_ = {}
-        trs = [i for i in dirty if nodes[i].matrix is None]
-        mats = [i for i in dirty if nodes[i].matrix is not None]
-        if trs:
-            t = np.array([nodes[i].translation for i in trs], np.float64).reshape(-1, 3)
-            q = np.array([nodes[i].rotation for i in trs], np.float64).reshape(-1, 4)
-            sc = np.array([nodes[i].scale for i in trs], np.float64).reshape(-1, 3)
-            for i, m in zip(trs, _trs_batch(t, q, sc), strict=True):
-                locals_[i] = m
-        for i in mats:
-            locals_[i] = nodes[i].local_matrix()
-        # Propagate "moved" to descendants (parents come first in the table).
         parent = self._parent
-        for i in range(n):
-            p = parent[i]
-            if p >= 0 and moved[p]:
-                moved[i] = True
-        rows = np.nonzero(moved)[0]
-        new_worlds = self._worlds
-        for level in np.unique(self._depth[rows]):
-            at = rows[self._depth[rows] == level]
-            loc = np.empty((len(at), 4, 4))
-            for k, i in enumerate(at):
-                m = locals_.get(int(i))
-                loc[k] = m if m is not None else nodes[i].local_matrix()
-            par = parent[at]
-            pw = np.where(
-                (par >= 0)[:, None, None], new_worlds[np.maximum(par, 0)], np.eye(4)
-            )
-            new_worlds[at] = pw @ loc
+        for rows in self._levels[1:]:
+            moved[rows] |= moved[parent[rows]]
+        worlds = self._worlds
+        for depth, rows in enumerate(self._levels):
+            at = rows[moved[rows]]
+            if not len(at):
+                continue
+            if depth == 0:
+                worlds[at] = self._locals[at]  # the identity's product, exactly
+            else:
+                worlds[at] = worlds[parent[at]] @ self._locals[at]
+        self._moved_rows = moved
         items = np.nonzero(moved[self.item_node])[0]
-        if len(items):
-            mirrored = np.linalg.det(self._worlds[self.item_node[items], :3, :3]) < 0
-            if np.any(mirrored != self._item_mirrored[items]):
-                # A mirror flip changes the winding batch: a structural change.
-                raise StructureChangedError
+        m3 = self._worlds[self.item_node[items], :3, :3]
+        normals = normal_rows(m3)
+        if np.any((normals[1] < 0) != self._item_mirrored[items]):
+            # A mirror flip changes the winding batch: a structural change.
+            raise StructureChangedError
         rec = self.instance_data
         rec["prev_model"] = rec["model"]
-        self._fill_instances(items)
+        self._fill_instances(items, m3, normals)
         self.ctx.device.queue.write_buffer(self.instance_buffer, 0, rec)
         if self._gpu_culling is not None:
             self._gpu_culling.write_items(self)

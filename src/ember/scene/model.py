@@ -72,6 +72,9 @@ def revision(obj, kind: str) -> int:
 class _Tracked:
     """Counts assignments to the fields listed in ``_TRACK`` (field -> kind)."""
 
+    # Revisions read before any assignment (instances shadow them).
+    _rev_structure = _rev_transform = _rev_light = _rev_material = _rev_camera = 0
+
     _TRACK: ClassVar[dict[str, int]] = {}
 
     def __setattr__(self, name: str, value) -> None:

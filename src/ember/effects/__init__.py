@@ -18,6 +18,7 @@ __all__ = ["EFFECTS", "effect_class"]
 #: Effects by the name TOML's ``[[pass]] effect = "..."`` uses.
 EFFECTS: dict[str, str] = {
     "vignette": "ember.effects.vignette:Vignette",
+    "film_grain": "ember.effects.film_grain:FilmGrain",
 }
 
 

@@ -19,6 +19,7 @@ __all__ = ["EFFECTS", "effect_class"]
 EFFECTS: dict[str, str] = {
     "vignette": "ember.effects.vignette:Vignette",
     "film_grain": "ember.effects.film_grain:FilmGrain",
+    "chromatic_aberration": "ember.effects.chromatic_aberration:ChromaticAberration",
 }
 
 

@@ -20,6 +20,7 @@ EFFECTS: dict[str, str] = {
     "vignette": "ember.effects.vignette:Vignette",
     "film_grain": "ember.effects.film_grain:FilmGrain",
     "chromatic_aberration": "ember.effects.chromatic_aberration:ChromaticAberration",
+    "cas": "ember.effects.cas:ContrastAdaptiveSharpening",
 }
 
 

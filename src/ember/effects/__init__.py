@@ -21,6 +21,7 @@ EFFECTS: dict[str, str] = {
     "film_grain": "ember.effects.film_grain:FilmGrain",
     "chromatic_aberration": "ember.effects.chromatic_aberration:ChromaticAberration",
     "cas": "ember.effects.cas:ContrastAdaptiveSharpening",
+    "outline": "ember.effects.outline:Outline",
 }
 
 

@@ -22,6 +22,7 @@ EFFECTS: dict[str, str] = {
     "chromatic_aberration": "ember.effects.chromatic_aberration:ChromaticAberration",
     "cas": "ember.effects.cas:ContrastAdaptiveSharpening",
     "outline": "ember.effects.outline:Outline",
+    "pixelate": "ember.effects.pixelate:Pixelate",
 }
 
 

@@ -23,6 +23,7 @@ EFFECTS: dict[str, str] = {
     "cas": "ember.effects.cas:ContrastAdaptiveSharpening",
     "outline": "ember.effects.outline:Outline",
     "pixelate": "ember.effects.pixelate:Pixelate",
+    "depth_of_field": "ember.effects.depth_of_field:DepthOfField",
 }
 
 

@@ -34,6 +34,7 @@ import hashlib
 import inspect
 import logging
 import math
+import numbers
 import re
 import typing
 from pathlib import Path
@@ -183,7 +184,7 @@ def _check_field(owner: str, fld, hint, value) -> None:
     if wgsl is None:
         return
     if wgsl in ("f32", "i32"):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
             raise InputError(f"{where} must be a number, got {value!r}")
         if wgsl == "i32" and not float(value).is_integer():
             raise InputError(f"{where} must be an integer, got {value!r}")

@@ -45,9 +45,13 @@ fn load_color(p: vec2i) -> vec4f {
 fn load_depth(p: vec2i) -> f32 {
     return textureLoad(depth, clamp_pixel(p, textureDimensions(depth)), 0);
 }
-// View distance along -Z in metres (a very large number where nothing was drawn).
+// View distance along -Z in metres; 3e38 where nothing was drawn (whether the
+// camera's far plane is finite or not).
 fn linear_depth(p: vec2i) -> f32 {
-    let z = max(load_depth(p), 1e-30);
+    let z = load_depth(p);
+    if (z <= 0.0) {
+        return 3.0e38;
+    }
     // Reversed Z: z = (m22 * vz + m23) / -vz for view-space depth vz < 0.
     return frame.proj[3][2] / (z + frame.proj[2][2]);
 }

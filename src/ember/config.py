@@ -36,7 +36,7 @@ from pathlib import Path
 from .errors import InputError
 from .effects.bloom import Bloom
 from .effects.exposure import AutoExposure, Exposure
-from .effects.grading import Grading
+from .effects.grading import Grading, Lut3D
 from .effects.tonemap import Tonemap
 from .view import Clusters, Shadows, Tiles, View
 
@@ -55,6 +55,7 @@ _HINT_NAMES = {
     "AutoExposure": AutoExposure,
     "Exposure": Exposure,
     "Grading": Grading,
+    "Lut3D": Lut3D,
 }
 
 _NESTED = {

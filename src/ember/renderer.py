@@ -302,7 +302,10 @@ class Renderer:
             return None
         from pathlib import Path
 
-        from .effects.grading import read_lut
+        from .effects.grading import Lut3D, read_lut
+
+        if isinstance(self.view.lut, Lut3D):
+            return self.view.lut
 
         p = Path(self.view.lut)
         if not p.is_file():

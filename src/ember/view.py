@@ -18,7 +18,7 @@ from .settings import check_number
 if TYPE_CHECKING:  # the effects import wgpu; `import ember` should not need it
     from .effects.bloom import Bloom
     from .effects.exposure import AutoExposure, Exposure
-    from .effects.grading import Grading
+    from .effects.grading import Grading, Lut3D
     from .effects.tonemap import Tonemap
 
 
@@ -193,7 +193,9 @@ class View:
     bloom
         :class:`~ember.effects.bloom.Bloom`, or None (default) for none.
     lut
-        Path of a grading LUT (``.cube``, ``.3dl`` or strip ``.png``), or None.
+        A grading LUT: the path of a ``.cube``, ``.3dl`` or strip ``.png``, a
+        :class:`~ember.effects.grading.Lut3D` (e.g. baked from a
+        :class:`~ember.effects.grading.Grade`), or None.
     grading
         How the LUT applies (:class:`~ember.effects.grading.Grading`): ACEScct
         before tone mapping by default, or ``space="display"`` after it.
@@ -217,7 +219,7 @@ class View:
     camera_exposure: Exposure | None = None
     auto_exposure: AutoExposure | None = None
     bloom: Bloom | None = None
-    lut: str | None = None
+    lut: str | Lut3D | None = None
     grading: Grading = field(default_factory=_default_grading)
     passes: tuple = ()
 
@@ -276,8 +278,10 @@ class View:
             raise InputError("set View.camera_exposure or View.auto_exposure, not both")
         if not isinstance(self.grading, Grading):
             raise InputError("View.grading must be a Grading")
-        if self.lut is not None and not isinstance(self.lut, str):
-            raise InputError(f"View.lut must be a path, got {self.lut!r}")
+        from .effects.grading import Lut3D
+
+        if self.lut is not None and not isinstance(self.lut, (str, Lut3D)):
+            raise InputError(f"View.lut must be a path or a Lut3D, got {self.lut!r}")
         if not isinstance(self.tiles, Tiles):
             raise InputError("View.tiles must be a Tiles")
         if not isinstance(self.clusters, Clusters):

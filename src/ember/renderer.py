@@ -48,8 +48,8 @@ class Frame:
         ``(H, W, 2)`` float32 screen motion since the previous frame in uv
         units (this frame's uv minus the previous frame's), or None.
     passes
-        ``[{"name", "gpu_ms", "cpu_ms"}]`` in execution order; ``gpu_ms`` is None
-        without timestamp queries.
+        ``[{"name", "kind", "stage", "gpu_ms", "cpu_ms"}]`` in execution order;
+        ``gpu_ms`` is None without timestamp queries.
     graph
         Frame-graph counters (passes declared/culled, textures and bytes
         requested vs allocated).
@@ -490,6 +490,7 @@ class Renderer:
             {
                 "name": p["name"],
                 "kind": p.get("kind"),
+                "stage": p.get("stage"),
                 "cpu_ms": p["cpu_ms"],
                 "gpu_ms": gpu.get(p["name"])
                 if timing and p.get("kind") != "transfer"

@@ -319,12 +319,17 @@ class _ShaderPass(Effect):
     _compute: ClassVar[bool] = False
 
     def wgsl_path(self) -> Path:
-        """The WGSL file: ``wgsl`` relative to the module defining the class."""
+        """The WGSL file: ``wgsl`` relative to the file defining the class (the
+        working directory for a class defined at a prompt or in a notebook)."""
         p = Path(self.wgsl)
         if not self.wgsl:
             raise UserPassError(f"{type(self).__name__}: no 'wgsl' file named")
         if not p.is_absolute():
-            p = Path(inspect.getfile(type(self))).resolve().parent / p
+            try:
+                here = Path(inspect.getfile(type(self))).resolve().parent
+            except (TypeError, OSError):  # defined in a notebook or a prompt
+                here = Path.cwd()
+            p = here / p
         return p
 
     def declared_inputs(self) -> tuple[str, ...]:

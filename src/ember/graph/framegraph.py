@@ -906,7 +906,12 @@ class FrameGraph:
                 info.execute_fn(ctx, info.data)
                 info.cpu_ms = (time.perf_counter() - t0) * 1000.0
                 self._stats.passes.append(
-                    {"name": info.name, "kind": info.kind, "cpu_ms": info.cpu_ms}
+                    {
+                        "name": info.name,
+                        "kind": info.kind,
+                        "stage": info.stage,
+                        "cpu_ms": info.cpu_ms,
+                    }
                 )
         finally:
             pool.end_frame()

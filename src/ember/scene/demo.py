@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ember.errors import InputError
 from ember.scene import shapes
 from ember.scene.model import (
     Camera,
@@ -125,7 +126,7 @@ def checker_texture(
         An sRGB texture with a repeating sampler.
     """
     if checks % 2 or size % checks:
-        raise ValueError("checks must be even and divide size")
+        raise InputError("checks must be even and divide size")
     cell = size // checks
     i = np.arange(size)
     square = i // cell
@@ -301,9 +302,9 @@ def demo_scene(
         The scene, with sky and ground ambient colours set.
     """
     if point_lights < 0:
-        raise ValueError(f"point_lights must be >= 0, got {point_lights}")
+        raise InputError(f"point_lights must be >= 0, got {point_lights}")
     if point_light_range is not None and not point_light_range > 0:
-        raise ValueError(f"point_light_range must be > 0, got {point_light_range}")
+        raise InputError(f"point_light_range must be > 0, got {point_light_range}")
     rng = np.random.default_rng([seed, 0])
 
     # Materials.
@@ -715,7 +716,7 @@ def many_objects_scene(
         the children of a node named ``"objects"``.
     """
     if objects < 0 or meshes < 1 or materials < 1:
-        raise ValueError(
+        raise InputError(
             "many_objects_scene needs objects >= 0, meshes >= 1, materials >= 1; "
             f"got {objects}, {meshes}, {materials}"
         )

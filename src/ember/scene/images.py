@@ -12,6 +12,8 @@ import warnings
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from ..errors import InputError
+
 __all__ = ["ImageDecodeError", "decode_image", "encode_png", "placeholder_image"]
 
 
@@ -81,7 +83,7 @@ def encode_png(image: np.ndarray) -> bytes:
     """
     arr = np.ascontiguousarray(image, dtype=np.uint8)
     if arr.ndim != 3 or arr.shape[2] != 4:
-        raise ValueError(f"image must be (H, W, 4) uint8, got shape {arr.shape}")
+        raise InputError(f"image must be (H, W, 4) uint8, got shape {arr.shape}")
     out = io.BytesIO()
     Image.fromarray(arr, "RGBA").save(out, format="PNG")
     return out.getvalue()

@@ -26,6 +26,8 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
+from ..errors import InputError
+
 __all__ = [
     "AlphaMode",
     "Camera",
@@ -183,12 +185,12 @@ class Texture:
     def __post_init__(self) -> None:
         img = np.asarray(self.image)
         if img.ndim != 3 or img.shape[2] != 4 or img.dtype != np.uint8:
-            raise ValueError(
+            raise InputError(
                 f"texture {self.name!r}: image must be (H, W, 4) uint8, "
                 f"got shape {img.shape} dtype {img.dtype}"
             )
         if img.shape[0] < 1 or img.shape[1] < 1:
-            raise ValueError(f"texture {self.name!r}: image is empty")
+            raise InputError(f"texture {self.name!r}: image is empty")
         self.image = np.ascontiguousarray(img)
 
 
@@ -289,25 +291,25 @@ class Material(_Tracked):
 
     def __post_init__(self) -> None:
         if self.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
-            raise ValueError(
+            raise InputError(
                 f"material {self.name!r}: alpha_mode must be OPAQUE, MASK or BLEND, "
                 f"got {self.alpha_mode!r}"
             )
         for fname in ("metallic_factor", "roughness_factor", "alpha_cutoff"):
             v = getattr(self, fname)
             if not 0.0 <= v <= 1.0:
-                raise ValueError(
+                raise InputError(
                     f"material {self.name!r}: {fname} must be in [0, 1], got {v}"
                 )
         if self.emissive_strength < 0:
-            raise ValueError(
+            raise InputError(
                 f"material {self.name!r}: emissive_strength must be >= 0, "
                 f"got {self.emissive_strength}"
             )
         self.base_color_factor = tuple(float(x) for x in self.base_color_factor)
         self.emissive_factor = tuple(float(x) for x in self.emissive_factor)
         if len(self.base_color_factor) != 4 or len(self.emissive_factor) != 3:
-            raise ValueError(
+            raise InputError(
                 f"material {self.name!r}: base_color_factor needs 4 values and "
                 "emissive_factor 3"
             )
@@ -363,18 +365,18 @@ class Primitive(_Tracked):
     def __post_init__(self) -> None:
         p = np.ascontiguousarray(self.positions, dtype=np.float32)
         if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0:
-            raise ValueError(f"primitive positions must be (N, 3), got {p.shape}")
+            raise InputError(f"primitive positions must be (N, 3), got {p.shape}")
         self.positions = p
         n = len(p)
         if self.indices is None:
             if n % 3:
-                raise ValueError("non-indexed primitive needs a multiple of 3 vertices")
+                raise InputError("non-indexed primitive needs a multiple of 3 vertices")
             self.indices = np.arange(n, dtype=np.uint32)
         idx = np.ascontiguousarray(self.indices, dtype=np.uint32).reshape(-1)
         if len(idx) % 3:
-            raise ValueError(f"index count {len(idx)} is not a multiple of 3")
+            raise InputError(f"index count {len(idx)} is not a multiple of 3")
         if len(idx) and int(idx.max()) >= n:
-            raise ValueError(f"index {int(idx.max())} out of range for {n} vertices")
+            raise InputError(f"index {int(idx.max())} out of range for {n} vertices")
         self.indices = idx
         if self.uvs is None:
             self.uvs = np.zeros((n, 2), np.float32)
@@ -464,26 +466,26 @@ class Light(_Tracked):
 
     def __post_init__(self) -> None:
         if self.kind not in ("directional", "point", "spot"):
-            raise ValueError(
+            raise InputError(
                 f"light {self.name!r}: kind must be directional, point or spot, "
                 f"got {self.kind!r}"
             )
         if not self.intensity >= 0:
-            raise ValueError(
+            raise InputError(
                 f"light {self.name!r}: intensity must be >= 0, got {self.intensity}"
             )
         if self.range is not None and not self.range > 0:
-            raise ValueError(
+            raise InputError(
                 f"light {self.name!r}: range must be > 0 (or None), got {self.range}"
             )
         if any(not c >= 0 for c in self.color):
-            raise ValueError(
+            raise InputError(
                 f"light {self.name!r}: color must be >= 0, got {self.color}"
             )
         if self.kind == "spot" and not (
             0 <= self.inner_cone_angle < self.outer_cone_angle <= np.pi / 2 + 1e-6
         ):
-            raise ValueError(
+            raise InputError(
                 f"light {self.name!r}: need 0 <= inner_cone_angle < outer_cone_angle "
                 f"<= pi/2, got {self.inner_cone_angle}, {self.outer_cone_angle}"
             )
@@ -521,15 +523,15 @@ class Camera(_Tracked):
 
     def __post_init__(self) -> None:
         if not 0 < self.yfov < np.pi:
-            raise ValueError(
+            raise InputError(
                 f"camera {self.name!r}: yfov must be in (0, pi), got {self.yfov}"
             )
         if not self.znear > 0:
-            raise ValueError(
+            raise InputError(
                 f"camera {self.name!r}: znear must be > 0, got {self.znear}"
             )
         if self.zfar is not None and not self.zfar > self.znear:
-            raise ValueError(
+            raise InputError(
                 f"camera {self.name!r}: zfar must be > znear, got {self.zfar}"
             )
 

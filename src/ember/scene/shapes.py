@@ -22,6 +22,8 @@ import numpy as np
 
 from ember.scene.model import Material, Primitive, trs_matrix
 
+from ..errors import InputError
+
 __all__ = [
     "arch",
     "box",
@@ -131,7 +133,7 @@ def box(
     """
     hx, hy, hz = (0.5 * float(s) for s in size)
     if min(hx, hy, hz) <= 0:
-        raise ValueError(f"box size must be positive, got {tuple(size)}")
+        raise InputError(f"box size must be positive, got {tuple(size)}")
     X, Y, Z = np.eye(3)
     ext = np.array([hx, hy, hz])
     # (normal, right, up) for each face as seen from outside.
@@ -184,13 +186,13 @@ def plane(
     """
     w, d = (float(s) for s in size)
     if w <= 0 or d <= 0:
-        raise ValueError(f"plane size must be positive, got {tuple(size)}")
+        raise InputError(f"plane size must be positive, got {tuple(size)}")
     if np.ndim(subdivisions) == 0:
         nu = nv = int(subdivisions)  # type: ignore[arg-type]
     else:
         nu, nv = (int(s) for s in subdivisions)  # type: ignore[union-attr]
     if nu < 1 or nv < 1:
-        raise ValueError(f"plane subdivisions must be >= 1, got {subdivisions}")
+        raise InputError(f"plane subdivisions must be >= 1, got {subdivisions}")
     top_left = np.array([-0.5 * w, 0.0, -0.5 * d])
     part = _quad_grid(
         top_left,
@@ -233,7 +235,7 @@ def uv_sphere(
         (0) to the south pole (1).
     """
     if radius <= 0 or segments < 3 or rings < 2:
-        raise ValueError(
+        raise InputError(
             f"uv_sphere needs radius > 0, segments >= 3, rings >= 2; got "
             f"{radius}, {segments}, {rings}"
         )
@@ -290,7 +292,7 @@ def cylinder(
         normals and planar UVs in ``[0, 1]``.
     """
     if radius <= 0 or height <= 0 or segments < 3:
-        raise ValueError(
+        raise InputError(
             f"cylinder needs radius > 0, height > 0, segments >= 3; got "
             f"{radius}, {height}, {segments}"
         )
@@ -374,12 +376,12 @@ def arch(
     """
     r = 0.5 * width - thickness
     if not (width > 0 and thickness > 0 and r > 0 and height > r and depth > 0):
-        raise ValueError(
+        raise InputError(
             "arch needs width > 2 * thickness > 0, height > width / 2 - thickness "
             f"and depth > 0; got {width}, {height}, {thickness}, {depth}"
         )
     if segments < 2:
-        raise ValueError(f"arch segments must be >= 2, got {segments}")
+        raise InputError(f"arch segments must be >= 2, got {segments}")
     hw, hd = 0.5 * width, 0.5 * depth
     # Angles from the left springing point (pi) to the right (0). The outer
     # boundary is the inner semicircle projected radially onto the block's
@@ -499,7 +501,7 @@ def torus(
     """
     R, r = float(major_radius), float(minor_radius)
     if not 0 < r < R or major_segments < 3 or minor_segments < 3:
-        raise ValueError(
+        raise InputError(
             "torus needs 0 < minor_radius < major_radius and segments >= 3; got "
             f"{R}, {r}, {major_segments}, {minor_segments}"
         )
@@ -677,7 +679,7 @@ def look_at_rotation(
     f = np.asarray(target, np.float64) - np.asarray(eye, np.float64)
     dist = np.linalg.norm(f)
     if dist < 1e-12:
-        raise ValueError("look_at_rotation: eye and target coincide")
+        raise InputError("look_at_rotation: eye and target coincide")
     z = -f / dist
     u = np.asarray(up, np.float64)
     x = np.cross(u, z)

@@ -73,6 +73,58 @@ class Bloom:
     ``Bloom.SOFT_GAUSSIAN`` (separable Gaussian) and ``Bloom.AIRY`` (FFT
     convolution with a chromatic Airy disk).
 
+    Attributes
+    ----------
+    method
+        ``"pyramid"``, ``"gaussian"`` or ``"fft"``. Default ``"pyramid"``.
+    intensity
+        Bloom strength, unitless, [0, 10]; at most 1 with ``energy_conserving``.
+        Default 0.15.
+    threshold
+        Luminance (Rec.709, linear scene units) below which pixels do not bloom,
+        [0, 65504]. Default 1.0.
+    knee
+        Soft-knee width as a fraction of ``threshold``, [0, 1]; 0 is a hard cut.
+        Default 0.5.
+    energy_conserving
+        Replace the bright part by its spread copy instead of adding light.
+        Default False.
+    levels
+        Pyramid levels below full resolution, [1, 12]; fewer are used when the
+        image is too small to halve that often. Default 6.
+    level_weights
+        Pyramid: weight of each level, finest first, each >= 0, not all 0,
+        normalized to sum 1; None derives them from ``low_frequency_boost``.
+        Default None.
+    low_frequency_boost
+        Pyramid: level ``i`` weighs ``(1 + boost)^i`` before normalization, so
+        coarse levels (wide glow) gain weight, [0, 4]. Default 0.5.
+    karis_average
+        Pyramid: weight the first downsample's boxes by ``1 / (1 + luma)`` to
+        suppress fireflies. Default True.
+    blur_sigma
+        Gaussian: standard deviation in pixels of the blur resolution, [0, 21];
+        0 selects the 5-tap binomial 1-4-6-4-1 kernel. Default 0.
+    resolution_scale
+        Gaussian and FFT: full-resolution pixels per bloom pixel, 1, 2 or 4.
+        Default 2 (half resolution).
+    kernel
+        FFT: path of a PNG (values taken as linear) or EXR kernel image, or None
+        for the Airy disk. Default None.
+    kernel_size
+        FFT, Airy disk: kernel width and height in bloom pixels, odd, [3, 1023].
+        Default 63.
+    aperture_mm
+        FFT, Airy disk: aperture diameter ``D`` in mm, (0, 1000]. Default 1.0.
+    focal_mm
+        FFT, Airy disk: focal length ``f`` in mm, (0, 10000]. Default 10.0.
+    pixel_pitch_um
+        FFT, Airy disk: size of one bloom pixel on the sensor in micrometres,
+        (0, 1000]. Default 2.0.
+    wavelengths_nm
+        FFT, Airy disk: wavelengths of R, G, B in nm, each in [300, 1000].
+        Default (650, 550, 450).
+
     Raises
     ------
     ember.errors.InputError
@@ -80,54 +132,22 @@ class Bloom:
     """
 
     method: str = "pyramid"
-    """``"pyramid"``, ``"gaussian"`` or ``"fft"``. Default ``"pyramid"``."""
     intensity: float = 0.15
-    """Bloom strength, unitless, [0, 10]; at most 1 with ``energy_conserving``.
-    Default 0.15."""
     threshold: float = 1.0
-    """Luminance (Rec.709, linear scene units) below which pixels do not bloom,
-    [0, 65504]. Default 1.0."""
     knee: float = 0.5
-    """Soft-knee width as a fraction of ``threshold``, [0, 1]; 0 is a hard cut.
-    Default 0.5."""
     energy_conserving: bool = False
-    """Replace the bright part by its spread copy instead of adding light.
-    Default False."""
     levels: int = 6
-    """Pyramid levels below full resolution, [1, 12]; fewer are used when the
-    image is too small to halve that often. Default 6."""
     level_weights: tuple[float, ...] | None = None
-    """Pyramid: weight of each level, finest first, each >= 0, not all 0,
-    normalized to sum 1; None derives them from ``low_frequency_boost``.
-    Default None."""
     low_frequency_boost: float = 0.5
-    """Pyramid: level ``i`` weighs ``(1 + boost)^i`` before normalization, so
-    coarse levels (wide glow) gain weight, [0, 4]. Default 0.5."""
     karis_average: bool = True
-    """Pyramid: weight the first downsample's boxes by ``1 / (1 + luma)`` to
-    suppress fireflies. Default True."""
     blur_sigma: float = 0.0
-    """Gaussian: standard deviation in pixels of the blur resolution, [0, 21];
-    0 selects the 5-tap binomial 1-4-6-4-1 kernel. Default 0."""
     resolution_scale: int = 2
-    """Gaussian and FFT: full-resolution pixels per bloom pixel, 1, 2 or 4.
-    Default 2 (half resolution)."""
     kernel: str | None = None
-    """FFT: path of a PNG (values taken as linear) or EXR kernel image, or None
-    for the Airy disk. Default None."""
     kernel_size: int = 63
-    """FFT, Airy disk: kernel width and height in bloom pixels, odd, [3, 1023].
-    Default 63."""
     aperture_mm: float = 1.0
-    """FFT, Airy disk: aperture diameter ``D`` in mm, (0, 1000]. Default 1.0."""
     focal_mm: float = 10.0
-    """FFT, Airy disk: focal length ``f`` in mm, (0, 10000]. Default 10.0."""
     pixel_pitch_um: float = 2.0
-    """FFT, Airy disk: size of one bloom pixel on the sensor in micrometres,
-    (0, 1000]. Default 2.0."""
     wavelengths_nm: tuple[float, float, float] = (650.0, 550.0, 450.0)
-    """FFT, Airy disk: wavelengths of R, G, B in nm, each in [300, 1000].
-    Default (650, 550, 450)."""
 
     NATURAL: ClassVar[Bloom]
     OLD_SCHOOL: ClassVar[Bloom]

@@ -69,21 +69,28 @@ class Grading:
     """How a LUT is applied on the GPU.
 
     Raises :class:`~ember.errors.InputError` naming the field for bad values.
+
+    Attributes
+    ----------
+    space
+        Domain the LUT expects: ``"acescct"`` (default; the input is linear
+        Rec.709, converted to AP1 and encoded as ACEScct for the lookup, then
+        converted back; for grading HDR before tone mapping) or ``"display"``
+        (values used as they are; after tone mapping, in [0, 1]).
+    interpolation
+        ``"tetrahedral"`` (default) or ``"trilinear"``.
+    hardware_filtering
+        Trilinear through the texture sampler instead of eight float32 taps
+        (needs ``interpolation="trilinear"``). Cheaper; GPUs may filter with
+        reduced weight precision. Default False.
+    strength
+        Blend from the ungraded (0) to the graded image (1), 0..1; default 1.
     """
 
     space: str = "acescct"
-    """Domain the LUT expects: ``"acescct"`` (default; the input is linear
-    Rec.709, converted to AP1 and encoded as ACEScct for the lookup, then
-    converted back; for grading HDR before tone mapping) or ``"display"``
-    (values used as they are; after tone mapping, in [0, 1])."""
     interpolation: str = "tetrahedral"
-    """``"tetrahedral"`` (default) or ``"trilinear"``."""
     hardware_filtering: bool = False
-    """Trilinear through the texture sampler instead of eight float32 taps
-    (needs ``interpolation="trilinear"``). Cheaper; GPUs may filter with
-    reduced weight precision. Default False."""
     strength: float = 1.0
-    """Blend from the ungraded (0) to the graded image (1), 0..1; default 1."""
 
     def __post_init__(self) -> None:
         if self.space not in _SPACES:

@@ -395,59 +395,86 @@ class Grade:
     hue-vs-saturation (the "log" stage, on ACEScct values). In the
     ``"display"`` space both stages work on the display-referred values.
     Defaults are the identity.
+
+    Attributes
+    ----------
+    temperature
+        Colour temperature of the light to render as white, K, 2000..15000;
+        default 6500 (no change). Lower values cool the image.
+    tint
+        Green (+) / magenta (-) of that light, 0.001 CIE 1960 Δuv, -50..50;
+        default 0.
+    exposure
+        Exposure change, stops, -10..10; default 0.
+    contrast
+        Contrast (log-space slope around ``pivot``), 0..4; default 1.
+    pivot
+        Value contrast turns around (linear, or display value), 0.001..10;
+        default 0.18 (mid grey).
+    saturation
+        Saturation around Rec.709 luma, 0..4 (0 is grey); default 1.
+    vibrance
+        Saturation of muted colours, -1..1; default 0.
+    shadows_hue
+        Split-toning hue of the shadows, degrees, 0..360; default 210.
+    shadows_strength
+        Split-toning strength of the shadows, 0..1; default 0.
+    highlights_hue
+        Split-toning hue of the highlights, degrees, 0..360; default 40.
+    highlights_strength
+        Split-toning strength of the highlights, 0..1; default 0.
+    split_balance
+        Shadow/highlight crossover, -1 (more highlights) .. 1; default 0.
+    cdl_slope
+        ASC CDL slope per channel, 0..10; default 1.
+    cdl_offset
+        ASC CDL offset per channel, -1..1; default 0.
+    cdl_power
+        ASC CDL power per channel, 0.1..10; default 1.
+    cdl_saturation
+        ASC CDL saturation, 0..4; default 1.
+    lift
+        Lift per channel, -1..1; default 0.
+    gamma
+        Gamma per channel, 0.1..10; default 1.
+    gain
+        Gain per channel, 0..10; default 1.
+    curve_master
+        (x, y) points of a curve on all channels (x in -1..2), or None.
+    curve_red
+        (x, y) points of the red curve, or None.
+    curve_green
+        (x, y) points of the green curve, or None.
+    curve_blue
+        (x, y) points of the blue curve, or None.
+    hue_saturation
+        (hue degrees 0..360, saturation multiplier) points, periodic, or None.
     """
 
     temperature: float = 6500.0
-    """Colour temperature of the light to render as white, K, 2000..15000;
-    default 6500 (no change). Lower values cool the image."""
     tint: float = 0.0
-    """Green (+) / magenta (-) of that light, 0.001 CIE 1960 Δuv, -50..50;
-    default 0."""
     exposure: float = 0.0
-    """Exposure change, stops, -10..10; default 0."""
     contrast: float = 1.0
-    """Contrast (log-space slope around ``pivot``), 0..4; default 1."""
     pivot: float = 0.18
-    """Value contrast turns around (linear, or display value), 0.001..10;
-    default 0.18 (mid grey)."""
     saturation: float = 1.0
-    """Saturation around Rec.709 luma, 0..4 (0 is grey); default 1."""
     vibrance: float = 0.0
-    """Saturation of muted colours, -1..1; default 0."""
     shadows_hue: float = 210.0
-    """Split-toning hue of the shadows, degrees, 0..360; default 210."""
     shadows_strength: float = 0.0
-    """Split-toning strength of the shadows, 0..1; default 0."""
     highlights_hue: float = 40.0
-    """Split-toning hue of the highlights, degrees, 0..360; default 40."""
     highlights_strength: float = 0.0
-    """Split-toning strength of the highlights, 0..1; default 0."""
     split_balance: float = 0.0
-    """Shadow/highlight crossover, -1 (more highlights) .. 1; default 0."""
     cdl_slope: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    """ASC CDL slope per channel, 0..10; default 1."""
     cdl_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """ASC CDL offset per channel, -1..1; default 0."""
     cdl_power: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    """ASC CDL power per channel, 0.1..10; default 1."""
     cdl_saturation: float = 1.0
-    """ASC CDL saturation, 0..4; default 1."""
     lift: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Lift per channel, -1..1; default 0."""
     gamma: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    """Gamma per channel, 0.1..10; default 1."""
     gain: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    """Gain per channel, 0..10; default 1."""
     curve_master: _Curve | None = None
-    """(x, y) points of a curve on all channels (x in -1..2), or None."""
     curve_red: _Curve | None = None
-    """(x, y) points of the red curve, or None."""
     curve_green: _Curve | None = None
-    """(x, y) points of the green curve, or None."""
     curve_blue: _Curve | None = None
-    """(x, y) points of the blue curve, or None."""
     hue_saturation: _Curve | None = None
-    """(hue degrees 0..360, saturation multiplier) points, periodic, or None."""
 
     def __post_init__(self) -> None:
         ranges = {

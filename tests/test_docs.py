@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -119,3 +120,101 @@ def test_pass_api_guide_examples_run(gpu, tmp_path):
     view = load_view(tmp_path / "guide.toml")
     assert view.passes[0].pass_name == "depth_tint"
     assert view.passes[0].placement() == ("before", "tonemap")
+
+
+@pytest.fixture(scope="module")
+def readme_dir(tmp_path_factory):
+    """A working directory beside which ``../shared`` is the shared assets
+    folder, as it is beside the checkout."""
+    top = tmp_path_factory.mktemp("readme")
+    work = top / "checkout"
+    work.mkdir()
+    shared = ROOT / ".." / "shared"
+    if shared.is_dir():
+        (top / "shared").symlink_to(shared.resolve())
+    return work
+
+
+def _shell_env():
+    env = _env()
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    return env
+
+
+def test_readme_setup_commands_are_the_ones_that_work():
+    readme = ROOT / "README.md"
+    first = blocks(readme, "bash")[0]
+    commands = [ln.split("#")[0].strip() for ln in first.splitlines()]
+    assert commands[:2] == ["./dev demo", "./dev test"]
+    assert "./dev test" in (ROOT / ".ci" / "run").read_text()
+    run = subprocess.run(
+        ["./dev", "demo"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=_shell_env(),
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr
+    img = Image.open(ROOT / "out" / "demo.png")
+    assert img.size == (1280, 720)
+
+
+def test_readme_python_blocks_run(gpu, readme_dir):
+    readme = ROOT / "README.md"
+    script = readme_dir / "readme.py"
+    script.write_text("\n".join(blocks(readme, "python")))
+    run = subprocess.run(
+        [sys.executable, str(script)],
+        cwd=readme_dir,
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr
+    for name in ("out.png", "dof.png", "ink.png"):
+        assert (readme_dir / name).is_file(), name
+
+
+def test_readme_commands_run(gpu, readme_dir):
+    readme = ROOT / "README.md"
+    shared = readme_dir.parent / "shared"
+    for block in blocks(readme, "bash")[1:]:
+        for line in block.splitlines():
+            cmd = line.split(" #")[0].strip()
+            if not cmd:
+                continue
+            if "../shared/assets" in cmd and not shared.exists():
+                pytest.skip("shared test assets not found beside the checkout")
+            run = subprocess.run(
+                cmd,
+                shell=True,
+                cwd=readme_dir,
+                capture_output=True,
+                text=True,
+                env=_shell_env(),
+                timeout=600,
+            )
+            assert run.returncode == 0, f"{cmd}: {run.stderr}"
+    import json
+
+    doc = json.loads((readme_dir / "graph.json").read_text())
+    assert all("stage" in p for p in doc["passes"])
+
+
+def test_readme_toml_loads_and_renders(gpu, readme_dir):
+    from ember.cli.main import main
+    from ember.config import load_view
+    from ember.effects.grading import Grade, bake
+
+    readme = ROOT / "README.md"
+    cfg = readme_dir / "look.toml"
+    cfg.write_text(blocks(readme, "toml")[0])
+    bake(Grade(saturation=1.2), size=17).save_cube(readme_dir / "look.cube")
+    view = load_view(cfg)
+    assert view.passes[0].pass_name == "vignette"
+    out = readme_dir / "toml.png"
+    assert (
+        main(["render", "--config", str(cfg), "--size", "64x36", "-o", str(out)]) == 0
+    )

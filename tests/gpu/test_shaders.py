@@ -75,9 +75,45 @@ def _template_names(package: str, name: str, seen=None) -> tuple[set, set]:
     return flags, values
 
 
+def _user_pass_sources() -> dict:
+    """The shipped effects written as users' passes: (package, file) -> class.
+    Their files are completed by ember's prelude, not by includes."""
+    import dataclasses
+    import importlib
+    import inspect
+
+    from ember.effects import EFFECTS
+    from ember.frame.user import _ShaderPass
+
+    found = {}
+    for module_name in {target.partition(":")[0] for target in EFFECTS.values()}:
+        module = importlib.import_module(module_name)
+        for obj in vars(module).values():
+            if (
+                inspect.isclass(obj)
+                and issubclass(obj, _ShaderPass)
+                and dataclasses.is_dataclass(obj)
+                and obj.__module__ == module_name
+                and obj.wgsl
+            ):
+                found[(module_name, obj.wgsl)] = obj
+    return found
+
+
 @pytest.mark.parametrize(("package", "name"), sorted(set(_shipped())))
 def test_every_shipped_shader_compiles(gpu, package, name):
     import itertools
+
+    user_pass = _user_pass_sources().get((package, name))
+    if user_pass is not None:
+        from ember.frame.user import _prelude
+
+        p = user_pass()
+        prelude = _prelude(
+            p.struct(), p.declared_inputs(), compute=p._compute, fmt="rgba16float"
+        )
+        gpu.device.create_shader_module(code=prelude + p._source()[1])
+        return
 
     flags, values = _template_names(package, name)
     if values:

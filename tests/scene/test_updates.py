@@ -44,7 +44,7 @@ def test_moving_nodes_matches_a_fresh_upload(gpu, path):
     sg = r.scene_gpu(scene)
     vbuf = sg.vertex_buffer
     for k, n in enumerate(_movable(scene)):
-        t = np.asarray(n.translation, float) + (0.3 * (k % 3 - 1), 0.2, -0.1 * k)
+        t = np.add(n.translation, (0.3 * (k % 3 - 1), 0.2, -0.1 * k))
         n.translation = tuple(t)
         n.rotation = tuple(shapes.look_at_rotation((0, 0, 0), (1.0, 0.2, -1.0 - k)))
     moved = r.render(scene).image
@@ -60,7 +60,7 @@ def test_moving_a_parent_moves_its_subtree(gpu):
     assert parents, "the demo has groups"
     r = Renderer(96, 54, view)
     before = r.render(scene).image
-    parents[0].translation = tuple(np.asarray(parents[0].translation) + (0.0, 0.5, 0.0))
+    parents[0].translation = tuple(np.add(parents[0].translation, (0.0, 0.5, 0.0)))
     after = r.render(scene).image
     assert not np.array_equal(before, after)
     np.testing.assert_array_equal(after, _fresh(scene, view))
@@ -91,7 +91,7 @@ def test_a_moved_camera_is_used(gpu):
     cam = next(n for n, _c, _w in scene.cameras())
     r = Renderer(96, 54, View(aovs=()))
     first = r.render(scene).image
-    cam.translation = tuple(np.asarray(cam.translation) + (1.0, 0.0, 0.0))
+    cam.translation = tuple(np.add(cam.translation, (1.0, 0.0, 0.0)))
     second = r.render(scene).image
     assert not np.array_equal(first, second)
     np.testing.assert_array_equal(second, _fresh(scene, View(aovs=())))
@@ -139,12 +139,12 @@ def test_previous_transforms_are_kept_for_one_frame(gpu):
     sg = r.scene_gpu(scene)
     item = int(np.nonzero(sg.item_node == sg._nodes.index(node))[0][0])
     model0 = sg.instance_data["model"][item].copy()
-    node.translation = tuple(np.asarray(node.translation) + (1.0, 0.0, 0.0))
+    node.translation = tuple(np.add(node.translation, (1.0, 0.0, 0.0)))
     r.render(scene)
     np.testing.assert_array_equal(sg.instance_data["prev_model"][item], model0)
     assert sg.instance_data["model"][item][3, 0] == pytest.approx(model0[3, 0] + 1.0)
     model1 = sg.instance_data["model"][item].copy()
-    node.translation = tuple(np.asarray(node.translation) + (1.0, 0.0, 0.0))
+    node.translation = tuple(np.add(node.translation, (1.0, 0.0, 0.0)))
     r.render(scene)  # moving on: the previous frame's is the last one's
     np.testing.assert_array_equal(sg.instance_data["prev_model"][item], model1)
     r.render(scene)  # still: the previous transform catches up

@@ -49,6 +49,7 @@ def fullscreen_pipeline(
     layout: Any = "auto",
     entry: str = "fs_main",
     depth: dict | None = None,
+    vertex: str = "vs_fullscreen",
 ):
     """A full-screen-triangle render pipeline, built once per ``key``.
 
@@ -66,20 +67,23 @@ def fullscreen_pipeline(
     targets
         Colour target formats (strings) or wgpu target dicts.
     layout
-        ``"auto"`` or a list of bind group layouts.
+        ``"auto"``, a pipeline layout, or a list of bind group layouts.
     depth
         A wgpu ``depth_stencil`` state, for passes tested against a depth.
+    vertex
+        The vertex entry point, which takes no vertex buffers (the sky's puts
+        the triangle on the far plane; the visibility resolve's draws tiles).
     """
 
     def build():
         mod = f.cache.module(code() if callable(code) else code, label)
         lay = layout
-        if not isinstance(lay, str):
+        if isinstance(lay, list | tuple):
             lay = f.device.create_pipeline_layout(label=label, bind_group_layouts=lay)
         return f.device.create_render_pipeline(
             label=label,
             layout=lay,
-            vertex={"module": mod, "entry_point": "vs_fullscreen", "buffers": []},
+            vertex={"module": mod, "entry_point": vertex, "buffers": []},
             primitive={"topology": "triangle-list"},
             depth_stencil=depth,
             fragment={

@@ -318,6 +318,30 @@ class _ShaderPass(Effect):
     output_format: ClassVar[str | None] = None
     _compute: ClassVar[bool] = False
 
+    def add(self, f, color):
+        d = f.desc(color)
+        fmt = self.output_format or d.format
+        self._check_format(fmt)
+        out_desc = TextureDesc(width=d.width, height=d.height, format=fmt)
+        filterable = self._filterable(f, color)
+        pipe = self.build(f, fmt, filterable)
+        history = None
+        if "history" in self.declared_inputs():
+            history = f.history.import_texture(
+                f.graph, f"pass-{self.pass_name}", out_desc
+            )
+        bindings = self._bindings(f, color, out_desc, history, filterable)
+        out = self._add_pass(f, pipe, out_desc, bindings)
+        if history is not None:
+            out = _keep_history(f, self.pass_name, out, history)
+        return out
+
+    def _check_format(self, fmt: str) -> None:
+        """Raise :class:`UserPassError` if the pass cannot write ``fmt``."""
+
+    def _add_pass(self, f, pipe, out_desc, bindings):  # pragma: no cover
+        raise NotImplementedError
+
     def wgsl_path(self) -> Path:
         """The WGSL file: ``wgsl`` relative to the file defining the class (the
         working directory for a class defined at a prompt or in a notebook)."""
@@ -505,29 +529,12 @@ class ScreenPass(_ShaderPass):
     class), ``inputs`` (default ``("color",)``), ``after``/``before``.
     """
 
-    def add(self, f, color):
-        d = f.desc(color)
-        fmt = self.output_format or d.format
-        out_desc = TextureDesc(width=d.width, height=d.height, format=fmt)
-        filterable = self._filterable(f, color)
-        pipe = self.build(f, fmt, filterable)
-        history = None
-        if "history" in self.declared_inputs():
-            history = f.history.import_texture(
-                f.graph, f"pass-{self.pass_name}", out_desc
-            )
+    def _add_pass(self, f, pipe, out_desc, bindings):
         from .passes import add_fullscreen_pass
 
-        out = add_fullscreen_pass(
-            f,
-            self.pass_name,
-            pipeline=pipe,
-            output=out_desc,
-            bindings=self._bindings(f, color, out_desc, history, filterable),
+        return add_fullscreen_pass(
+            f, self.pass_name, pipeline=pipe, output=out_desc, bindings=bindings
         )
-        if history is not None:
-            out = _keep_history(f, self.pass_name, out, history)
-        return out
 
 
 class ComputePass(_ShaderPass):
@@ -538,35 +545,24 @@ class ComputePass(_ShaderPass):
 
     _compute: ClassVar[bool] = True
 
-    def add(self, f, color):
-        d = f.desc(color)
-        fmt = self.output_format or d.format
+    def _check_format(self, fmt: str) -> None:
         if fmt.endswith("-srgb"):
             raise UserPassError(
                 f"{type(self).__name__}: {fmt} cannot be a storage texture"
             )
-        out_desc = TextureDesc(width=d.width, height=d.height, format=fmt)
-        filterable = self._filterable(f, color)
-        pipe = self.build(f, fmt, filterable)
-        history = None
-        if "history" in self.declared_inputs():
-            history = f.history.import_texture(
-                f.graph, f"pass-{self.pass_name}", out_desc
-            )
+
+    def _add_pass(self, f, pipe, out_desc, bindings):
         from .passes import add_compute_pass
 
-        out = add_compute_pass(
+        return add_compute_pass(
             f,
             self.pass_name,
             pipeline=pipe,
             outputs={10: out_desc},
             output_names={10: self.pass_name},
-            bindings=self._bindings(f, color, out_desc, history, filterable),
+            bindings=bindings,
             workgroups=lambda desc: ((desc.width + 7) // 8, (desc.height + 7) // 8, 1),
         )
-        if history is not None:
-            out = _keep_history(f, self.pass_name, out, history)
-        return out
 
 
 def _keep_history(f, name: str, out, history):

@@ -245,8 +245,44 @@ def prepare_frame(
 # -- pipelines -----------------------------------------------------------------
 
 
-def _cull_mode(double_sided: bool) -> str:
-    return "none" if double_sided else "back"
+def depth_test(compare: str, *, write: bool = False, fmt: str = DEPTH_FORMAT) -> dict:
+    """A wgpu ``depth_stencil`` state testing with ``compare`` (the camera's
+    depth is reversed Z: nearer is greater), writing only if ``write``."""
+    return {"format": fmt, "depth_write_enabled": write, "depth_compare": compare}
+
+
+def mesh_pipeline(
+    f,
+    *,
+    label: str,
+    module,
+    layout,
+    fragment: str,
+    targets: list,
+    double_sided: bool,
+    depth: dict,
+    vertex: str = "vs_main",
+    buffers=VERTEX_BUFFERS,
+):
+    """A triangle-list pipeline for the scene's meshes (counter-clockwise front
+    faces, back faces culled unless ``double_sided``); ``targets`` are formats
+    or wgpu target dicts, ``depth`` a :func:`depth_test` state."""
+    return f.device.create_render_pipeline(
+        label=label,
+        layout=layout,
+        vertex={"module": module, "entry_point": vertex, "buffers": buffers},
+        primitive={
+            "topology": "triangle-list",
+            "front_face": "ccw",
+            "cull_mode": "none" if double_sided else "back",
+        },
+        depth_stencil=depth,
+        fragment={
+            "module": module,
+            "entry_point": fragment,
+            "targets": [t if isinstance(t, dict) else {"format": t} for t in targets],
+        },
+    )
 
 
 def prepass_pipeline(
@@ -262,29 +298,23 @@ def prepass_pipeline(
             {"ALPHA_MASK": alpha_mask, "WRITE_NORMALS": normals and not shadow},
         )
         mod = f.cache.module(code, "prepass")
-        targets = [{"format": NORMAL_FORMAT}] if (normals and not shadow) else []
-        return f.device.create_render_pipeline(
+        depth = depth_test(
+            # The shadow map uses conventional depth; the camera, reversed Z.
+            "less" if shadow else "greater",
+            write=True,
+            fmt=SHADOW_FORMAT if shadow else DEPTH_FORMAT,
+        )
+        depth.update(depth_bias=0, depth_bias_slope_scale=1.5 if shadow else 0.0)
+        return mesh_pipeline(
+            f,
             label="shadow-casters" if shadow else "depth-prepass",
+            module=mod,
             layout=f.layouts.mesh_basic,
-            vertex={
-                "module": mod,
-                "entry_point": "vs_shadow" if shadow else "vs_main",
-                "buffers": VERTEX_BUFFERS,
-            },
-            primitive={
-                "topology": "triangle-list",
-                "front_face": "ccw",
-                "cull_mode": _cull_mode(double_sided or shadow),
-            },
-            depth_stencil={
-                "format": SHADOW_FORMAT if shadow else DEPTH_FORMAT,
-                "depth_write_enabled": True,
-                # The shadow map uses conventional depth; the camera, reversed Z.
-                "depth_compare": "less" if shadow else "greater",
-                "depth_bias": 0,
-                "depth_bias_slope_scale": 1.5 if shadow else 0.0,
-            },
-            fragment={"module": mod, "entry_point": "fs_prepass", "targets": targets},
+            vertex="vs_shadow" if shadow else "vs_main",
+            fragment="fs_prepass",
+            targets=[NORMAL_FORMAT] if (normals and not shadow) else [],
+            double_sided=double_sided or shadow,
+            depth=depth,
         )
 
     return f.cache.get(key, build)
@@ -323,27 +353,17 @@ def lit_mesh_pipeline(
             layout = mesh_grid_layout(f)
         else:
             layout = f.layouts.mesh_lit
-        return f.device.create_render_pipeline(
+        return mesh_pipeline(
+            f,
             label=f"lit-mesh-{'transparent' if blend else 'opaque'}",
+            module=mod,
             layout=layout,
-            vertex={"module": mod, "entry_point": "vs_main", "buffers": VERTEX_BUFFERS},
-            primitive={
-                "topology": "triangle-list",
-                "front_face": "ccw",
-                "cull_mode": _cull_mode(double_sided),
-            },
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                # Opaque: only the surface the geometry stage kept. Blended: in
-                # front of it.
-                "depth_compare": "greater-equal" if blend else "equal",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_transparent" if blend else "fs_opaque",
-                "targets": [target],
-            },
+            fragment="fs_transparent" if blend else "fs_opaque",
+            targets=[target],
+            double_sided=double_sided,
+            # Opaque: only the surface the geometry stage kept. Blended: in
+            # front of it.
+            depth=depth_test("greater-equal" if blend else "equal"),
         )
 
     return f.cache.get(key, build)

@@ -11,17 +11,19 @@ from __future__ import annotations
 from ..frame.resources import ShadowMap
 from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
+from ..frame.passes import fullscreen_pipeline
 from .common import (
     DEPTH_FORMAT,
     HDR_FORMAT,
     NORMAL_FORMAT,
     SHADOW_FORMAT,
+    depth_test,
     draw_opaque,
     lit_mesh_pipeline,
+    mesh_pipeline,
     prepass_pipeline,
     record_draws,
 )
-from .scene_gpu import VERTEX_BUFFERS
 
 __all__ = [
     "MOTION_FORMAT",
@@ -105,26 +107,17 @@ def add_neutral_ao(f) -> None:
 
 
 def _sky_pipeline(f):
-    def build():
-        mod = f.cache.module(load_wgsl("ember.shaders", "common/sky.wgsl"), "sky")
-        return f.device.create_render_pipeline(
-            label="sky",
-            layout=f.layouts.sky,
-            vertex={"module": mod, "entry_point": "vs_sky", "buffers": []},
-            primitive={"topology": "triangle-list"},
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                "depth_compare": "equal",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_sky",
-                "targets": [{"format": HDR_FORMAT}],
-            },
-        )
-
-    return f.cache.get(("sky",), build)
+    return fullscreen_pipeline(
+        f,
+        (),
+        code=lambda: load_wgsl("ember.shaders", "common/sky.wgsl"),
+        targets=[HDR_FORMAT],
+        label="sky",
+        layout=f.layouts.sky,
+        vertex="vs_sky",
+        entry="fs_sky",
+        depth=depth_test("equal"),
+    )
 
 
 def add_sky(f) -> None:
@@ -214,147 +207,74 @@ def _normals_pipeline(f, *, alpha_mask: bool, double_sided: bool):
             "common/prepass.wgsl",
             {"ALPHA_MASK": alpha_mask, "WRITE_NORMALS": True},
         )
-        mod = f.cache.module(code, "prepass")
-        return f.device.create_render_pipeline(
+        return mesh_pipeline(
+            f,
             label="mesh-normals",
+            module=f.cache.module(code, "prepass"),
             layout=f.layouts.mesh_basic,
-            vertex={"module": mod, "entry_point": "vs_main", "buffers": VERTEX_BUFFERS},
-            primitive={
-                "topology": "triangle-list",
-                "front_face": "ccw",
-                "cull_mode": "none" if double_sided else "back",
-            },
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                "depth_compare": "equal",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_prepass",
-                "targets": [{"format": NORMAL_FORMAT}],
-            },
+            fragment="fs_prepass",
+            targets=[NORMAL_FORMAT],
+            double_sided=double_sided,
+            depth=depth_test("equal"),
         )
 
     return f.cache.get(("mesh-normals", alpha_mask, double_sided), build)
 
 
-def add_mesh_normals(f) -> None:
-    """Normals for a path whose geometry stage writes none (the visibility
-    buffer): the opaque meshes drawn again where the depth equals the geometry
-    stage's, writing what the forward prepass writes. Culled unless read."""
-    w, h = f.size
-    r = f.resources
-
-    def setup(b):
-        f.read_draw_lists(b)
-        b.read(r.depth, "attachment")
-        return b.write(
-            b.create_texture(
-                "normals", TextureDesc(width=w, height=h, format=NORMAL_FORMAT)
-            )
-        )
-
-    def execute(ctx, nrm):
-        rp = ctx.begin_render_pass(
-            color_attachments=[
-                {
-                    "view": ctx.view(nrm),
-                    "load_op": "clear",
-                    "store_op": "store",
-                    "clear_value": (0.0, 0.0, 0.0, 0.0),
-                }
-            ],
-            depth_stencil_attachment={
-                "view": ctx.view(r.depth),
-                "depth_read_only": True,
-            },
-        )
-        draw_opaque(
-            rp,
-            f,
-            segment=0,
-            bind0=f.frame_bind_group(),
-            pipeline_for=lambda bt: _normals_pipeline(
-                f, alpha_mask=bt.alpha_mask, double_sided=bt.double_sided
-            ),
-            key=("mesh-normals",),
-            color_formats=[NORMAL_FORMAT],
-            depth_format=DEPTH_FORMAT,
-            depth_read_only=True,
-        )
-        rp.end()
-
-    r.normals = f.add_pass("mesh_normals", setup, execute)
-
-
-def _motion_pipeline(f, *, alpha_mask: bool, double_sided: bool, sky: bool):
+def _motion_pipeline(f, *, alpha_mask: bool, double_sided: bool):
     def build():
         code = load_wgsl(
             "ember.shaders", "common/motion.wgsl", {"ALPHA_MASK": alpha_mask}
         )
-        mod = f.cache.module(code, "motion")
-        if sky:
-            vertex = {"module": mod, "entry_point": "vs_sky", "buffers": []}
-            primitive = {"topology": "triangle-list"}
-            layout = f.layouts.sky_basic
-            entry = "fs_sky"
-        else:
-            vertex = {
-                "module": mod,
-                "entry_point": "vs_motion",
-                "buffers": VERTEX_BUFFERS,
-            }
-            primitive = {
-                "topology": "triangle-list",
-                "front_face": "ccw",
-                "cull_mode": "none" if double_sided else "back",
-            }
-            layout = f.layouts.mesh_basic
-            entry = "fs_motion"
-        return f.device.create_render_pipeline(
-            label="motion-sky" if sky else "motion",
-            layout=layout,
-            vertex=vertex,
-            primitive=primitive,
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                "depth_compare": "equal",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": entry,
-                "targets": [{"format": MOTION_FORMAT}],
-            },
+        return mesh_pipeline(
+            f,
+            label="motion",
+            module=f.cache.module(code, "motion"),
+            layout=f.layouts.mesh_basic,
+            vertex="vs_motion",
+            fragment="fs_motion",
+            targets=[MOTION_FORMAT],
+            double_sided=double_sided,
+            depth=depth_test("equal"),
         )
 
-    key = ("motion", alpha_mask, double_sided, sky)
-    return f.cache.get(key, build)
+    return f.cache.get(("motion", alpha_mask, double_sided), build)
 
 
-def add_motion_vectors(f) -> None:
-    """Screen motion of every pixel since the previous frame: the opaque meshes
-    drawn where the depth equals the geometry stage's with this frame's and
-    the previous frame's transforms (per instance) and view-projections, then
-    the sky's motion from the camera's rotation alone. Culled unless read."""
+def _motion_sky_pipeline(f):
+    return fullscreen_pipeline(
+        f,
+        (),
+        code=lambda: load_wgsl(
+            "ember.shaders", "common/motion.wgsl", {"ALPHA_MASK": False}
+        ),
+        targets=[MOTION_FORMAT],
+        label="motion-sky",
+        layout=f.layouts.sky_basic,
+        vertex="vs_sky",
+        entry="fs_sky",
+        depth=depth_test("equal"),
+    )
+
+
+def _redraw_opaque(f, name: str, texture: str, fmt: str, pipeline_for, after=None):
+    """Pass ``name``: the opaque meshes drawn again into a new ``fmt`` target
+    ``texture`` where the depth equals the geometry stage's (the depth is
+    read only), and then ``after(rp)``; returns the target's handle."""
     w, h = f.size
     r = f.resources
 
     def setup(b):
         f.read_draw_lists(b)
         b.read(r.depth, "attachment")
-        return b.write(
-            b.create_texture(
-                "motion", TextureDesc(width=w, height=h, format=MOTION_FORMAT)
-            )
-        )
+        desc = TextureDesc(width=w, height=h, format=fmt)
+        return b.write(b.create_texture(texture, desc))
 
-    def execute(ctx, motion):
+    def execute(ctx, target):
         rp = ctx.begin_render_pass(
             color_attachments=[
                 {
-                    "view": ctx.view(motion),
+                    "view": ctx.view(target),
                     "load_op": "clear",
                     "store_op": "store",
                     "clear_value": (0.0, 0.0, 0.0, 0.0),
@@ -371,19 +291,52 @@ def add_motion_vectors(f) -> None:
             f,
             segment=0,
             bind0=bind0,
-            pipeline_for=lambda bt: _motion_pipeline(
-                f, alpha_mask=bt.alpha_mask, double_sided=bt.double_sided, sky=False
-            ),
-            key=("motion",),
-            color_formats=[MOTION_FORMAT],
+            pipeline_for=pipeline_for,
+            key=(name,),
+            color_formats=[fmt],
             depth_format=DEPTH_FORMAT,
             depth_read_only=True,
         )
-        rp.set_bind_group(0, bind0)
-        rp.set_pipeline(
-            _motion_pipeline(f, alpha_mask=False, double_sided=False, sky=True)
-        )
-        rp.draw(3)
+        if after is not None:
+            rp.set_bind_group(0, bind0)
+            after(rp)
         rp.end()
 
-    r.motion = f.add_pass("motion_vectors", setup, execute)
+    return f.add_pass(name, setup, execute)
+
+
+def add_mesh_normals(f) -> None:
+    """Normals for a path whose geometry stage writes none (the visibility
+    buffer): the opaque meshes drawn again where the depth equals the geometry
+    stage's, writing what the forward prepass writes. Culled unless read."""
+    f.resources.normals = _redraw_opaque(
+        f,
+        "mesh_normals",
+        "normals",
+        NORMAL_FORMAT,
+        lambda bt: _normals_pipeline(
+            f, alpha_mask=bt.alpha_mask, double_sided=bt.double_sided
+        ),
+    )
+
+
+def add_motion_vectors(f) -> None:
+    """Screen motion of every pixel since the previous frame: the opaque meshes
+    drawn where the depth equals the geometry stage's with this frame's and
+    the previous frame's transforms (per instance) and view-projections, then
+    the sky's motion from the camera's rotation alone. Culled unless read."""
+
+    def sky(rp):
+        rp.set_pipeline(_motion_sky_pipeline(f))
+        rp.draw(3)
+
+    f.resources.motion = _redraw_opaque(
+        f,
+        "motion_vectors",
+        "motion",
+        MOTION_FORMAT,
+        lambda bt: _motion_pipeline(
+            f, alpha_mask=bt.alpha_mask, double_sided=bt.double_sided
+        ),
+        after=sky,
+    )

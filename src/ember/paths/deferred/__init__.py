@@ -74,8 +74,14 @@ from ...gpu.shaders import load_wgsl
 from ...graph import FORMAT_BYTES, TextureDesc, TextureHandle
 from ...frame.passes import add_fullscreen_pass, fullscreen_pipeline
 from .. import RenderPath
-from ..common import DEPTH_FORMAT, HDR_FORMAT, NORMAL_FORMAT, draw_opaque
-from ..scene_gpu import VERTEX_BUFFERS
+from ..common import (
+    DEPTH_FORMAT,
+    HDR_FORMAT,
+    NORMAL_FORMAT,
+    depth_test,
+    draw_opaque,
+    mesh_pipeline,
+)
 
 __all__ = [
     "GBUFFER_LAYOUT",
@@ -188,26 +194,15 @@ def gbuffer_pipeline(f, *, alpha_mask: bool, double_sided: bool):
 
     def build():
         code = load_wgsl(_PACKAGE, "gbuffer_pass.wgsl", {"ALPHA_MASK": alpha_mask})
-        mod = f.cache.module(code, "gbuffer")
-        return f.device.create_render_pipeline(
+        return mesh_pipeline(
+            f,
             label="gbuffer",
+            module=f.cache.module(code, "gbuffer"),
             layout=f.layouts.mesh_basic,
-            vertex={"module": mod, "entry_point": "vs_main", "buffers": VERTEX_BUFFERS},
-            primitive={
-                "topology": "triangle-list",
-                "front_face": "ccw",
-                "cull_mode": "none" if double_sided else "back",
-            },
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": True,
-                "depth_compare": "greater",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_gbuffer",
-                "targets": [{"format": f} for f in formats],
-            },
+            fragment="fs_gbuffer",
+            targets=formats,
+            double_sided=double_sided,
+            depth=depth_test("greater", write=True),
         )
 
     return f.cache.get(key, build)
@@ -331,11 +326,7 @@ def add_deferred_lighting_pass(f) -> None:
             entry="fs_resolve",
             targets=[HDR_FORMAT],
             layout=[f.layouts.frame_lit, gbuffer_bind_group_layout(f)],
-            depth={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                "depth_compare": "less",
-            },
+            depth=depth_test("less"),
         )
 
     r = f.resources

@@ -44,7 +44,8 @@ from ...graph import BufferDesc, TextureDesc
 from ...graph.resources import FORMAT_BYTES
 from ...scene.model import Scene
 from .. import RenderPath
-from ..common import DEPTH_FORMAT, HDR_FORMAT, draw_opaque
+from ...frame.passes import fullscreen_pipeline
+from ..common import DEPTH_FORMAT, HDR_FORMAT, depth_test, draw_opaque, mesh_pipeline
 from ..lightgrid import grid_bind_group, grid_layout
 from ..lightgrid.clusters import add_cluster_culling
 from ..scene_gpu import VERTEX_BUFFERS, SceneGpu, material_uniforms
@@ -455,29 +456,17 @@ def visibility_pipeline(
                 ],
             ),
         )
-        return f.device.create_render_pipeline(
+        return mesh_pipeline(
+            f,
             label="visibility-ids",
+            module=mod,
             layout=layout,
-            vertex={
-                "module": mod,
-                "entry_point": "vs_vis",
-                "buffers": VERTEX_BUFFERS if primitive_index else [],
-            },
-            primitive={
-                "topology": "triangle-list",
-                "front_face": "ccw",
-                "cull_mode": "none" if double_sided else "back",
-            },
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": True,
-                "depth_compare": "greater",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_vis",
-                "targets": [{"format": fmt}],
-            },
+            vertex="vs_vis",
+            buffers=VERTEX_BUFFERS if primitive_index else [],
+            fragment="fs_vis",
+            targets=[fmt],
+            double_sided=double_sided,
+            depth=depth_test("greater", write=True),
         )
 
     return f.cache.get(key, build)
@@ -510,41 +499,25 @@ def _classify_pipelines(f, mask_words: int):
 
 
 def _resolve_pipeline(f):
-    def build():
-        code = load_wgsl(
-            _PKG,
-            "resolve.wgsl",
-            {"ALPHA_MASK": False, "GEOMETRY_GROUP": 2},
-        )
-        mod = f.cache.module(code, "visibility-resolve")
-        dev = f.device
-        groups = [
+    return fullscreen_pipeline(
+        f,
+        (),
+        code=lambda: load_wgsl(
+            _PKG, "resolve.wgsl", {"ALPHA_MASK": False, "GEOMETRY_GROUP": 2}
+        ),
+        label="visibility-resolve",
+        layout=[
             f.layouts.frame_lit,
             f.layouts.material,
             _resolve_layout(f),
             grid_layout(f),
-        ]
-        return dev.create_render_pipeline(
-            label="visibility-resolve",
-            layout=dev.create_pipeline_layout(
-                label="visibility-resolve", bind_group_layouts=groups
-            ),
-            vertex={"module": mod, "entry_point": "vs_tile", "buffers": []},
-            primitive={"topology": "triangle-list", "cull_mode": "none"},
-            depth_stencil={
-                "format": DEPTH_FORMAT,
-                "depth_write_enabled": False,
-                # Tiles lie on the far plane (0): covered pixels pass, sky fails.
-                "depth_compare": "less",
-            },
-            fragment={
-                "module": mod,
-                "entry_point": "fs_resolve",
-                "targets": [{"format": HDR_FORMAT}],
-            },
-        )
-
-    return f.cache.get(("visibility-resolve",), build)
+        ],
+        vertex="vs_tile",
+        entry="fs_resolve",
+        targets=[HDR_FORMAT],
+        # Tiles lie on the far plane (0): covered pixels pass, sky fails.
+        depth=depth_test("less"),
+    )
 
 
 # -- passes ----------------------------------------------------------------------

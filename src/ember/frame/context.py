@@ -107,7 +107,7 @@ class RenderServices:
         self.no_ao_view = self.no_ao.create_view()
         self._bind_groups: OrderedDict = OrderedDict()
         self._uniforms: dict[str, Any] = {}
-        self._uniform_data: dict[str, np.ndarray] = {}
+        self._uniform_data: dict[str, bytes] = {}
         #: Bind groups and bundles created so far (steady frames create none).
         self.bind_groups_built = 0
         #: Replay opaque draws from render bundles with indirect arguments.
@@ -162,12 +162,11 @@ class RenderServices:
     def write_uniform(self, name: str, data: np.ndarray):
         """Write ``data`` into the named uniform buffer (skipped when unchanged)
         and return the buffer."""
-        raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
-        buf = self.uniform_buffer(name, raw.nbytes)
-        last = self._uniform_data.get(name)
-        if last is None or last.shape != raw.shape or not np.array_equal(last, raw):
+        raw = np.asarray(data).tobytes()  # C order, whatever the layout
+        buf = self.uniform_buffer(name, len(raw))
+        if self._uniform_data.get(name) != raw:
             self.device.queue.write_buffer(buf, 0, raw)
-            self._uniform_data[name] = raw.copy()
+            self._uniform_data[name] = raw
         return buf
 
     def readback(self, name: str, width: int, height: int, fmt: str):

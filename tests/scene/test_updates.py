@@ -185,3 +185,24 @@ def test_light_node_moved_moves_the_light(gpu):
     b = r.render(scene).image
     assert not np.array_equal(a, b)
     np.testing.assert_array_equal(b, _fresh(scene, view))
+
+
+def test_batched_transforms_match_the_per_node_ones():
+    from ember.paths.scene_gpu import _trs_batch, normal_rows
+    from ember.scene.model import trs_matrix
+
+    rng = np.random.default_rng(7)
+    t = rng.normal(size=(40, 3))
+    q = rng.normal(size=(40, 4))
+    s = rng.uniform(-3.0, 3.0, size=(40, 3))  # negative: mirroring
+    q[3] = 0.0  # no rotation
+    s[5] = (1.0, 0.0, 1.0)  # singular
+    m = _trs_batch(t, q, s)
+    ref = np.array([trs_matrix(*a) for a in zip(t, q, s, strict=True)])
+    np.testing.assert_allclose(m, ref, rtol=0, atol=1e-14)
+    nm, det = normal_rows(np.ascontiguousarray(m[:, :3, :3]))
+    np.testing.assert_allclose(det, np.linalg.det(ref[:, :3, :3]), atol=1e-12)
+    ok = np.arange(40) != 5
+    inv_t = np.linalg.inv(ref[ok, :3, :3]).transpose(0, 2, 1)
+    np.testing.assert_allclose(nm[ok], inv_t, rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(nm[5], np.eye(3))

@@ -8,6 +8,7 @@ vectors) are in :mod:`ember.paths.stages`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,14 +86,10 @@ _CORNER_SIGNS = np.array(
 )
 
 
-def fit_shadow(
-    prep: FramePrep, sg: SceneGpu, sun_dir: np.ndarray, resolution: int, distance: float
-) -> np.ndarray:
-    """Orthographic sun view-projection around what the camera sees within
-    ``distance`` (or the scene, when smaller), snapped to whole texels so the
-    shadow does not shimmer as the camera moves."""
+def frustum_sphere(prep: FramePrep, distance: float) -> tuple[np.ndarray, float]:
+    """Centre and radius of the sphere around the camera's frustum from the
+    near plane to ``distance`` (or the far plane, when nearer), in world space."""
     cam_world = prep.camera_world
-    # Frustum corners from the near plane to the shadow distance, in world space.
     far = distance if prep.far is None else min(distance, prep.far)
     p = prep.proj
     txy = np.array([1.0 / p[0, 0], 1.0 / p[1, 1]])
@@ -102,27 +99,50 @@ def fit_shadow(
         vs[4 * k : 4 * k + 4, 2] = -z
     wc = vs @ cam_world[:3, :3].T + cam_world[:3, 3]
     f_center = wc.mean(axis=0)
-    f_radius = float(np.sqrt(((wc - f_center) ** 2).sum(axis=1).max()))
-    lo, hi = sg.bounds
-    s_radius = float(0.5 * np.linalg.norm(hi - lo))
+    return f_center, float(np.sqrt(((wc - f_center) ** 2).sum(axis=1).max()))
+
+
+def fit_shadow(
+    prep: FramePrep,
+    sg: SceneGpu,
+    sun_dir: np.ndarray,
+    resolution: int,
+    distance: float,
+    frustum: tuple[np.ndarray, float] | None = None,
+) -> np.ndarray:
+    """Orthographic sun view-projection around what the camera sees within
+    ``distance`` (or the scene, when smaller), snapped to whole texels so the
+    shadow does not shimmer as the camera moves. ``frustum`` is
+    :func:`frustum_sphere`'s result, when the caller keeps it.
+
+    The part that follows the scene's bounds is plain float arithmetic: it
+    runs every frame in which objects move."""
+    f_center, f_radius = frustum or frustum_sphere(prep, distance)
+    (lx, ly, lz), (hx, hy, hz) = (b.tolist() for b in sg.bounds)
+    s_radius = 0.5 * math.sqrt((hx - lx) ** 2 + (hy - ly) ** 2 + (hz - lz) ** 2)
     if s_radius < f_radius:
-        center, radius = 0.5 * (lo + hi), s_radius
+        center, radius = (0.5 * (lx + hx), 0.5 * (ly + hy), 0.5 * (lz + hz)), s_radius
     else:
-        center, radius = f_center, f_radius
+        center, radius = f_center.tolist(), f_radius
     radius = max(radius, 1e-3)
     # The light view is anchored at the world origin, so the centre moves through
     # it continuously and can be snapped to the texel grid.
     light_view, z_near, z_far = sg.sun_frame(sun_dir)
     texel = 2.0 * radius / resolution
-    c_ls = light_view[:2, :3] @ center + light_view[:2, 3]
-    snap = np.floor(c_ls / texel) * texel
-    ortho = np.eye(4)
-    ortho[0, 0] = 1.0 / radius
-    ortho[1, 1] = 1.0 / radius
-    ortho[0, 3] = -snap[0] / radius
-    ortho[1, 3] = -snap[1] / radius
-    ortho[2, 2] = -1.0 / (z_far - z_near)
-    ortho[2, 3] = -z_near / (z_far - z_near)
+    snap = [
+        math.floor((r0 * center[0] + r1 * center[1] + r2 * center[2] + r3) / texel)
+        * texel
+        for r0, r1, r2, r3 in light_view[:2].tolist()
+    ]
+    depth = z_far - z_near
+    ortho = np.array(
+        [
+            [1.0 / radius, 0.0, 0.0, -snap[0] / radius],
+            [0.0, 1.0 / radius, 0.0, -snap[1] / radius],
+            [0.0, 0.0, -1.0 / depth, -z_near / depth],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
     return ortho @ light_view
 
 
@@ -192,24 +212,20 @@ def prepare_frame(
         # Toward the sun: the light shines down its node's -Z.
         sh = settings.shadows
         sun_world = sg.sun[1]
+        camera = (view_m, proj, near, far, sh.distance)
+        frustum = sg.memo(
+            "shadow-frustum", camera, lambda: frustum_sphere(prep, sh.distance)
+        )
         prep.shadow_view_proj = sg.memo(
             "shadow-fit",
-            (
-                view_m,
-                proj,
-                sun_world,
-                near,
-                far,
-                sh.resolution,
-                sh.distance,
-                sg.bounds_rev,
-            ),
+            (*camera, sun_world, sh.resolution, sg.bounds_rev),
             lambda: fit_shadow(
                 prep,
                 sg,
                 sun_world[:3, 2] / np.linalg.norm(sun_world[:3, 2]),
                 sh.resolution,
                 sh.distance,
+                frustum,
             ),
         )
         prep.shadow_enabled = True

@@ -45,6 +45,18 @@ INSTANCE = Struct(
     wgsl=("ember.shaders", "common/mesh.wgsl"),
 )
 
+
+def _floats(name: str) -> slice:
+    """The float32 columns of INSTANCE member ``name`` in a record's row."""
+    m = INSTANCE[name]
+    return slice(m.offset // 4, (m.offset + m.size) // 4)
+
+
+_MODEL, _PREV_MODEL = _floats("model"), _floats("prev_model")
+# normal0..2 are consecutive vec4s: one (3, 4) block per record.
+_NORMALS = slice(_floats("normal0").start, _floats("normal2").stop)
+assert _NORMALS.stop - _NORMALS.start == 12
+
 #: A material's uniform block (``MaterialUniforms`` in ``common/mesh.wgsl``).
 MATERIAL = Struct(
     "MaterialUniforms",
@@ -330,58 +342,64 @@ class StructureChangedError(Exception):
 def _trs_batch(t: np.ndarray, q: np.ndarray, sc: np.ndarray) -> np.ndarray:
     """``(N, 4, 4)`` T * R * S matrices (float64) from ``(N, 3)`` translations,
     ``(N, 4)`` quaternions ``(x, y, z, w)`` and ``(N, 3)`` scales: the
-    vectorised :func:`~ember.scene.model.trs_matrix`."""
-    n2 = np.einsum("ij,ij->i", q, q)
-    s2 = np.where(n2 < 1e-12, 0.0, 2.0 / np.where(n2 < 1e-12, 1.0, n2))
-    x, y, z, w = q.T
+    vectorised :func:`~ember.scene.model.trs_matrix` (a zero quaternion is no
+    rotation). Computed component by component on length-N rows (numpy's
+    loops over an axis of 3 or 4 cost far more than over N) and returned as a
+    transposed view."""
+    n = len(q)
+    x, y, z, w = np.ascontiguousarray(q.T)
+    n2 = x * x + y * y + z * z + w * w
+    s2 = np.divide(2.0, n2, out=np.zeros(n), where=n2 >= 1e-12)
     xs, ys, zs = x * s2, y * s2, z * s2
     xx, yy, zz = x * xs, y * ys, z * zs
     xy, xz, yz = x * ys, x * zs, y * zs
     wx, wy, wz = w * xs, w * ys, w * zs
-    m = np.zeros((len(q), 4, 4))
-    r = m[:, :3, :3]
-    r[:, 0, 0] = 1 - (yy + zz)
-    r[:, 0, 1] = xy - wz
-    r[:, 0, 2] = xz + wy
-    r[:, 1, 0] = xy + wz
-    r[:, 1, 1] = 1 - (xx + zz)
-    r[:, 1, 2] = yz - wx
-    r[:, 2, 0] = xz - wy
-    r[:, 2, 1] = yz + wx
-    r[:, 2, 2] = 1 - (xx + yy)
-    r *= sc[:, None, :]
-    m[:, :3, 3] = t
-    m[:, 3, 3] = 1.0
-    return m
+    sx, sy, sz = np.ascontiguousarray(sc.T)
+    m = np.empty((4, 4, n))
+    m[0, 0] = (1 - (yy + zz)) * sx
+    m[0, 1] = (xy - wz) * sy
+    m[0, 2] = (xz + wy) * sz
+    m[1, 0] = (xy + wz) * sx
+    m[1, 1] = (1 - (xx + zz)) * sy
+    m[1, 2] = (yz - wx) * sz
+    m[2, 0] = (xz - wy) * sx
+    m[2, 1] = (yz + wx) * sy
+    m[2, 2] = (1 - (xx + yy)) * sz
+    m[:3, 3] = t.T
+    m[3, :3] = 0.0
+    m[3, 3] = 1.0
+    return m.transpose(2, 0, 1)
 
 
 def normal_rows(m3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows of the inverse-transpose of each ``(N, 3, 3)`` matrix (the normal
     matrices, by cofactors) and their determinants; a singular matrix gets the
-    identity's rows."""
-    (a, b, c), (d, e, f), (g, h, i) = (
-        (m3[:, k, 0], m3[:, k, 1], m3[:, k, 2]) for k in range(3)
-    )
-    out = np.empty(m3.shape)
+    identity's rows. Computed on length-N rows like :func:`_trs_batch`."""
+    n = len(m3)
+    a, b, c, d, e, f, g, h, i = np.ascontiguousarray(m3.reshape(n, 9).T)
+    out = np.empty((3, 3, n))
     # Cofactor rows: row1 x row2, row2 x row0, row0 x row1.
-    out[:, 0, 0] = e * i - f * h
-    out[:, 0, 1] = f * g - d * i
-    out[:, 0, 2] = d * h - e * g
-    out[:, 1, 0] = h * c - i * b
-    out[:, 1, 1] = i * a - g * c
-    out[:, 1, 2] = g * b - h * a
-    out[:, 2, 0] = b * f - c * e
-    out[:, 2, 1] = c * d - a * f
-    out[:, 2, 2] = a * e - b * d
-    det = a * out[:, 0, 0] + b * out[:, 0, 1] + c * out[:, 0, 2]
+    out[0, 0] = e * i - f * h
+    out[0, 1] = f * g - d * i
+    out[0, 2] = d * h - e * g
+    out[1, 0] = h * c - i * b
+    out[1, 1] = i * a - g * c
+    out[1, 2] = g * b - h * a
+    out[2, 0] = b * f - c * e
+    out[2, 1] = c * d - a * f
+    out[2, 2] = a * e - b * d
+    det = a * out[0, 0] + b * out[0, 1] + c * out[0, 2]
     ok = np.abs(det) > 1e-30
     if ok.all():
-        out /= det[:, None, None]
+        out /= det
     else:
-        out[ok] /= det[ok, None, None]
-        out[~ok] = np.eye(3)
-    return out, det
+        out[:, :, ok] /= det[ok]
+        out[:, :, ~ok] = np.eye(3)[:, :, None]
+    return out.transpose(2, 0, 1), det
 
+
+_EYE4 = np.eye(4)
+_EYE4.flags.writeable = False
 
 _TRS = operator.attrgetter("translation", "rotation", "scale")
 _REV = operator.attrgetter("_rev_transform")
@@ -443,6 +461,11 @@ class SceneGpu:
         self._levels = [
             np.nonzero(depth == d)[0] for d in range(int(depth.max(initial=-1)) + 1)
         ]
+        # Parents whose world is exactly the identity (a scene's root groups,
+        # typically): their children's worlds are their locals, no product.
+        self._has_children = np.zeros(len(self._nodes), bool)
+        self._has_children[self._parent[self._parent >= 0]] = True
+        self._identity_world = np.all(self._worlds == np.eye(4), axis=(1, 2))
         self._moved_rows = np.zeros(len(self._nodes), bool)
         self._transform_revs = np.array(
             [model.revision(n, "transform") for n in self._nodes], np.int64
@@ -554,6 +577,10 @@ class SceneGpu:
         self._e_local = 0.5 * (hi - lo)
         self.n_items = n_items
         self.instance_data = INSTANCE.array(max(n_items, 1))
+        #: The same records as float32 rows (every INSTANCE member is float).
+        self._instance_floats = self.instance_data.view(np.float32).reshape(
+            len(self.instance_data), INSTANCE.size // 4
+        )
         self.centers = np.zeros((n_items, 3))
         self.extents = np.zeros((n_items, 3))
         self._fill_instances(np.arange(n_items))
@@ -653,24 +680,28 @@ class SceneGpu:
         """Instance records, centres and extents of ``items`` from the node
         worlds (``m3`` and ``normals``: their 3x3 parts and
         :func:`normal_rows`, when the caller has them)."""
-        if not len(items):
+        k = len(items)
+        if not k:
             return
+        # Every item at once (objects all moving) writes through slices, which
+        # numpy does much faster than through an index array.
+        sel = slice(None) if k == self.n_items else items
         worlds = self._worlds[self.item_node[items]]
-        rec = self.instance_data
-        INSTANCE.set_matrix(rec, "model", worlds, items)
+        flat = self._instance_floats
+        # Column-major model matrices, then the normal rows (see INSTANCE).
+        flat[sel, _MODEL] = worlds.transpose(0, 2, 1).reshape(k, 16)
         if m3 is None:
             m3 = worlds[:, :3, :3]
         nm, det = normal_rows(m3) if normals is None else normals
-        rec["normal0"][items, :3] = nm[:, 0]
-        rec["normal1"][items, :3] = nm[:, 1]
-        rec["normal2"][items, :3] = nm[:, 2]
+        rows = flat[:, _NORMALS].reshape(-1, 3, 4)
+        rows[sel, :, :3] = nm
         # Mirroring also flips the bitangent: w carries the sign for the tangent
         # frame (mesh.wgsl multiplies the tangent's w by it).
-        rec["normal0"][items, 3] = np.where(det < 0, -1.0, 1.0)
-        self.centers[items] = (
-            np.einsum("nij,nj->ni", m3, self._c_local[items]) + worlds[:, :3, 3]
+        rows[sel, 0, 3] = np.where(det < 0, -1.0, 1.0)
+        self.centers[sel] = (
+            np.einsum("nij,nj->ni", m3, self._c_local[sel]) + worlds[:, :3, 3]
         )
-        self.extents[items] = np.einsum("nij,nj->ni", np.abs(m3), self._e_local[items])
+        self.extents[sel] = np.einsum("nij,nj->ni", np.abs(m3), self._e_local[sel])
 
     def _pack_lights(self) -> None:
         """The light list: the first shadow-casting directional light is the sun;
@@ -810,7 +841,7 @@ class SceneGpu:
         # New locals of the moved nodes (T * R * S, vectorised; matrices as
         # given), then the worlds level by level below them: a moved parent
         # moves its whole subtree.
-        dnodes = [nodes[i] for i in dirty.tolist()]
+        dnodes = list(map(nodes.__getitem__, dirty.tolist()))
         given = list(map(_MATRIX, dnodes))
         if given.count(None) == len(given):
             trs, rows = dnodes, dirty
@@ -835,6 +866,7 @@ class SceneGpu:
         for rows in self._levels[1:]:
             moved[rows] |= moved[parent[rows]]
         worlds = self._worlds
+        identity = self._identity_world
         for depth, rows in enumerate(self._levels):
             at = rows[moved[rows]]
             if not len(at):
@@ -842,7 +874,16 @@ class SceneGpu:
             if depth == 0:
                 worlds[at] = self._locals[at]  # the identity's product, exactly
             else:
-                worlds[at] = worlds[parent[at]] @ self._locals[at]
+                plain = identity[parent[at]]
+                if plain.all():
+                    worlds[at] = self._locals[at]
+                else:
+                    worlds[at[plain]] = self._locals[at[plain]]
+                    at_ = at[~plain]
+                    worlds[at_] = worlds[parent[at_]] @ self._locals[at_]
+            parents = at[self._has_children[at]]
+            if len(parents):
+                identity[parents] = np.all(worlds[parents] == _EYE4, axis=(1, 2))
         self._moved_rows = moved
         items = np.nonzero(moved[self.item_node])[0]
         m3 = self._worlds[self.item_node[items], :3, :3]
@@ -851,7 +892,8 @@ class SceneGpu:
             # A mirror flip changes the winding batch: a structural change.
             raise StructureChangedError
         rec = self.instance_data
-        rec["prev_model"] = rec["model"]
+        flat = self._instance_floats
+        flat[:, _PREV_MODEL] = flat[:, _MODEL]
         self._fill_instances(items, m3, normals)
         self.ctx.device.queue.write_buffer(self.instance_buffer, 0, rec)
         if self._gpu_culling is not None:
@@ -903,27 +945,21 @@ class SceneGpu:
         return data
 
     def sun_frame(self, sun_dir: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """Light view anchored at the world origin and the depth range that holds
-        every caster in the scene bounds (cached per direction and bounds)."""
-        key = (tuple(np.round(sun_dir, 12)), self._bounds_rev)
-        if self._sun_frame_cache is not None and self._sun_frame_cache[0] == key:
-            return self._sun_frame_cache[1]
-        from .common import look_at
+        """Light view anchored at the world origin (cached per direction) and
+        the depth range that holds every caster in the scene bounds."""
+        key = np.asarray(sun_dir, np.float64).tobytes()
+        if self._sun_frame_cache is None or self._sun_frame_cache[0] != key:
+            from .common import look_at
 
-        light_view = look_at(sun_dir, np.zeros(3))
-        lo, hi = self.bounds
-        box = np.array(
-            [
-                [x, y, z]
-                for x in (lo[0], hi[0])
-                for y in (lo[1], hi[1])
-                for z in (lo[2], hi[2])
-            ]
-        )
-        zs = box @ light_view[2, :3] + light_view[2, 3]
-        out = (light_view, -float(zs.max()) - 0.1, -float(zs.min()) + 0.1)
-        self._sun_frame_cache = (key, out)
-        return out
+            self._sun_frame_cache = (key, look_at(sun_dir, np.zeros(3)))
+        light_view = self._sun_frame_cache[1]
+        # The view depth's extremes over the bounds' corners: the centre's depth
+        # plus or minus the half size along |the view's z row|.
+        d0, d1, d2, d3 = light_view[2].tolist()
+        (lx, ly, lz), (hx, hy, hz) = (b.tolist() for b in self.bounds)
+        mid = d0 * 0.5 * (lx + hx) + d1 * 0.5 * (ly + hy) + d2 * 0.5 * (lz + hz) + d3
+        half = 0.5 * (abs(d0) * (hx - lx) + abs(d1) * (hy - ly) + abs(d2) * (hz - lz))
+        return light_view, -(mid + half) - 0.1, -(mid - half) + 0.1
 
     # -- per frame -----------------------------------------------------------
 

@@ -48,8 +48,10 @@ class Frame:
         ``(H, W, 2)`` float32 screen motion since the previous frame in uv
         units (this frame's uv minus the previous frame's), or None.
     passes
-        ``[{"name", "kind", "stage", "gpu_ms", "cpu_ms"}]`` in execution order;
-        ``gpu_ms`` is None without timestamp queries.
+        ``[{"name", "kind", "stage", "merged_into", "gpu_ms", "cpu_ms"}]`` in
+        execution order; ``gpu_ms`` is None without timestamp queries, and for a
+        pass whose draws were recorded into the render pass of ``merged_into``
+        (its GPU time is that pass's).
     graph
         Frame-graph counters (passes declared/culled, textures and bytes
         requested vs allocated).
@@ -491,6 +493,7 @@ class Renderer:
                 "name": p["name"],
                 "kind": p.get("kind"),
                 "stage": p.get("stage"),
+                "merged_into": p.get("merged_into"),
                 "cpu_ms": p["cpu_ms"],
                 "gpu_ms": gpu.get(p["name"])
                 if timing and p.get("kind") != "transfer"

@@ -319,6 +319,7 @@ def test_export_dot_and_json():
         "outputs": ["swapchain@1"],
         "dropped_outputs": [],
         "side_effect": False,
+        "merge_render_pass": False,
     }
     res = {r["name"]: r for r in data["resources"]}
     assert res["a"]["first_pass"] == "a_pass" and res["a"]["last_pass"] == "present"

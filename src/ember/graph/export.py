@@ -99,7 +99,9 @@ def to_json(graph: FrameGraph) -> dict[str, Any]:
         pass has ``stage`` (the frame stage that added it), ``reads`` and
         ``writes`` (the frame resources it touches, by their tagged names),
         ``inputs`` and ``outputs`` (every graph resource, as ``name@version``)
-        and ``dropped_outputs`` (optional writes nothing read).
+        ``dropped_outputs`` (optional writes nothing read) and
+        ``merge_render_pass`` (whether its draws may continue the previous
+        pass's render pass).
     """
     graph.compile()
     graph._apply_roles()
@@ -129,6 +131,7 @@ def to_json(graph: FrameGraph) -> dict[str, Any]:
             "outputs": [f"{res_list[r].name}@{v}" for r, v, _ in info.writes],
             "dropped_outputs": [f"{res_list[r].name}@{v}" for r, v, _ in info.dropped],
             "side_effect": info.side_effect,
+            "merge_render_pass": info.mergeable,
         }
         for info in graph._passes
     ]

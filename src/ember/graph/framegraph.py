@@ -86,6 +86,9 @@ class GraphStats:
     buffers_allocated: int = 0
     buffer_bytes_requested: int = 0
     buffer_bytes_allocated: int = 0
+    #: Passes whose draws ``execute`` recorded into the previous pass's render
+    #: pass (see ``PassBuilder.merge_render_pass``).
+    render_passes_merged: int = 0
     passes: list[dict[str, Any]] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, int]:
@@ -149,6 +152,11 @@ class PassInfo:
         Indices into ``writes`` declared ``optional=True``.
     dropped : list of (resource index, version, usage)
         Optional writes ``compile`` dropped because nothing read them.
+    mergeable : bool
+        Declared with :meth:`PassBuilder.merge_render_pass`.
+    merged_into : str or None
+        Set by ``execute``: the pass whose render pass this one's draws were
+        recorded into (it then has no render pass, and no GPU time, of its own).
     """
 
     def __init__(
@@ -166,6 +174,8 @@ class PassInfo:
         self.writes: list[tuple[int, int, str]] = []
         self.creates: list[int] = []
         self.side_effect = False
+        self.mergeable = False
+        self.merged_into: str | None = None
         self.culled = False
         self.order: int | None = None
         self.cpu_ms: float | None = None
@@ -331,6 +341,21 @@ class PassBuilder:
         self._check("side_effect")
         self._info.side_effect = True
 
+    def merge_render_pass(self) -> None:
+        """Let the pass's draws continue the render pass of the pass executed
+        just before it, when that one draws to the same attachments.
+
+        Render-pass merging: a pass that only adds draws over what the previous
+        pass drew (it loads every colour attachment, attaches the same depth
+        read-only and samples none of the attachments) saves a render pass's
+        load and store of every attachment. ``ctx.begin_render_pass`` then
+        returns the open pass, and the pass is reported ``merged_into`` the
+        other, without GPU time of its own. When the attachments differ, the
+        pass begins its own render pass as usual.
+        """
+        self._check("merge_render_pass")
+        self._info.mergeable = True
+
 
 class PassContext:
     """What an execute callback sees: its encoder and the physical resources."""
@@ -342,9 +367,11 @@ class PassContext:
         encoder: Any,
         pool: ResourcePool,
         timer: Any,
+        chain: _RenderPassChain | None = None,
     ) -> None:
         self.name = info.name
-        self.encoder = encoder
+        self._encoder = encoder
+        self._chain = chain if chain is not None else _RenderPassChain(encoder)
         self._graph = graph
         self._info = info
         self._pool = pool
@@ -407,13 +434,125 @@ class PassContext:
                 kwargs["timestamp_writes"] = writes
         return kwargs
 
+    @property
+    def encoder(self) -> Any:
+        """The frame's command encoder (a render pass left open for merging is
+        ended first)."""
+        self._chain.close()
+        return self._encoder
+
     def begin_render_pass(self, **kwargs: Any) -> Any:
-        """``encoder.begin_render_pass`` with the pass label and timer queries."""
-        return self.encoder.begin_render_pass(**self._timed(kwargs))
+        """``encoder.begin_render_pass`` with the pass label and timer queries,
+        or the open render pass when this pass merges into it (see
+        :meth:`PassBuilder.merge_render_pass`)."""
+        chain = self._chain
+        info = self._info
+        if info.mergeable and chain.accepts(kwargs, self._sampled()):
+            info.merged_into = chain.owner
+            return chain.continue_for(self)
+        chain.close()
+        rp = self._encoder.begin_render_pass(**self._timed(kwargs))
+        return chain.open(self, rp, kwargs)
 
     def begin_compute_pass(self, **kwargs: Any) -> Any:
         """``encoder.begin_compute_pass`` with the pass label and timer queries."""
-        return self.encoder.begin_compute_pass(**self._timed(kwargs))
+        self._chain.close()
+        return self._encoder.begin_compute_pass(**self._timed(kwargs))
+
+    def _sampled(self) -> list[Any]:
+        """Physical textures the pass reads other than as attachments."""
+        res = self._graph._resources
+        return [
+            res[r].obj
+            for r, _, usage in self._info.reads
+            if usage != "attachment" and res[r].is_texture
+        ]
+
+
+class _RenderPassChain:
+    """The render pass of the pass executing now, kept open past its ``end()``
+    when the next pass may merge into it (render-pass merging)."""
+
+    def __init__(self, encoder: Any) -> None:
+        self.encoder = encoder
+        #: Whether the pass after the one executing declared merge_render_pass.
+        self.next_merges = False
+        self.owner: str | None = None
+        self._rp: Any = None
+        self._sig: tuple | None = None
+        self._attached: list[Any] = []
+        self._ended = False
+
+    @staticmethod
+    def _signature(kwargs: dict[str, Any]) -> tuple:
+        colors = tuple(id(c["view"]) for c in kwargs.get("color_attachments") or ())
+        ds = kwargs.get("depth_stencil_attachment")
+        return colors, id(ds["view"]) if ds else None
+
+    def open(self, ctx: PassContext, rp: Any, kwargs: dict[str, Any]) -> Any:
+        """Keep ``rp`` (just begun by ``ctx``'s pass); returns what the pass
+        records into."""
+        if not self.next_merges:
+            return rp
+        self._rp = rp
+        self._sig = self._signature(kwargs)
+        views = [c["view"] for c in kwargs.get("color_attachments") or ()]
+        ds = kwargs.get("depth_stencil_attachment")
+        if ds:
+            views.append(ds["view"])
+        self._attached = [getattr(v, "texture", v) for v in views]
+        self._ended = False
+        self.owner = ctx.name
+        return _MergeableRenderPass(rp, self)
+
+    def accepts(self, kwargs: dict[str, Any], sampled: list[Any]) -> bool:
+        """Whether a render pass begun with ``kwargs`` can continue the open one."""
+        if self._rp is None or not self._ended:
+            return False
+        if "timestamp_writes" in kwargs or self._signature(kwargs) != self._sig:
+            return False
+        if any(c.get("load_op") != "load" for c in kwargs["color_attachments"]):
+            return False
+        ds = kwargs.get("depth_stencil_attachment")
+        if ds and not ds.get("depth_read_only"):
+            return False
+        return not any(t is a for t in sampled for a in self._attached)
+
+    def continue_for(self, ctx: PassContext) -> Any:
+        self._ended = False
+        return _MergeableRenderPass(self._rp, self)
+
+    def end(self) -> None:
+        # The executing pass ended its render pass: really end it unless the
+        # next pass may continue it.
+        self._ended = True
+        if not self.next_merges:
+            self.close()
+
+    def close(self) -> None:
+        """End the open render pass, if any."""
+        if self._rp is not None:
+            self._rp.end()
+            self._rp = None
+            self._sig = None
+            self._attached = []
+            self.owner = None
+
+
+class _MergeableRenderPass:
+    """A render pass encoder whose ``end()`` the chain may defer."""
+
+    __slots__ = ("_chain", "_rp")
+
+    def __init__(self, rp: Any, chain: _RenderPassChain) -> None:
+        self._rp = rp
+        self._chain = chain
+
+    def end(self) -> None:
+        self._chain.end()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._rp, name)
 
 
 @dataclass
@@ -447,6 +586,10 @@ class FrameGraph:
         self._pending_roles: list[tuple[str, Any, Callable]] = []
         self._slots: list[_Slot] = []
         self._stats = GraphStats()
+        #: Whether ``execute`` merges render passes (see
+        #: :meth:`PassBuilder.merge_render_pass`); False gives every pass its
+        #: own render pass and GPU time.
+        self.merge_render_passes = True
 
     # -- declaration ----------------------------------------------------------
 
@@ -887,8 +1030,19 @@ class FrameGraph:
             if res.physical is not None and res.first is not None:
                 starts.setdefault(res.first, []).append(res)
         self._stats.passes = []
+        chain = _RenderPassChain(encoder)
+        order = self._order
+        merged = 0
         try:
-            for pos, info in enumerate(self._order):
+            for pos, info in enumerate(order):
+                if not info.mergeable:
+                    chain.close()
+                info.merged_into = None
+                chain.next_merges = (
+                    self.merge_render_passes
+                    and pos + 1 < len(order)
+                    and order[pos + 1].mergeable
+                )
                 for res in starts.get(pos, []):
                     index = res.physical
                     slot = self._slots[index]
@@ -901,18 +1055,22 @@ class FrameGraph:
                             obj = pool.acquire_buffer(slot.desc, slot.usage, label)
                         bound[index] = obj
                     res.obj = bound[index]
-                ctx = PassContext(self, info, encoder, pool, timer)
+                ctx = PassContext(self, info, encoder, pool, timer, chain)
                 t0 = time.perf_counter()
                 info.execute_fn(ctx, info.data)
                 info.cpu_ms = (time.perf_counter() - t0) * 1000.0
+                merged += info.merged_into is not None
                 self._stats.passes.append(
                     {
                         "name": info.name,
                         "kind": info.kind,
                         "stage": info.stage,
                         "cpu_ms": info.cpu_ms,
+                        "merged_into": info.merged_into,
                     }
                 )
+            chain.close()
+            self._stats.render_passes_merged = merged
         finally:
             pool.end_frame()
             # Transient bindings are only valid during this execution.

@@ -128,6 +128,9 @@ def add_sky(f) -> None:
     def setup(b):
         b.read(r.depth, "attachment")
         f.read_lighting_inputs(b)  # the sky's group 0 is the lit passes'
+        # Drawn into the lighting pass's render pass when that one draws to the
+        # HDR colour over the same depth (every path but tiled's compute).
+        b.merge_render_pass()
         return b.write(r.hdr)
 
     def execute(ctx, hdr):
@@ -165,6 +168,7 @@ def add_transparent(f) -> None:
         b.read(r.depth, "attachment")
         f.read_draw_lists(b)
         f.read_lighting_inputs(b)
+        b.merge_render_pass()  # after the sky, unless a pass sits between
         if grid is not None:
             for h in grid.reads:
                 b.read(h, "storage")

@@ -39,6 +39,20 @@ def _env():
     return env
 
 
+def _python(script, cwd, timeout):
+    """Run ``script`` with this interpreter in ``cwd``; it must succeed."""
+    run = subprocess.run(
+        [sys.executable, str(script)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=timeout,
+    )
+    assert run.returncode == 0, run.stderr
+    return run
+
+
 def _write_wgsl(doc: Path, where: Path) -> dict[str, str]:
     files = {}
     for body in blocks(doc, "wgsl"):
@@ -56,15 +70,7 @@ def test_custom_pass_tutorial_runs_as_written(gpu, tmp_path):
     assert len(counted_lines(python)) <= 10, counted_lines(python)
     script = tmp_path / "tutorial.py"
     script.write_text(python)
-    run = subprocess.run(
-        [sys.executable, str(script)],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        env=_env(),
-        timeout=300,
-    )
-    assert run.returncode == 0, run.stderr
+    _python(script, tmp_path, timeout=300)
     img = np.asarray(Image.open(tmp_path / "vignette.png"))
     assert img.shape[:2] == (360, 640)
     # The corners are darker than the same frame's without the pass.
@@ -100,16 +106,7 @@ def test_pass_api_guide_examples_run(gpu, tmp_path):
     _write_wgsl(doc, tmp_path)
     script = tmp_path / "guide.py"
     script.write_text("\n".join(blocks(doc, "python")))
-    run = subprocess.run(
-        [sys.executable, str(script)],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        env=_env(),
-        timeout=300,
-    )
-    assert run.returncode == 0, run.stderr
-    lines = run.stdout.strip().splitlines()
+    lines = _python(script, tmp_path, timeout=300).stdout.strip().splitlines()
     assert "depth_tint" in lines[0] and "display_transform" in lines[0]
     assert lines[0].index("depth_tint") < lines[0].index("display_transform")
     assert "blur_x" in lines[1] and "blur_y" in lines[1]
@@ -164,15 +161,7 @@ def test_readme_python_blocks_run(gpu, readme_dir):
     readme = ROOT / "README.md"
     script = readme_dir / "readme.py"
     script.write_text("\n".join(blocks(readme, "python")))
-    run = subprocess.run(
-        [sys.executable, str(script)],
-        cwd=readme_dir,
-        capture_output=True,
-        text=True,
-        env=_env(),
-        timeout=600,
-    )
-    assert run.returncode == 0, run.stderr
+    _python(script, readme_dir, timeout=600)
     for name in ("out.png", "dof.png", "ink.png"):
         assert (readme_dir / name).is_file(), name
 

@@ -5,6 +5,7 @@
 // their previous model matrix; the sky moves with the camera's rotation only.
 // Template values: ALPHA_MASK (bool).
 #include <common/mesh.wgsl>
+#include <common/far_triangle.wgsl>
 
 struct MotionOut {
     @builtin(position) @invariant clip: vec4f,
@@ -39,24 +40,10 @@ fn fs_motion(in: MotionOut) -> @location(0) vec4f {
     return vec4f(cur - prev, 0.0, 0.0);
 }
 
-struct SkyMotionOut {
-    @builtin(position) @invariant position: vec4f,
-    @location(0) ndc: vec2f,
-};
-
-@vertex
-fn vs_sky(@builtin(vertex_index) i: u32) -> SkyMotionOut {
-    let p = vec2f(f32((i << 1u) & 2u), f32(i & 2u)) * 2.0 - 1.0;
-    var out: SkyMotionOut;
-    out.position = vec4f(p, 0.0, 1.0);
-    out.ndc = p;
-    return out;
-}
-
 // The sky is at infinity: its previous position is the view direction seen
 // through the previous view-projection with w = 0 (no translation).
 @fragment
-fn fs_sky(in: SkyMotionOut) -> @location(0) vec4f {
+fn fs_sky(in: FarOut) -> @location(0) vec4f {
     let ndc = in.ndc - frame.jitter.xy;
     let far = frame.inv_view_proj * vec4f(in.ndc, 1e-4, 1.0);
     let dir = normalize(far.xyz / far.w - frame.camera_pos.xyz);

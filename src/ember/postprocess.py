@@ -68,7 +68,8 @@ def post(
         ``.3dl`` or strip ``.png``; None for no grading.
     grading
         How the LUT applies (:class:`~ember.effects.grading.Grading`); default
-        ACEScct before tone mapping.
+        in the space the LUT records (ACEScct before tone mapping for a LUT
+        that records none).
     output_space
         ``"srgb"`` (display-referred sRGB), ``"pq1000"`` (PQ, Rec.2020, 1000
         nits) or ``"linear"`` (exposed scene-linear, no tone map).
@@ -146,6 +147,8 @@ def post(
         from .effects.grading import Grading
 
         grading = Grading()
+    if lut is not None:
+        grading = grading.for_lut(lut)  # "auto": the space the LUT records
     if lut is not None and output_space == "linear" and grading.space == "display":
         raise InputError("a display-space LUT needs a tone-mapped output (srgb/pq1000)")
 

@@ -257,3 +257,10 @@ def test_lut_match_transfers_mean_and_is_smooth():
     with pytest.raises(InputError, match="reference"):
         lut_match(np.zeros((0, 0, 3)))
     assert isinstance(lut_match(warm), Lut3D)
+
+
+@pytest.mark.parametrize("space", ["acescct", "display"])
+def test_baked_and_matched_luts_record_their_space(space):
+    assert bake(Grade(exposure=1.0), size=17, space=space).space == space
+    photo = (RNG.uniform(0, 1, (8, 8, 3)) * 255).astype(np.uint8)
+    assert lut_match(photo, size=17).space == "display"

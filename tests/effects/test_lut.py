@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from ember.effects.grading import (
+    UNMARKED_SPACE,
     Grading,
     Lut3D,
     add_grading,
@@ -508,3 +509,207 @@ def test_strip_errors(tmp_path):
         lut_from_strip(q)
     with pytest.raises(InputError, match="layout"):
         write_neutral_strip(tmp_path / "n.png", "square")
+
+
+# -- the space a LUT records ------------------------------------------------------
+
+
+@pytest.mark.parametrize("space", ["acescct", "display", None])
+def test_space_line_round_trips_in_cube_and_3dl(tmp_path, space):
+    lut = Lut3D(np.clip(random_lut(17, seed=18).table, 0, 1), space=space)
+    cube = lut.save_cube(tmp_path / "look.cube")
+    dl = write_3dl(lut, tmp_path / "look.3dl")
+    for p in (cube, dl):
+        lines = p.read_text().splitlines()
+        marked = [ln for ln in lines if ln.startswith("# ember: space")]
+        assert marked == ([] if space is None else [f"# ember: space = {space}"])
+        assert read_lut(p).space == space
+    assert np.array_equal(read_cube(cube).table, lut.table)
+    # Other readers take the line as a comment.
+    assert np.abs(colour.read_LUT(str(cube)).table - lut.table).max() < 1e-7
+
+
+@pytest.mark.parametrize(
+    ("line", "reason"),
+    [
+        ("# ember: space = log", "'log' is not one of acescct, display"),
+        ("# ember: space =", "'' is not one of"),
+    ],
+)
+def test_space_line_errors_name_file_and_line(line, reason):
+    text = format_cube(Lut3D.identity(16)).replace(
+        "LUT_3D_SIZE", line + "\nLUT_3D_SIZE"
+    )
+    with pytest.raises(InputError, match=reason) as info:
+        parse_cube(text, "bad.cube")
+    assert str(info.value).startswith("bad.cube:3: ")
+    two = (
+        format_cube(Lut3D.identity(16, space="display")) + "# ember: space = acescct\n"
+    )
+    with pytest.raises(InputError, match="second ember space line"):
+        parse_cube(two, "two.cube")
+    with pytest.raises(InputError, match="space 'linear'"):
+        Lut3D.identity(16, space="linear")
+
+
+def test_grading_auto_takes_the_lut_space_and_explicit_overrides(caplog):
+    marked = Lut3D.identity(16, space="display")
+    assert Grading().space == "auto"
+    assert Grading().for_lut(marked).space == "display"
+    assert Grading().for_lut(Lut3D.identity(16)).space == UNMARKED_SPACE == "acescct"
+    with caplog.at_level("WARNING", logger="ember"):
+        assert Grading(space="acescct").for_lut(marked).space == "acescct"
+        assert Grading(space="acescct").for_lut(marked).space == "acescct"
+    warnings = [r for r in caplog.records if "made for the display space" in r.message]
+    assert len(warnings) == 1  # once per LUT and space, not every frame
+
+
+def test_strips_are_display_looks(tmp_path):
+    p = write_neutral_strip(tmp_path / "neutral.png")
+    assert lut_from_strip(p).space == "display"
+    with pytest.raises(InputError, match="ACEScct LUT cannot be a strip"):
+        write_strip(Lut3D.identity(16, space="acescct"), tmp_path / "x.png")
+    assert not (tmp_path / "x.png").exists()
+
+
+# -- the workflow as a user runs it: `ember post`, `ember lut match`, `ember post` --
+
+
+def _scene_exr(path):
+    """A small scene-linear image: gradients, saturated patches, highlights."""
+    from ember.imageio import write_exr
+
+    h, w = 36, 64
+    y, x = np.mgrid[0:h, 0:w] / np.array([h - 1, w - 1])[:, None, None]
+    img = np.stack([0.05 + 0.6 * x**2, 0.08 + 0.5 * y, 0.3 * (1 - y) + 0.02], -1)
+    img[8:20, 8:24] = [1.5, 0.3, 0.1]
+    img[16:32, 36:56] = [0.1, 0.6, 0.2]
+    img[2:8, 48:60] = [4.0, 3.5, 3.0]
+    write_exr(path, img.astype(np.float32))
+    return path
+
+
+def _warm_photo(path):
+    """A warm, graded-looking reference photo, saved as JPEG."""
+    h, w = 48, 80
+    y, x = np.mgrid[0:h, 0:w] / np.array([h - 1, w - 1])[:, None, None]
+    rng = np.random.default_rng(19)
+    rgb = np.stack([0.75 - 0.4 * y + 0.1 * x, 0.5 - 0.3 * y, 0.25 - 0.15 * y], -1)
+    rgb = np.clip(rgb + 0.05 * rng.standard_normal((h, w, 3)), 0, 1)
+    Image.fromarray(np.rint(rgb * 255).astype(np.uint8)).save(path, quality=95)
+    return path
+
+
+def _png(path) -> np.ndarray:
+    return np.asarray(Image.open(path).convert("RGB")).astype(np.int64)
+
+
+def _cli(*args) -> int:
+    from ember.cli.main import main
+
+    return main([str(a) for a in args])
+
+
+@pytest.mark.parametrize("ext", [".cube", ".3dl"])
+def test_workflow_matching_an_image_to_itself_is_the_identity(
+    gpu, tmp_path, capsys, ext
+):
+    exr = _scene_exr(tmp_path / "in.exr")
+    plain, graded = tmp_path / "plain.png", tmp_path / "graded.png"
+    look = tmp_path / f"self{ext}"
+    assert _cli("post", exr, "-o", plain) == 0
+    assert _cli("lut", "match", plain, "--source", plain, "-o", look) == 0
+    assert read_lut(look).space == "display"
+    assert _cli("post", exr, "--lut", look, "-o", graded) == 0
+    diff = np.abs(_png(graded) - _png(plain))
+    # Measured: 0 (.cube, float32 table) and at most 1 code (.3dl, 12-bit
+    # outputs); the bound is the issue's 1/255.
+    assert diff.max() <= 1
+    # Without --source the look is made for a neutral spread of colours, not
+    # for this image, and the command says so: measured 16/255 on average.
+    capsys.readouterr()
+    generic = tmp_path / f"generic{ext}"
+    assert _cli("lut", "match", plain, "-o", generic) == 0
+    assert "no --source image" in capsys.readouterr().err
+    assert _cli("post", exr, "--lut", generic, "-o", tmp_path / "generic.png") == 0
+    assert np.abs(_png(tmp_path / "generic.png") - _png(plain)).mean() > 8
+
+
+def test_workflow_match_moves_the_image_towards_the_reference(gpu, tmp_path, capsys):
+    from ember.effects.grading import ops
+
+    exr = _scene_exr(tmp_path / "in.exr")
+    ref = _warm_photo(tmp_path / "ref.jpg")
+    plain, graded = tmp_path / "plain.png", tmp_path / "graded.png"
+    assert _cli("post", exr, "-o", plain) == 0
+    assert _cli("lut", "match", ref, "--source", plain, "-o", tmp_path / "l.cube") == 0
+    assert "display space" in capsys.readouterr().out
+    assert _cli("post", exr, "--lut", tmp_path / "l.cube", "-o", graded) == 0
+
+    def lab(img):
+        return ops._to_lab(img.reshape(-1, 3) / 255.0)
+
+    want = lab(_png(ref))
+    before, after = lab(_png(plain)), lab(_png(graded))
+    gap_before = np.abs(before.mean(0) - want.mean(0)).max()
+    gap_after = np.abs(after.mean(0) - want.mean(0)).max()
+    sd_before = np.abs(before.std(0) - want.std(0)).max()
+    sd_after = np.abs(after.std(0) - want.std(0)).max()
+    # Measured: mean gap 0.44 -> 0.004, spread gap 0.20 -> 0.015 (log10 LMS
+    # units); what is left is the display clip and 8-bit rounding. The same
+    # look applied in ACEScct (its space line ignored) left a mean gap of 0.24.
+    assert gap_before > 0.3 and gap_after < 0.02
+    assert sd_before > 0.15 and sd_after < 0.03
+
+
+def _offset_cube(marker: str = "") -> str:
+    """A look a third-party grader might send: a lift of the blue channel."""
+    n = 17
+    t = identity_table(n)
+    t[..., 2] = 0.1 + 0.9 * t[..., 2]
+    rows = "\n".join(
+        f"{r:.6f} {g:.6f} {b:.6f}" for r, g, b in t.transpose(2, 1, 0, 3).reshape(-1, 3)
+    )
+    return f'TITLE "blue lift"\n{marker}LUT_3D_SIZE {n}\n{rows}\n'
+
+
+def test_workflow_unmarked_lut_follows_the_default_and_flags_override(
+    gpu, tmp_path, capsys
+):
+    exr = _scene_exr(tmp_path / "in.exr")
+    third = tmp_path / "third.cube"
+    third.write_text(_offset_cube())
+    marked = tmp_path / "marked.cube"
+    marked.write_text(_offset_cube("# ember: space = display\n"))
+    out = {}
+    for name, lut, flags in [
+        ("unmarked", third, []),
+        ("unmarked_acescct", third, ["--lut-space", "acescct"]),
+        ("unmarked_display", third, ["--lut-space", "display"]),
+        ("marked", marked, []),
+        ("marked_acescct", marked, ["--lut-space", "acescct"]),
+    ]:
+        p = tmp_path / f"{name}.png"
+        assert _cli("post", exr, "--lut", lut, *flags, "-o", p) == 0
+        out[name] = _png(p)
+    # No space line: the documented default, ACEScct.
+    assert np.array_equal(out["unmarked"], out["unmarked_acescct"])
+    # The two spaces give clearly different pictures (measured mean 14/255),
+    # so the equalities below tell them apart.
+    assert np.abs(out["unmarked"] - out["unmarked_display"]).mean() > 7
+    assert np.array_equal(out["marked"], out["unmarked_display"])
+    # An explicit flag overrides the line, and says so.
+    assert np.array_equal(out["marked_acescct"], out["unmarked_acescct"])
+    assert (
+        "made for the display space; applying it in acescct" in capsys.readouterr().err
+    )
+
+
+def test_workflow_match_refuses_an_hdr_source(tmp_path, capsys):
+    exr = _scene_exr(tmp_path / "in.exr")
+    ref = _warm_photo(tmp_path / "ref.jpg")
+    assert _cli("lut", "match", ref, "--source", exr, "-o", tmp_path / "l.cube") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ember: error:") and "ember post" in err and "in.exr" in err
+    assert not (tmp_path / "l.cube").exists()
+    assert _cli("lut", "match", ref, "-o", tmp_path / "l.png") == 2

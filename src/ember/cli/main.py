@@ -12,7 +12,6 @@ import logging
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from ..errors import EmberError, InputError
 from ..options import ArgumentParser as _Parser
@@ -259,9 +258,10 @@ def build_parser() -> argparse.ArgumentParser:
     po.add_argument("--lut", help="a .cube, .3dl or strip .png LUT")
     po.add_argument(
         "--lut-space",
-        choices=("acescct", "display"),
-        default="acescct",
-        help="grade in ACEScct before tone mapping (default) or on the display image",
+        choices=("auto", "acescct", "display"),
+        default="auto",
+        help="grade in ACEScct before tone mapping or on the display image; "
+        "default: the space the LUT file records (ACEScct if none)",
     )
     po.add_argument(
         "--output-space", choices=("srgb", "pq1000", "linear"), default="srgb"
@@ -293,6 +293,11 @@ def build_parser() -> argparse.ArgumentParser:
     li.add_argument("--force", action="store_true")
     lm = lsub.add_parser("match", help="a .cube look from a reference photo")
     lm.add_argument("reference")
+    lm.add_argument(
+        "--source",
+        help="the display image the look is for (e.g. `ember post`'s PNG); "
+        "default a neutral spread of colours",
+    )
     lm.add_argument("-o", "--output", required=True)
     lm.add_argument("--size", type=int, default=33, help="LUT size (default 33)")
     lm.add_argument("--force", action="store_true")
@@ -379,23 +384,14 @@ def cmd_lut(args) -> int:
         )
         return 0
     check_writable(args.output, overwrite=args.force, what="LUT")
-    if Path(args.output).suffix.lower() != ".cube":
-        raise InputError(f"{args.output}: the LUT is written as .cube")
+    if Path(args.output).suffix.lower() not in (".cube", ".3dl"):
+        raise InputError(f"{args.output}: the LUT is written as .cube or .3dl")
     if args.lut_command == "import":
         lut = g.lut_from_strip(args.strip)
     else:
-        from PIL import Image, UnidentifiedImageError
-
-        try:
-            with Image.open(args.reference) as im:
-                ref = np.asarray(im.convert("RGB"))
-        except FileNotFoundError:
-            raise InputError(f"{args.reference}: no such file") from None
-        except (UnidentifiedImageError, OSError) as exc:
-            raise InputError(f"{args.reference}: cannot read image ({exc})") from None
-        lut = g.lut_match(ref, size=args.size)
-    lut.save_cube(args.output, overwrite=args.force)
-    print(f"{args.output}: {lut.size}^3 LUT")
+        lut = g.lut_match_files(args.reference, args.source, size=args.size)
+    g.write_lut(lut, args.output, overwrite=args.force)
+    print(f"{args.output}: {lut.size}^3 LUT, {lut.space} space")
     return 0
 
 

@@ -193,7 +193,7 @@ def post_from_view(view, lut=None) -> Post:
         auto_exposure=view.auto_exposure,
         bloom=view.bloom,
         lut=lut,
-        grading=view.grading,
+        grading=view.grading if lut is None else view.grading.for_lut(lut),
         tonemap=tonemap,
         display_format="rgba8unorm",
     )

@@ -4,11 +4,14 @@
 applies a :class:`Lut3D` to an HDR (``"acescct"``) or display-referred
 (``"display"``) image. LUTs come from files (``.cube``, ``.3dl``, strip PNGs),
 from a :class:`Grade` baked with :func:`bake`, or from a reference photo with
-:func:`lut_match`.
+:func:`lut_match`. Each LUT carries the space it was made in
+(:attr:`Lut3D.space`), and :class:`Grading` applies it there by default.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 import weakref
 from dataclasses import dataclass
 
@@ -22,6 +25,8 @@ from ...frame.passes import add_fullscreen_pass
 from ...gpu.layout import Struct
 from ...graph import TextureDesc
 from .lut import (
+    LUT_SPACES,
+    UNMARKED_SPACE,
     Lut3D,
     format_cube,
     identity_table,
@@ -33,12 +38,15 @@ from .lut import (
     read_lut,
     strip_image,
     write_3dl,
+    write_lut,
     write_neutral_strip,
     write_strip,
 )
-from .ops import REC709_TO_AP1, Grade, bake, lut_match
+from .ops import REC709_TO_AP1, Grade, bake, lut_match, lut_match_files
 
 __all__ = [
+    "LUT_SPACES",
+    "UNMARKED_SPACE",
     "Grade",
     "Grading",
     "Lut3D",
@@ -48,6 +56,7 @@ __all__ = [
     "identity_table",
     "lut_from_strip",
     "lut_match",
+    "lut_match_files",
     "parse_3dl",
     "parse_cube",
     "read_3dl",
@@ -55,11 +64,14 @@ __all__ = [
     "read_lut",
     "strip_image",
     "write_3dl",
+    "write_lut",
     "write_neutral_strip",
     "write_strip",
 ]
 
-_SPACES = ("acescct", "display")
+log = logging.getLogger("ember")
+
+_SPACES = ("auto", *LUT_SPACES)
 _INTERPOLATIONS = ("trilinear", "tetrahedral")
 _OUTPUT_FORMATS = ("rgba16float", "rgba32float")
 
@@ -73,10 +85,13 @@ class Grading:
     Attributes
     ----------
     space
-        Domain the LUT expects: ``"acescct"`` (default; the input is linear
-        Rec.709, converted to AP1 and encoded as ACEScct for the lookup, then
-        converted back; for grading HDR before tone mapping) or ``"display"``
-        (values used as they are; after tone mapping, in [0, 1]).
+        Domain the LUT expects: ``"auto"`` (default: the space the LUT records,
+        :attr:`Lut3D.space`, and :data:`UNMARKED_SPACE` (``"acescct"``) for
+        a LUT that records none), ``"acescct"`` (the input is linear Rec.709,
+        converted to AP1 and encoded as ACEScct for the lookup, then converted
+        back; for grading HDR before tone mapping) or ``"display"`` (values
+        used as they are; after tone mapping, in [0, 1]). An explicit space
+        overrides the LUT's, with a warning when they differ.
     interpolation
         ``"tetrahedral"`` (default) or ``"trilinear"``.
     hardware_filtering
@@ -87,7 +102,7 @@ class Grading:
         Blend from the ungraded (0) to the graded image (1), 0..1; default 1.
     """
 
-    space: str = "acescct"
+    space: str = "auto"
     interpolation: str = "tetrahedral"
     hardware_filtering: bool = False
     strength: float = 1.0
@@ -108,6 +123,28 @@ class Grading:
             )
         check_number("Grading", "strength", self.strength, 0.0, 1.0)
 
+    def for_lut(self, lut: Lut3D) -> Grading:
+        """These settings with the space ``lut`` is applied in: ``"auto"``
+        becomes the LUT's recorded space (or :data:`UNMARKED_SPACE`)."""
+        recorded = getattr(lut, "space", None)
+        if self.space == "auto":
+            return dataclasses.replace(self, space=recorded or UNMARKED_SPACE)
+        if recorded is not None and recorded != self.space:
+            warned = _SPACE_WARNINGS.setdefault(lut, set())
+            if self.space in warned:  # once per LUT, not every frame
+                return self
+            warned.add(self.space)
+            log.warning(
+                "LUT %r was made for the %s space; applying it in %s as asked",
+                getattr(lut, "title", ""),
+                recorded,
+                self.space,
+            )
+        return self
+
+
+# The overridden spaces already warned about, per LUT.
+_SPACE_WARNINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 # GPU copies of LUTs, per LUT (weakly: a dropped LUT frees its textures) and per
 # (device, format).
@@ -184,6 +221,8 @@ GRADING_UNIFORMS = Struct(
 def grading_uniforms(lut: Lut3D, settings: Grading) -> np.ndarray:
     """The pass's uniform block (:data:`GRADING_UNIFORMS`) for ``lut`` and
     ``settings``."""
+    if settings.space == "auto":
+        settings = settings.for_lut(lut)
     to_lut = REC709_TO_AP1 if settings.space == "acescct" else np.eye(3)
     return GRADING_UNIFORMS.pack(
         to_lut=to_lut,
@@ -290,7 +329,7 @@ def add_grading(
     lut
         The LUT.
     settings
-        How to apply it; default :class:`Grading`.
+        How to apply it; default :class:`Grading` (in the LUT's own space).
     output_format
         ``"rgba16float"`` (default) or ``"rgba32float"``.
     name
@@ -307,6 +346,7 @@ def add_grading(
         raise InputError(f"add_grading: lut must be a Lut3D, got {type(lut).__name__}")
     if not isinstance(settings, Grading):
         raise InputError("add_grading: settings must be a Grading")
+    settings = settings.for_lut(lut)
     if output_format == "rgba8unorm" and settings.space != "display":
         raise InputError(
             "add_grading: an rgba8unorm output holds display-referred values only "

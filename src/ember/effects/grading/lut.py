@@ -17,6 +17,12 @@ File formats:
   grading texture (``layout="unreal"``) and the 1024x32 layout
   (``layout="1024"``), stored as sRGB-encoded PNG.
 
+The space a LUT expects its input in travels with it (:attr:`Lut3D.space`):
+ember writes a ``# ember: space = acescct|display`` comment line in the
+``.cube`` and ``.3dl`` files it makes and reads it back; other programs skip
+it as a comment. A file without the line has ``space = None`` and is applied
+in :data:`UNMARKED_SPACE`; strip PNGs are display looks by nature.
+
 Interpolation: trilinear, and tetrahedral after Kasson, Nin and Plouffe,
 "Performing color space conversions with three-dimensional linear
 interpolation", Journal of Electronic Imaging 4(3), 1995 (the decomposition of
@@ -38,7 +44,9 @@ from ...io import check_writable
 __all__ = [
     "LUT_SIZE_MAX",
     "LUT_SIZE_MIN",
+    "LUT_SPACES",
     "STRIP_LAYOUTS",
+    "UNMARKED_SPACE",
     "Lut3D",
     "format_cube",
     "identity_table",
@@ -50,6 +58,7 @@ __all__ = [
     "read_lut",
     "strip_image",
     "write_3dl",
+    "write_lut",
     "write_neutral_strip",
     "write_strip",
 ]
@@ -59,6 +68,13 @@ LUT_SIZE_MAX = 65
 #: Strip layouts: name -> slice size N (image is N*N wide, N high).
 STRIP_LAYOUTS = {"unreal": 16, "1024": 32}
 _INTERPOLATIONS = ("trilinear", "tetrahedral")
+#: Spaces a LUT's input can be in: ACEScct (AP1) before tone mapping, or the
+#: display-referred (sRGB-encoded) image after it.
+LUT_SPACES = ("acescct", "display")
+#: Where a ``.cube``/``.3dl`` without ember's space line applies.
+UNMARKED_SPACE = "acescct"
+# ``# ember: space = display``; the value is checked against LUT_SPACES.
+_SPACE_LINE = re.compile(r"^#\s*ember:\s*space\s*=\s*(\S*)\s*$")
 
 
 def identity_table(size: int) -> np.ndarray:
@@ -95,6 +111,11 @@ class Lut3D:
         Input domain of the shaper per channel (default 0 and 1).
     title
         Free text, written as the ``.cube`` TITLE.
+    space
+        The space the table's input is in: ``"acescct"``, ``"display"``, or
+        None (not recorded: a third-party file). Written to and read from
+        ``.cube`` and ``.3dl`` files; :class:`~ember.effects.grading.Grading`
+        applies the LUT there unless told otherwise.
 
     Notes
     -----
@@ -112,7 +133,11 @@ class Lut3D:
         shaper_min=0.0,
         shaper_max=1.0,
         title: str = "",
+        space: str | None = None,
     ) -> None:
+        if space is not None and space not in LUT_SPACES:
+            raise InputError(f"Lut3D: space {space!r}: use one of {LUT_SPACES} or None")
+        self.space = space
         t = np.array(table, dtype=np.float32)
         if (
             t.ndim != 4
@@ -159,13 +184,18 @@ class Lut3D:
         return int(self.table.shape[0])
 
     @classmethod
-    def identity(cls, size: int = 33, *, title: str = "identity") -> Lut3D:
+    def identity(
+        cls, size: int = 33, *, title: str = "identity", space: str | None = None
+    ) -> Lut3D:
         """The identity LUT on [0, 1]."""
-        return cls(identity_table(size), title=title)
+        return cls(identity_table(size), title=title, space=space)
 
     def __repr__(self) -> str:
         shaper = f", shaper={self.shaper.shape[0]}" if self.shaper is not None else ""
-        return f"Lut3D(size={self.size}{shaper}, title={self.title!r})"
+        return (
+            f"Lut3D(size={self.size}{shaper}, title={self.title!r}, "
+            f"space={self.space!r})"
+        )
 
     # -- CPU application --------------------------------------------------------
 
@@ -334,6 +364,7 @@ def parse_cube(text: str, name: str = "<cube>") -> Lut3D:
     both interpolations, which reproduce linear functions).
     """
     title = ""
+    space = None
     size1 = size3 = None
     dmin = dmax = None
     range1 = range3 = None
@@ -341,6 +372,8 @@ def parse_cube(text: str, name: str = "<cube>") -> Lut3D:
     last = 0
     for lineno, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
+        if line.startswith("#"):
+            space = _space_marker(line, f"{name}:{lineno}", space)
         if not line or line.startswith("#"):
             continue
         last = lineno
@@ -419,6 +452,7 @@ def parse_cube(text: str, name: str = "<cube>") -> Lut3D:
                 shaper_min=s_lo,
                 shaper_max=s_hi,
                 title=title,
+                space=space,
             )
         table = data.reshape(size3, size3, size3, 3).transpose(2, 1, 0, 3)
         return Lut3D(
@@ -429,9 +463,31 @@ def parse_cube(text: str, name: str = "<cube>") -> Lut3D:
             shaper_min=s_lo,
             shaper_max=s_hi,
             title=title,
+            space=space,
         )
     except InputError as exc:
         raise InputError(f"{end}: {exc}") from None
+
+
+def _space_marker(line: str, where: str, current: str | None) -> str | None:
+    """The space of an ``# ember: space = ...`` comment, else ``current``."""
+    m = _SPACE_LINE.match(line)
+    if m is None:
+        return current
+    value = m.group(1)
+    if value not in LUT_SPACES:
+        raise InputError(
+            f"{where}: ember space {value[:40]!r} is not one of {', '.join(LUT_SPACES)}"
+        )
+    if current is not None and current != value:
+        raise InputError(
+            f"{where}: a second ember space line, {value!r} after {current!r}"
+        )
+    return value
+
+
+def _space_line(lut: Lut3D) -> list[str]:
+    return [] if lut.space is None else [f"# ember: space = {lut.space}"]
 
 
 def read_cube(path) -> Lut3D:
@@ -463,8 +519,9 @@ def _atomic_write(p: Path, text: str) -> None:
 
 
 def format_cube(lut: Lut3D) -> str:
-    """``.cube`` text for ``lut``: TITLE, DOMAIN and the table, red fastest."""
-    lines = [f'TITLE "{lut.title}"', "# written by ember"]
+    """``.cube`` text for ``lut``: TITLE, the space line, DOMAIN and the table,
+    red fastest."""
+    lines = [f'TITLE "{lut.title}"', "# written by ember", *_space_line(lut)]
     if lut.shaper is not None:
         lines.append(f"LUT_1D_SIZE {lut.shaper.shape[0]}")
         smin, smax = lut.shaper_min, lut.shaper_max
@@ -507,9 +564,12 @@ def parse_3dl(text: str, name: str = "<3dl>") -> Lut3D:
     mesh: list[int] | None = None
     rows: list[list[int]] = []
     out_bits = None
+    space = None
     last = 0
     for lineno, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
+        if line.startswith("#"):
+            space = _space_marker(line, f"{name}:{lineno}", space)
         if not line or line.startswith("#"):
             continue
         last = lineno
@@ -555,7 +615,7 @@ def parse_3dl(text: str, name: str = "<3dl>") -> Lut3D:
     elif data.max() > 2**out_bits - 1:
         raise InputError(f"{end}: output values exceed {out_bits} bits")
     table = data.reshape(n, n, n, 3) / (2**out_bits - 1)  # blue fastest: [r, g, b]
-    return Lut3D(table, title=Path(name).stem)
+    return Lut3D(table, title=Path(name).stem, space=space)
 
 
 def read_3dl(path) -> Lut3D:
@@ -567,7 +627,8 @@ def read_3dl(path) -> Lut3D:
 def write_3dl(
     lut: Lut3D, path, *, bits: int = 12, input_bits: int = 10, overwrite: bool = False
 ) -> Path:
-    """Write ``lut`` as ``.3dl`` with ``bits``-bit integer outputs.
+    """Write ``lut`` as ``.3dl`` with ``bits``-bit integer outputs and the
+    space line.
 
     Parameters
     ----------
@@ -596,7 +657,7 @@ def write_3dl(
     n = lut.size
     mesh = np.rint(np.linspace(0, 2**input_bits - 1, n)).astype(int)
     q = np.rint(np.clip(lut.table.astype(np.float64), 0, 1) * (2**bits - 1))
-    lines = [f"# {lut.title}" if lut.title else "# ember"]
+    lines = [f"# {lut.title}" if lut.title else "# ember", *_space_line(lut)]
     k = round(math.log2(n - 1))
     if 2**k == n - 1:
         # Lustre's header states the output depth, which the data alone cannot
@@ -616,10 +677,16 @@ def strip_image(lut: Lut3D, layout: str = "unreal") -> np.ndarray:
 
     The strip stores the LUT's outputs as they are (the values are taken as
     display-referred, already encoded), quantised to 8 bits; a LUT of another
-    size is resampled with trilinear interpolation.
+    size is resampled with trilinear interpolation. A strip reads back as a
+    display look, so an ACEScct LUT is refused.
     """
     if layout not in STRIP_LAYOUTS:
         raise InputError(f"strip layout {layout!r}: use one of {list(STRIP_LAYOUTS)}")
+    if lut.space == "acescct":
+        raise InputError(
+            "strip: an ACEScct LUT cannot be a strip, which holds a display look "
+            "(write it as .cube or .3dl)"
+        )
     n = STRIP_LAYOUTS[layout]
     if (
         lut.size == n
@@ -662,7 +729,7 @@ def write_neutral_strip(
     if layout not in STRIP_LAYOUTS:
         raise InputError(f"strip layout {layout!r}: use one of {list(STRIP_LAYOUTS)}")
     return write_strip(
-        Lut3D.identity(STRIP_LAYOUTS[layout], title="neutral"),
+        Lut3D.identity(STRIP_LAYOUTS[layout], title="neutral", space="display"),
         path,
         layout=layout,
         overwrite=overwrite,
@@ -670,9 +737,11 @@ def write_neutral_strip(
 
 
 def lut_from_strip(png_path) -> Lut3D:
-    """Read a graded strip PNG (256x16 or 1024x32) as a Lut3D.
+    """Read a graded strip PNG (256x16 or 1024x32) as a display-space Lut3D.
 
     Pixels are read as 8-bit RGB (Pillow reads 16-bit colour PNGs at 8 bits).
+    A strip is graded in an image editor beside a display image, so its
+    space is ``"display"``.
     """
     from PIL import Image, UnidentifiedImageError
 
@@ -691,7 +760,7 @@ def lut_from_strip(png_path) -> Lut3D:
     if n is None:
         raise InputError(f"{p}: strip must be 256x16 or 1024x32 pixels, got {w}x{h}")
     table = arr[..., :3].reshape(n, n, n, 3).transpose(2, 0, 1, 3)  # [g,b,r]->[r,g,b]
-    return Lut3D(table, title=p.stem)
+    return Lut3D(table, title=p.stem, space="display")
 
 
 def read_lut(path) -> Lut3D:
@@ -701,3 +770,16 @@ def read_lut(path) -> Lut3D:
     if ext not in readers:
         raise InputError(f"{path}: unknown LUT format {ext!r} (.cube, .3dl, .png)")
     return readers[ext](path)
+
+
+def write_lut(lut: Lut3D, path, *, overwrite: bool = False) -> Path:
+    """Write ``lut`` by extension: ``.cube`` or ``.3dl`` (12-bit), each with
+    the space line; refuses an existing file unless ``overwrite``."""
+    ext = Path(path).suffix.lower()
+    if ext == ".cube":
+        return lut.save_cube(path, overwrite=overwrite)
+    if ext == ".3dl":
+        return write_3dl(lut, path, overwrite=overwrite)
+    raise InputError(
+        f"{path}: a LUT is written as .cube or .3dl, not {ext or 'no extension'!r}"
+    )

@@ -24,6 +24,7 @@ Sources:
 
 from __future__ import annotations
 
+import logging
 import math
 import numbers
 from dataclasses import dataclass, fields
@@ -51,12 +52,16 @@ __all__ = [
     "hue_vs_saturation",
     "lift_gamma_gain",
     "lut_match",
+    "lut_match_files",
+    "read_display_image",
     "saturation",
     "split_toning",
     "vibrance",
     "white_balance",
     "white_balance_matrix",
 ]
+
+log = logging.getLogger("ember")
 
 LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])
 
@@ -566,7 +571,8 @@ def bake(grade: Grade, size: int = 33, space: str = "acescct") -> Lut3D:
     Returns
     -------
     Lut3D
-        The baked LUT; the identity grade gives the identity table to float32.
+        The baked LUT, its :attr:`~Lut3D.space` set to ``space``; the identity
+        grade gives the identity table to float32.
     """
     if not isinstance(grade, Grade):
         raise InputError(f"bake: grade must be a Grade, got {type(grade).__name__}")
@@ -582,7 +588,7 @@ def bake(grade: Grade, size: int = 33, space: str = "acescct") -> Lut3D:
     else:
         v = grade.scene_stage(grid, grey=0.5)
     out = grade.log_stage(v)
-    return Lut3D(out, title=f"ember grade ({space})")
+    return Lut3D(out, title=f"ember grade ({space})", space=space)
 
 
 # -- colour transfer ------------------------------------------------------------
@@ -648,15 +654,18 @@ def lut_match(reference_rgb, source_rgb=None, size: int = 33) -> Lut3D:
     reference_rgb
         ``(H, W, 3|4)`` sRGB-encoded image: uint8, uint16, or float in [0, 1].
     source_rgb
-        The image the look is made for; default the neutral lattice itself
-        (every display colour equally likely).
+        The display image the look is made for (sRGB-encoded, as ``ember
+        post`` writes it); default the neutral lattice itself (every display
+        colour equally likely), a generic look. With the reference as the
+        source the LUT is the identity.
     size
         Lattice points per axis, 16..65.
 
     Returns
     -------
     Lut3D
-        For :class:`Grading` ``space="display"``.
+        A display look: its :attr:`~Lut3D.space` is ``"display"``, so
+        :class:`Grading` applies it to the tone-mapped image.
 
     Notes
     -----
@@ -679,4 +688,51 @@ def lut_match(reference_rgb, source_rgb=None, size: int = 33) -> Lut3D:
     mu_s, sd_s = src.mean(axis=0), src.std(axis=0)
     scale = np.clip(sd_r / np.maximum(sd_s, 1e-12), 0.1, 10.0)
     lab = (_to_lab(grid) - mu_s) * scale + mu_r
-    return Lut3D(_from_lab(lab), title="ember match")
+    return Lut3D(_from_lab(lab), title="ember match", space="display")
+
+
+#: Scene-linear formats, which are not the display image a look is made from.
+_HDR_SUFFIXES = (".exr", ".hdr")
+
+
+def read_display_image(path, what: str = "image") -> np.ndarray:
+    """Read a display-referred picture (PNG, JPEG, ...) as ``(H, W, 3)`` uint8.
+
+    ``what`` names the image in errors (``"--source"``). EXR and Radiance
+    files hold scene-linear light, not a display image, and are refused with
+    the command that makes one.
+    """
+    from pathlib import Path
+
+    from PIL import Image, UnidentifiedImageError
+
+    p = Path(path)
+    if p.suffix.lower() in _HDR_SUFFIXES:
+        raise InputError(
+            f"{p}: {what} must be a display image (PNG, JPEG); this is scene-"
+            f"linear HDR: make the display image with `ember post {p} -o "
+            f"{p.with_suffix('.png').name}` first, with the settings the look is for"
+        )
+    try:
+        with Image.open(p) as im:
+            return np.asarray(im.convert("RGB"))
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such file") from None
+    except Image.DecompressionBombError as exc:
+        raise InputError(f"{p}: image too large ({exc})") from None
+    except (UnidentifiedImageError, OSError, ValueError) as exc:
+        raise InputError(f"{p}: cannot read image ({exc})") from None
+
+
+def lut_match_files(reference, source=None, size: int = 33) -> Lut3D:
+    """:func:`lut_match` of two image files (``source`` None: the lattice)."""
+    ref = read_display_image(reference, "the reference")
+    src = None if source is None else read_display_image(source, "--source")
+    if src is None:
+        log.warning(
+            "%s: no --source image: the look maps a neutral spread of colours to "
+            "the reference's; give --source (the display image it is for) to "
+            "match that image",
+            reference,
+        )
+    return lut_match(ref, src, size=size)

@@ -713,3 +713,16 @@ def test_workflow_match_refuses_an_hdr_source(tmp_path, capsys):
     assert err.startswith("ember: error:") and "ember post" in err and "in.exr" in err
     assert not (tmp_path / "l.cube").exists()
     assert _cli("lut", "match", ref, "-o", tmp_path / "l.png") == 2
+
+
+def test_renderer_and_config_apply_a_lut_in_its_recorded_space(tmp_path):
+    from ember.config import view_from_dict
+    from ember.frame.post import post_from_view
+    from ember.view import View
+
+    marked = Lut3D.identity(16, space="display")
+    assert post_from_view(View(lut=marked), marked).grading.space == "display"
+    unmarked = Lut3D.identity(16)
+    assert post_from_view(View(lut=unmarked), unmarked).grading.space == "acescct"
+    view = view_from_dict({"grading": {"space": "auto"}})
+    assert view.grading == Grading()

@@ -197,8 +197,9 @@ class View:
         :class:`~ember.effects.grading.Lut3D` (e.g. baked from a
         :class:`~ember.effects.grading.Grade`), or None.
     grading
-        How the LUT applies (:class:`~ember.effects.grading.Grading`): ACEScct
-        before tone mapping by default, or ``space="display"`` after it.
+        How the LUT applies (:class:`~ember.effects.grading.Grading`): by
+        default in the space the LUT records (ACEScct before tone mapping for
+        a file that records none), or as ``space=`` says.
     passes
         Users' passes (:class:`~ember.frame.Effect` instances such as
         ``Vignette(strength=0.4)``), each run at its named point (``after=`` or

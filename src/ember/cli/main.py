@@ -291,7 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
     li.add_argument("strip")
     li.add_argument("-o", "--output", required=True)
     li.add_argument("--force", action="store_true")
-    lm = lsub.add_parser("match", help="a .cube look from a reference photo")
+    lm = lsub.add_parser(
+        "match", help="a .cube/.3dl look giving --source the colours of a reference"
+    )
     lm.add_argument("reference")
     lm.add_argument(
         "--source",

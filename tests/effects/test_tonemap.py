@@ -17,6 +17,9 @@ CONFIG = "cg-config-v2.1.0_aces-v1.3_ocio-v2.3"
 SRC = "Linear Rec.709 (sRGB)"
 SDR = ("sRGB - Display", "ACES 1.0 - SDR Video")
 PQ = ("Rec.2100-PQ - Display", "ACES 1.1 - HDR Video (1000 nits & Rec.2020 lim)")
+# Bounds against OpenColorIO, in 8-bit codes (x/255); see the tests below.
+SDR_MAX_ERR, SDR_MEAN_ERR = 0.30, 0.002
+PQ_MAX_ERR, PQ_MEAN_ERR = 0.27, 0.006
 
 
 def _sweep() -> np.ndarray:
@@ -90,12 +93,18 @@ def test_aces_sdr_matches_ocio(rc):
     print(
         f"\nACES SDR vs OCIO (GPU): max {err.max():.3f}/255, mean {err.mean():.4f}/255"
     )
-    assert err.max() <= 2.0
-    assert err.mean() <= 0.5
+    # Measured on lavapipe: max 0.220/255, mean 0.0007/255 (the README's
+    # figure), the numpy twin the same. The bounds leave about a third on the
+    # max and three times the mean for another device's float rounding; the
+    # RRT's glow gain at half its value (0.025 for 0.05) gives max 1.02/255 and
+    # mean 0.042/255, and 0.95 of it already mean 0.0047/255, so both fail.
+    assert err.max() <= SDR_MAX_ERR
+    assert err.mean() <= SDR_MEAN_ERR
     cpu = ref.srgb_encode(ref.aces_sdr(SWEEP.astype(np.float64)))
     cerr = np.abs(cpu - expected) * 255.0
     print(f"ACES SDR vs OCIO (numpy): max {cerr.max():.3f}/255, mean {cerr.mean():.4f}")
-    assert cerr.max() <= 2.0
+    assert cerr.max() <= SDR_MAX_ERR
+    assert cerr.mean() <= SDR_MEAN_ERR
 
 
 def test_aces_pq1000_matches_ocio(rc):
@@ -107,8 +116,14 @@ def test_aces_pq1000_matches_ocio(rc):
         f"\nACES PQ 1000 nits vs OCIO (GPU): max {err.max():.3f}/255 "
         f"({code10.max():.3f} 10-bit codes), mean {err.mean():.4f}/255"
     )
-    assert err.max() <= 2.0
-    assert err.mean() <= 0.5
+    # Measured: max 0.201/255, mean 0.0021/255 (GPU and numpy alike); half
+    # the glow gain gives max 0.62/255 and mean 0.053/255.
+    assert err.max() <= PQ_MAX_ERR
+    assert err.mean() <= PQ_MEAN_ERR
+    cerr = np.abs(ref.aces_hdr_pq1000(SWEEP.astype(np.float64)) - expected) * 255.0
+    print(f"ACES PQ vs OCIO (numpy): max {cerr.max():.3f}/255, mean {cerr.mean():.4f}")
+    assert cerr.max() <= PQ_MAX_ERR
+    assert cerr.mean() <= PQ_MEAN_ERR
 
 
 def test_aces_fits_are_worse_than_reference(rc):

@@ -203,8 +203,13 @@ def test_nonfinite_pixel_does_not_spread_and_is_counted(rc, settings, bad):
     assert stats.nonfinite_pixels == 1
     clean = image(5)
     clean[20, 30, 1] = 0.0
-    assert np.isfinite(bloom(clean, settings, rc, stats)).all()
+    want = bloom(clean, settings, rc, stats)
+    assert np.isfinite(want).all()
     assert stats.nonfinite_pixels == 0
+    # The bad channel becomes exactly 0: the frame is the one with a 0 there,
+    # bit for bit (same passes, same inputs). Any other stand-in (the format's
+    # largest value, the neighbours' mean) blooms or dims around the pixel.
+    np.testing.assert_array_equal(out, want)
 
 
 @pytest.mark.parametrize("settings", METHODS, ids=lambda s: s.method)

@@ -20,6 +20,7 @@ from ember.bench.lights import (
 )
 from ember.cli.main import main
 from ember.view import PATHS
+from tests.conftest import ROOT
 
 TINY = ["--paths", "forward", "--lights", "1,4", "--size", "64x36", "--frames", "1"]
 # The cheapest sweep, for tests about files rather than figures.
@@ -61,6 +62,8 @@ def test_tiny_sweep_writes_json_and_chart(gpu, tmp_path, capsys):
     doc = json.loads(out_json.read_text())
     assert {"adapter", "size", "results"} <= set(doc)
     assert doc["adapter"] == gpu.name
+    # With timestamp queries the figures are GPU times, not the CPU fallback.
+    assert doc["timing"] == ("gpu" if gpu.has_timestamps else "cpu")
     assert doc["size"] == [64, 36]
     assert [(r["path"], r["lights"]) for r in doc["results"]] == [
         ("forward", 1),
@@ -240,3 +243,43 @@ def test_every_path_is_a_choice():
     from ember.bench.lights import _parser
 
     assert _parser().parse_args([]).paths.split(",") == list(PATHS)
+
+
+def _break_it():
+    spec = importlib.util.spec_from_file_location(
+        "break_it", ROOT / "benchmarks" / "break_it.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["break_it"] = mod  # dataclasses look their module up
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        del sys.modules["break_it"]
+    return mod
+
+
+def test_every_break_applies_to_the_tree_and_names_real_tests():
+    # benchmarks/break_it.py applies each break to a copy; an entry whose old
+    # text has moved would test nothing, so each must match exactly once here.
+    mod = _break_it()
+    assert len({b.id for b in mod.BREAKS}) == len(mod.BREAKS)
+    for b in mod.BREAKS:
+        for rel, old, new in b.edits:
+            text = (ROOT / rel).read_text()
+            assert text.count(old) == 1, (
+                f"{b.id}: {rel} holds the old text {text.count(old)} times"
+            )
+            assert new != old
+        for t in b.tests:
+            assert (ROOT / t.split("::")[0]).is_file(), f"{b.id}: no {t}"
+
+
+def test_break_it_applies_a_break_to_a_copy_only(tmp_path):
+    mod = _break_it()
+    b = mod.BREAKS[0]
+    root = mod.copy_tree(tmp_path)
+    assert mod.apply(root, b) is None
+    for rel, old, new in b.edits:
+        assert new in (root / rel).read_text()
+        assert old in (ROOT / rel).read_text()  # the tree itself is untouched
+    assert mod.apply(root, b) is not None  # applied twice: the old text is gone

@@ -8,7 +8,7 @@ import pytest
 def test_expected_adapter(gpu):
     want = os.environ.get("EMBER_EXPECT_ADAPTER")
     if not want:
-        pytest.skip("EMBER_EXPECT_ADAPTER not set (CI sets it)")
+        pytest.skip("EMBER_EXPECT_ADAPTER not set (./dev test sets it without a GPU)")
     assert want.lower() in gpu.name.lower(), (
         f"tests expected adapter {want!r} but wgpu chose {gpu.name!r}"
     )

@@ -251,14 +251,37 @@ BREAKS: tuple[Break, ...] = (
 )
 
 
+# Folders left out of a copy of a tree that is not a git checkout (a copy made
+# by this script, say): caches and build outputs.
+_SKIP_DIRS = {
+    ".git",
+    ".venv",
+    "__pycache__",
+    ".pytest_cache",
+    ".ruff_cache",
+    "_failures",
+}
+
+
 def _tree_files(root: Path) -> list[str]:
-    out = subprocess.run(
+    """The files of the working tree: git's tracked and untracked-not-ignored
+    files, or every file but caches outside a git checkout."""
+    p = subprocess.run(
         ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
         cwd=root,
-        check=True,
         capture_output=True,
-    ).stdout
-    return [p for p in out.decode().split("\0") if p and (root / p).is_file()]
+    )
+    if p.returncode == 0:
+        names = p.stdout.decode().split("\0")
+        return [n for n in names if n and (root / n).is_file()]
+    out = []
+    for folder, dirs, files in os.walk(root):
+        dirs[:] = [
+            d for d in dirs if d not in _SKIP_DIRS and not d.endswith(".egg-info")
+        ]
+        rel = Path(folder).relative_to(root)
+        out += [str(rel / f) for f in files]
+    return out
 
 
 def copy_tree(dest: Path) -> Path:

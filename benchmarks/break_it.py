@@ -225,6 +225,23 @@ BREAKS: tuple[Break, ...] = (
         (*PATH_TESTS, "tests/paths/test_clustered.py"),
     ),
     Break(
+        "clustered-half-radius-and-twin",
+        "cluster culling with half the light's range, in the shader and its CPU twin",
+        (
+            (
+                "src/ember/paths/lightgrid/cluster_culling.wgsl",
+                "let r = light.position_range.w;",
+                "let r = 0.5 * light.position_range.w;",
+            ),
+            (
+                "src/ember/paths/lightgrid/clusters.py",
+                "r = lv[:, 3] + margin * (lv[:, 3] + np.linalg.norm(c, axis=1))",
+                "r = 0.5 * lv[:, 3] + margin * (lv[:, 3] + np.linalg.norm(c, axis=1))",
+            ),
+        ),
+        (*PATH_TESTS, "tests/paths/test_clustered.py"),
+    ),
+    Break(
         "visibility-every-other-light",
         "visibility path shades every other light of its cluster lists",
         (

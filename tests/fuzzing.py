@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import functools
 import io
 import json
 import math
@@ -208,8 +209,10 @@ def _hdr_rle(image) -> bytes:
     return bytes(out)
 
 
+@functools.cache
 def build_seeds() -> dict[str, list[Seed]]:
-    """The valid files every case starts from, by kind."""
+    """The valid files every case starts from, by kind (made once a process;
+    cases copy before they change anything)."""
     import numpy as np
 
     from ember.effects.grading.lut import Lut3D, format_cube, identity_table

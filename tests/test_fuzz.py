@@ -17,14 +17,15 @@ import pytest
 
 from tests import fuzzing
 
-#: Cases per kind in the CI run. 8 kinds x 40 cases, plus the reproducers, took
-#: 29 s on two shared, busy cores (about 14 s idle), a render worker's warm-up
-#: included; the margin to 60 s covers a machine twice as busy.
+#: Cases per kind in the CI run. 8 kinds x 25 cases plus the reproducers took
+#: 15 s at a load average of 7 and 22 s at 8 (6-10 s of it the worker's
+#: warm-up: its first render compiles the pipelines) on the two cores shared
+#: with other work; the margin to 60 s is for a busier day.
 CASES_PER_KIND = 25
 RUN_SEED = 0
-#: A render of the 32x18 seed scene takes 0.05-0.2 s once the worker is warm,
-#: a clean error well under that; 10 s is past anything but a hang even when
-#: the machine is shared.
+#: CPU seconds a case may use. A render of the 32x18 seed scene takes 0.05-0.4 s
+#: once the worker is warm, a clean error much less, the 256 MB inflate bomb
+#: 2 s; CPU time, unlike the wall clock, does not grow with the machine's load.
 CASE_TIMEOUT = 10.0
 
 #: Cases the longer runs (benchmarks/fuzz.py) found failing, as (kind, run
@@ -37,15 +38,9 @@ REPRODUCERS = [
     ("hdr", 1, 25),  # an RLE run past the end of its scanline: ValueError
     ("png", 1, 48),  # an 8-bit PNG claiming 2^31-1 pixels wide: DecompressionBombError
     ("png", 1, 143),  # a chunk length of 0 in an 8-bit PNG: SyntaxError
+    ("png", 2, 362),  # an IHDR chunk length of 0: ValueError
     ("strip", 1, 267),  # a byte inserted before IEND in a strip: SyntaxError
 ]
-
-
-def _restore_logger():
-    import logging
-
-    log = logging.getLogger("ember")
-    return log, (log.propagate, log.level, list(log.handlers))
 
 
 # -- the harness on a stand-in command ------------------------------------------

@@ -34,7 +34,9 @@ def main(argv: list[str] | None = None) -> int:
         help=f"comma-separated input kinds (default all: {','.join(fuzzing.KINDS)})",
     )
     p.add_argument("--jobs", type=int, default=2, help="worker processes (2)")
-    p.add_argument("--timeout", type=float, default=10.0, help="seconds per case (10)")
+    p.add_argument(
+        "--timeout", type=float, default=10.0, help="CPU seconds per case (10)"
+    )
     p.add_argument(
         "--memory-gb",
         type=float,
@@ -52,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     cases = fuzzing.plan(kinds, args.cases, args.seed, only=args.case)
     print(
         f"{len(cases)} cases ({', '.join(kinds)}), seed {args.seed}, "
-        f"{args.jobs} worker(s), {args.timeout:g} s per case",
+        f"{args.jobs} worker(s), {args.timeout:g} CPU s per case",
         flush=True,
     )
     t0 = time.perf_counter()

@@ -9,7 +9,6 @@ replace an existing file unless asked.
 
 from __future__ import annotations
 
-import os
 import re
 import struct
 import zlib
@@ -111,7 +110,9 @@ def read_hdr(path) -> np.ndarray:
 
 def write_hdr(path, image: np.ndarray, *, overwrite: bool = False) -> None:
     """Write a flat (uncompressed) Radiance RGBE file."""
-    p = check_writable(path, overwrite=overwrite, what="image")
+    p = check_writable(
+        path, overwrite=overwrite, what="image", suffixes=(".hdr", ".pic")
+    )
     rgb = np.clip(np.nan_to_num(np.asarray(image, np.float64)[..., :3]), 0, None)
     h, w = rgb.shape[:2]
     m = rgb.max(axis=2)
@@ -152,7 +153,7 @@ def write_png16(
         (primaries, transfer, matrix, full-range) for the cICP chunk, e.g.
         :data:`CICP_PQ_REC2020`; None writes none.
     """
-    p = check_writable(path, overwrite=overwrite, what="image")
+    p = check_writable(path, overwrite=overwrite, what="image", suffixes=(".png",))
     a = np.asarray(image, np.float64)
     if a.ndim != 3 or a.shape[2] < 3:
         raise InputError(f"{p}: expected an (H, W, 3) image, got {a.shape}")
@@ -282,14 +283,15 @@ def read_exr(path) -> np.ndarray:
 def write_exr(path, image: np.ndarray, *, overwrite: bool = False) -> None:
     """Write scene-linear RGB as a half-float OpenEXR file."""
     exr = _openexr()
-    p = check_writable(path, overwrite=overwrite, what="image")
+    p = check_writable(path, overwrite=overwrite, what="image", suffixes=(".exr",))
     rgb = np.ascontiguousarray(
         np.asarray(image, np.float32)[..., :3].astype(np.float16)
     )
     header = {"compression": exr.ZIP_COMPRESSION, "type": exr.scanlineimage}
-    tmp = p.with_name(p.name + ".tmp.exr")
-    exr.File(header, {"RGB": rgb}).write(str(tmp))
-    os.replace(tmp, p)
+    from .io import atomic_path
+
+    with atomic_path(p) as tmp:
+        exr.File(header, {"RGB": rgb}).write(str(tmp))
 
 
 # -- dispatch ---------------------------------------------------------------------
@@ -319,6 +321,6 @@ def _read(p: Path) -> bytes:
 
 
 def _atomic_write(p: Path, data: bytes) -> None:
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, p)
+    from .io import write_atomic
+
+    write_atomic(p, data)

@@ -204,7 +204,9 @@ def test_round_trip(tmp_path):
 def test_refuses_to_overwrite(tmp_path):
     path = tmp_path / "demo.glb"
     path.write_bytes(b"keep me")
-    with pytest.raises(InputError, match=r"demo\.glb: file exists"):
+    with pytest.raises(
+        InputError, match=r"demo\.glb: scene file exists \(pass overwrite=True"
+    ):
         write_glb(_scene(), path)
     assert path.read_bytes() == b"keep me"
     write_glb(_scene(), path, overwrite=True)
@@ -213,7 +215,7 @@ def test_refuses_to_overwrite(tmp_path):
 
 
 def test_bad_destination(tmp_path):
-    with pytest.raises(InputError, match=r"writes \.glb files"):
+    with pytest.raises(InputError, match=r"demo\.gltf: .*written as \.glb"):
         write_glb(_scene(), tmp_path / "demo.gltf")
     with pytest.raises(InputError, match="does not exist"):
         write_glb(_scene(), tmp_path / "missing" / "demo.glb")

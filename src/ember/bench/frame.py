@@ -198,7 +198,14 @@ def run_cli(argv: list[str]) -> int:
     if args.json:
         from ..io import check_writable
 
-        check_writable(args.json, overwrite=args.force, what="benchmark JSON")
+        check_writable(
+            args.json,
+            flag="--json",
+            overwrite=args.force,
+            what="benchmark JSON",
+            suffixes=(".json",),
+            hint="use --force to replace it",
+        )
     import ember
 
     from ..view import View
@@ -230,7 +237,9 @@ def run_cli(argv: list[str]) -> int:
     res["aovs"] = list(aovs)
     print(format_report(res, f"scene {args.scene!r}"))
     if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+        from ..io import write_atomic
+
+        write_atomic(args.json, json.dumps(res, indent=2) + "\n")
         print(f"wrote {args.json}")
     return 0
 

@@ -19,11 +19,9 @@ import importlib
 import json
 import logging
 import math
-import os
 import statistics
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 from ..errors import EmberError, InputError
 from ..view import PATHS, View
@@ -426,10 +424,9 @@ def format_report(res: dict) -> str:
 
 def write_json(res: dict, path) -> None:
     """Write ``res`` as indented JSON, replacing the file atomically."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(res, indent=2) + "\n")
-    os.replace(tmp, p)
+    from ..io import write_atomic
+
+    write_atomic(path, json.dumps(res, indent=2) + "\n")
 
 
 def write_chart(res: dict, path) -> bool:
@@ -490,10 +487,10 @@ def write_chart(res: dict, path) -> bool:
         if paths:
             ax.legend()
         fig.tight_layout()
-        p = Path(path)
-        tmp = p.with_name(p.name + ".tmp")
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, p)
+        from ..io import atomic_path
+
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png")
     finally:
         plt.close(fig)
     return True
@@ -545,7 +542,7 @@ def run_cli(argv: list[str]) -> int:
     """``ember bench lights [--paths P,..] [--lights N,..] [--size WxH]
     [--frames N] [--warmup N] [--json PATH] [--chart PATH] [--force]``."""
     from ..options import parse_size
-    from ..io import check_writable
+    from ..io import check_distinct, check_writable
 
     args = _parser().parse_args(argv)
     paths = parse_paths(args.paths)
@@ -557,12 +554,25 @@ def run_cli(argv: list[str]) -> int:
         raise InputError(f"--warmup must be >= 0, got {args.warmup}")
     if not args.light_range > 0 or not math.isfinite(args.light_range):
         raise InputError(f"--light-range must be > 0 metres, got {args.light_range}")
-    if args.chart and Path(args.chart).suffix.lower() != ".png":
-        raise InputError(f"--chart {args.chart}: the chart must be a .png file")
+    check_distinct({"--json": args.json, "--chart": args.chart})
     if args.json:
-        check_writable(args.json, overwrite=args.force, what="benchmark JSON")
+        check_writable(
+            args.json,
+            flag="--json",
+            overwrite=args.force,
+            what="benchmark JSON",
+            suffixes=(".json",),
+            hint="use --force to replace it",
+        )
     if args.chart:
-        check_writable(args.chart, overwrite=args.force, what="chart")
+        check_writable(
+            args.chart,
+            flag="--chart",
+            overwrite=args.force,
+            what="chart",
+            suffixes=(".png",),
+            hint="use --force to replace it",
+        )
     res = bench_lights(
         paths=paths,
         lights=lights,

@@ -22,6 +22,68 @@ __all__ = ["main"]
 
 log = logging.getLogger("ember")
 
+#: ``--bloom`` choices: ``none`` or a preset of :class:`ember.Bloom`.
+BLOOM_CHOICES = ("none", "natural", "old_school", "soft_gaussian", "airy")
+
+#: The paths bind the whole light list as one storage buffer of 64-byte
+#: records, and WebGPU guarantees 128 MiB for one storage binding
+#: (maxStorageBufferBindingSize); the demo scene's sun takes one record.
+MAX_DEMO_LIGHTS = (128 << 20) // 64 - 1
+
+_FORCE_HINT = "use --force to replace it"
+
+
+def _check_outputs(args, outputs: dict[str, tuple[object, str, tuple[str, ...]]]):
+    """Apply the output policy (:mod:`ember.io`) to every output of a command,
+    before any work: ``outputs`` maps a flag to (path, what, extensions)."""
+    from ..io import check_distinct, check_writable
+
+    given = {flag: spec for flag, spec in outputs.items() if spec[0] is not None}
+    check_distinct({flag: spec[0] for flag, spec in given.items()})
+    for flag, (path, what, suffixes) in given.items():
+        check_writable(
+            path,
+            overwrite=args.force,
+            what=what,
+            suffixes=suffixes,
+            hint=_FORCE_HINT,
+            flag=flag,
+        )
+
+
+def _bloom_preset(name: str):
+    if name == "none":
+        return None
+    from ..effects.bloom import Bloom
+
+    return getattr(Bloom, name.upper())
+
+
+def _tonemap_choices() -> tuple[str, ...]:
+    from ..reference.tonemap import OPERATORS
+
+    return tuple(OPERATORS)
+
+
+def _add_verbose(p, default=argparse.SUPPRESS) -> None:
+    # On the main parser and again on each command, so that -v goes before or
+    # after the command name; SUPPRESS keeps a command's default from
+    # overwriting the main parser's value.
+    p.add_argument(
+        "-v", "--verbose", action="store_true", default=default, help="log more"
+    )
+
+
+def _check_demo_lights(args) -> None:
+    n = getattr(args, "demo_lights", 0)
+    if n < 0:
+        raise InputError(f"--demo-lights must be >= 0, got {n}")
+    if n > MAX_DEMO_LIGHTS:
+        raise InputError(
+            f"--demo-lights {n}: at most {MAX_DEMO_LIGHTS:,} lights (the light "
+            "list must fit one 128 MiB storage buffer)"
+        )
+
 
 def _load_scene(args):
     import ember
@@ -37,17 +99,69 @@ def _load_scene(args):
 
 def _view(args):
     from ..config import load_view, view_from_dict
+    from ..io import check_readable
     from ..view import View
 
     view = load_view(args.config) if args.config else View()
+    if getattr(args, "lut", None) is not None:
+        check_readable(args.lut, "--lut")
     overrides = {}
-    if getattr(args, "path", None):
-        overrides["path"] = args.path
-    if getattr(args, "exposure", None) is not None:
-        overrides["exposure"] = args.exposure
+    for key in ("path", "exposure", "tonemap", "lut"):
+        if getattr(args, key, None) is not None:
+            overrides[key] = getattr(args, key)
     if overrides:
         view = view_from_dict(overrides, origin="command line", base=view)
+    changes = {}
+    if getattr(args, "bloom", None) is not None:
+        changes["bloom"] = _bloom_preset(args.bloom)
+    if getattr(args, "auto_exposure", False):
+        from ..effects.exposure import AutoExposure
+
+        changes["auto_exposure"] = AutoExposure()
+    if changes:
+        import dataclasses
+
+        view = dataclasses.replace(view, **changes)
     return view
+
+
+def _add_view_args(p) -> None:
+    """The common View settings as flags (over --config's)."""
+    from ..view import PATHS
+
+    p.add_argument(
+        "--path",
+        choices=PATHS,
+        help=f"rendering path: {', '.join(PATHS)} (default: forward)",
+    )
+    p.add_argument("--exposure", type=float, help="exposure compensation in EV")
+    p.add_argument(
+        "--auto-exposure",
+        action="store_true",
+        help="histogram exposure from the frame's luminance",
+    )
+    _add_bloom_arg(p, default=None)
+    _add_tonemap_arg(p)
+    p.add_argument("--lut", help="grading LUT: a .cube, .3dl or strip .png")
+
+
+def _add_bloom_arg(p, default) -> None:
+    p.add_argument(
+        "--bloom",
+        choices=BLOOM_CHOICES,
+        default=default,
+        help=f"bloom preset: {', '.join(BLOOM_CHOICES)} (default none)",
+    )
+
+
+def _add_tonemap_arg(p) -> None:
+    ops = _tonemap_choices()
+    p.add_argument(
+        "--tonemap",
+        choices=ops,
+        metavar="OPERATOR",
+        help=f"tone-mapping operator: {', '.join(ops)} (default aces_hill)",
+    )
 
 
 def _add_scene_args(p) -> None:
@@ -57,14 +171,14 @@ def _add_scene_args(p) -> None:
     p.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT (default 1280x720)")
     p.add_argument("--camera", help="camera node name (default: the scene's first)")
     p.add_argument("--config", help="TOML file with View settings")
-    p.add_argument("--path", help="rendering path (default: forward)")
-    p.add_argument("--exposure", type=float, help="exposure compensation in EV")
+    _add_view_args(p)
     p.add_argument(
         "--demo-lights",
         type=int,
         default=0,
         metavar="N",
-        help="switch on N small point lights in the demo scene",
+        help="switch on N small point lights in the demo scene (at most "
+        f"{MAX_DEMO_LIGHTS:,})",
     )
     p.add_argument(
         "--strict",
@@ -80,14 +194,16 @@ def _add_scene_args(p) -> None:
 
 
 def cmd_render(args) -> int:
-    from ..io import check_writable
+    from ..io import write_atomic
 
     out = Path(args.output)
-    check_writable(out, overwrite=args.force, what="image")
-    if args.stats_json:
-        check_writable(args.stats_json, overwrite=args.force, what="stats")
-    if out.suffix.lower() != ".png":
-        raise InputError(f"{out}: output must be a .png file")
+    _check_outputs(
+        args,
+        {
+            "-o": (out, "image", (".png",)),
+            "--stats-json": (args.stats_json, "stats", (".json",)),
+        },
+    )
     w, h = parse_size(args.size)
     view = _view(args)
     scene = _load_scene(args)
@@ -103,9 +219,7 @@ def cmd_render(args) -> int:
         f"GPU {gpu:.1f} ms on {frame.adapter}"
     )
     if args.stats_json:
-        Path(args.stats_json).write_text(
-            json.dumps(frame.stats_json(), indent=2) + "\n"
-        )
+        write_atomic(args.stats_json, json.dumps(frame.stats_json(), indent=2) + "\n")
     return 0
 
 
@@ -191,8 +305,7 @@ def cmd_demo_scene(args) -> int:
     from ..scene.export import write_glb
 
     out = Path(args.output)
-    if out.suffix.lower() != ".glb":
-        raise InputError(f"{out}: output must be a .glb file")
+    _check_outputs(args, {"-o": (out, "scene", (".glb",))})
     scene = demo_scene(point_lights=args.demo_lights)
     write_glb(scene, out, overwrite=args.force)
     print(f"{out}: demo scene written")
@@ -202,7 +315,7 @@ def cmd_demo_scene(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     p = _Parser(prog="ember", description="ember: real-time rendering on WebGPU")
-    p.add_argument("-v", "--verbose", action="store_true", help="log more")
+    _add_verbose(p, default=False)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     r = sub.add_parser("render", help="render a scene to a PNG")
@@ -214,16 +327,27 @@ def build_parser() -> argparse.ArgumentParser:
 
     g = sub.add_parser("graph", help="print the frame graph for the current settings")
     _add_scene_args(g)
-    g.add_argument("--format", choices=("text", "dot", "json"), default="text")
+    g.add_argument(
+        "--format",
+        choices=("text", "dot", "json"),
+        default="text",
+        help="text (default), dot or json",
+    )
     g.set_defaults(func=cmd_graph)
 
     i = sub.add_parser("info", help="adapter, backend, limits and features")
-    i.add_argument("--json", action="store_true")
+    i.add_argument("--json", action="store_true", help="print JSON")
     i.set_defaults(func=cmd_info)
 
     d = sub.add_parser("demo-scene", help="write the built-in demo scene as .glb")
     d.add_argument("-o", "--output", required=True, help="output .glb")
-    d.add_argument("--demo-lights", type=int, default=0, metavar="N")
+    d.add_argument(
+        "--demo-lights",
+        type=int,
+        default=0,
+        metavar="N",
+        help=f"N small point lights (at most {MAX_DEMO_LIGHTS:,})",
+    )
     d.add_argument("--force", action="store_true", help="overwrite an existing file")
     d.set_defaults(func=cmd_demo_scene)
 
@@ -246,16 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="expose from the image's luminance histogram first",
     )
-    po.add_argument(
-        "--bloom",
-        default="none",
-        help="bloom preset: none (default), natural, old_school, soft_gaussian, airy",
-    )
-    po.add_argument(
-        "--tonemap",
-        default=None,
-        help="tone-mapping operator (default aces_hill, as everywhere)",
-    )
+    _add_bloom_arg(po, default="none")
+    _add_tonemap_arg(po)
     po.add_argument("--lut", help="a .cube, .3dl or strip .png LUT")
     po.add_argument(
         "--lut-space",
@@ -264,14 +380,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="grade in ACEScct before tone mapping (default) or on the display image",
     )
     po.add_argument(
-        "--output-space", choices=("srgb", "pq1000", "linear"), default="srgb"
+        "--output-space",
+        choices=("srgb", "pq1000", "linear"),
+        default="srgb",
+        help="srgb (default), pq1000 (BT.2020 PQ, 1000 nits) or linear (EXR)",
     )
-    po.add_argument("--input-space", choices=("linear", "srgb"), default="linear")
+    po.add_argument(
+        "--input-space",
+        choices=("linear", "srgb"),
+        default="linear",
+        help="linear (default, scene-linear Rec.709) or srgb",
+    )
     po.add_argument(
         "--bits",
         type=int,
         choices=(8, 16),
-        help="PNG bits per channel (default 8; 16 for pq1000)",
+        help="PNG bits per channel: 8 or 16 (default 8; 16 for pq1000)",
     )
     po.add_argument("--force", action="store_true", help="overwrite the output")
     po.set_defaults(func=cmd_post)
@@ -306,23 +430,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("rest", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
+    for command in (r, g, i, d, po, ln, li, lm, b):
+        _add_verbose(command)
     return p
 
 
 def cmd_post(args) -> int:
     from ..postprocess import post_file
 
-    bloom = None
-    if args.bloom != "none":
-        from ..effects.bloom import Bloom
+    from ..io import check_readable
 
-        preset = getattr(Bloom, args.bloom.upper(), None)
-        if not isinstance(preset, Bloom):
-            raise InputError(
-                f"--bloom {args.bloom!r}: use none, natural, old_school, "
-                "soft_gaussian or airy"
-            )
-        bloom = preset
+    _check_outputs(args, {"-o": (args.output, "image", (".png", ".exr"))})
+    check_readable(args.input)
+    if args.lut is not None:
+        check_readable(args.lut, "--lut")
+    bloom = _bloom_preset(args.bloom)
     auto = None
     if args.auto_exposure:
         from ..effects.exposure import AutoExposure
@@ -333,12 +455,6 @@ def cmd_post(args) -> int:
         from ..effects.grading import Grading
 
         grading = Grading(space=args.lut_space)
-    from ..reference.tonemap import OPERATORS
-
-    if args.tonemap is not None and args.tonemap not in OPERATORS:
-        raise InputError(
-            f"--tonemap {args.tonemap!r}: use one of {', '.join(OPERATORS)}"
-        )
     stats = post_file(
         args.input,
         args.output,
@@ -369,18 +485,19 @@ def cmd_post(args) -> int:
 
 def cmd_lut(args) -> int:
     from ..effects import grading as g
-    from ..io import check_writable
 
     if args.lut_command == "neutral":
+        _check_outputs(args, {"-o": (args.output, "strip", (".png",))})
         g.write_neutral_strip(args.output, args.layout, overwrite=args.force)
         print(
             f"{args.output}: neutral {args.layout} strip; grade it, then "
             f"`ember lut import {args.output} -o look.cube`"
         )
         return 0
-    check_writable(args.output, overwrite=args.force, what="LUT")
-    if Path(args.output).suffix.lower() != ".cube":
-        raise InputError(f"{args.output}: the LUT is written as .cube")
+    from ..io import check_readable
+
+    _check_outputs(args, {"-o": (args.output, "LUT", (".cube",))})
+    check_readable(args.strip if args.lut_command == "import" else args.reference)
     if args.lut_command == "import":
         lut = g.lut_from_strip(args.strip)
     else:
@@ -402,7 +519,11 @@ def cmd_lut(args) -> int:
 def cmd_bench(args) -> int:
     from ..bench import run_cli
 
-    return run_cli(args.what, args.rest)
+    # -v after the benchmark's name belongs to ember, not to the benchmark.
+    rest = [a for a in args.rest if a not in ("-v", "--verbose")]
+    if len(rest) != len(args.rest):
+        log.setLevel(logging.INFO)
+    return run_cli(args.what, rest)
 
 
 class _WarningFormatter(logging.Formatter):
@@ -421,8 +542,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         log.setLevel(logging.INFO if args.verbose else logging.WARNING)
-        if getattr(args, "demo_lights", 0) and args.demo_lights < 0:
-            raise InputError(f"--demo-lights must be >= 0, got {args.demo_lights}")
+        _check_demo_lights(args)
         return args.func(args)
     except InputError as exc:
         print(f"ember: error: {_one_line(exc)}", file=sys.stderr)

@@ -12,13 +12,11 @@ from __future__ import annotations
 import json
 import os
 import struct
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ember.errors import EmberError, InputError
+from ember.errors import EmberError
 from ember.scene.images import encode_png
 from ember.scene.model import (
     Camera,
@@ -80,35 +78,13 @@ def write_glb(
     ``TextureRef.texcoord`` (always UV set 0), ``Light.cast_shadows``, and the
     scene's sky and ground colours.
     """
-    p = Path(path)
-    label = os.fspath(path)
-    if p.suffix.lower() != ".glb":
-        raise InputError(f"{label}: write_glb writes .glb files; use that extension")
-    if p.exists() and not overwrite:
-        raise InputError(
-            f"{label}: file exists (use --force, or overwrite=True, to replace it)"
-        )
-    if p.is_dir():
-        raise InputError(f"{label}: is a folder")
-    if not p.parent.is_dir():
-        raise InputError(f"{label}: folder '{p.parent}' does not exist")
+    from ..io import check_writable, write_atomic
 
+    p = check_writable(path, overwrite=overwrite, what="scene", suffixes=(".glb",))
     data = _GlbWriter(scene).build()
-    # Write beside the target and rename, so a failed write never leaves a
+    # Beside the target and renamed: a failed write never leaves a
     # half-written file under the final name.
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        # mkstemp creates the file owner-only; give it the mode a plain open()
-        # would, i.e. what the umask allows.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomic(p, data)
 
 
 def _floats(values: Any) -> list[float]:

@@ -26,7 +26,6 @@ the unit cube into six tetrahedra sharing the black-white diagonal).
 from __future__ import annotations
 
 import math
-import os
 import re
 from pathlib import Path
 
@@ -249,7 +248,7 @@ class Lut3D:
         pathlib.Path
             The written path.
         """
-        p = check_writable(path, overwrite=overwrite, what="LUT")
+        p = check_writable(path, overwrite=overwrite, what="LUT", suffixes=(".cube",))
         _atomic_write(p, format_cube(self))
         return p
 
@@ -457,9 +456,9 @@ def _fmt(v: float) -> str:
 
 
 def _atomic_write(p: Path, text: str) -> None:
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, p)
+    from ...io import write_atomic
+
+    write_atomic(p, text)
 
 
 def format_cube(lut: Lut3D) -> str:
@@ -592,7 +591,7 @@ def write_3dl(
         or np.any(lut.domain_max != 1)
     ):
         raise InputError("write_3dl: .3dl holds only a [0, 1] LUT without shaper")
-    p = check_writable(path, overwrite=overwrite, what="LUT")
+    p = check_writable(path, overwrite=overwrite, what="LUT", suffixes=(".3dl",))
     n = lut.size
     mesh = np.rint(np.linspace(0, 2**input_bits - 1, n)).astype(int)
     q = np.rint(np.clip(lut.table.astype(np.float64), 0, 1) * (2**bits - 1))

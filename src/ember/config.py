@@ -69,6 +69,23 @@ _NESTED = {
 }
 
 
+#: Settings that name a file: taken relative to the TOML file.
+_PATH_KEYS = {(View, "lut"), (Bloom, "kernel")}
+
+
+def _config_path(value: str, key: str, origin: str, base_dir: Path | None) -> Path:
+    """A file a config names: relative to the config's folder; it must exist."""
+    from .io import check_readable
+
+    p = Path(value).expanduser()
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    try:
+        return check_readable(p)
+    except InputError as exc:
+        raise InputError(f"{origin}: '{key}' = {value!r}: {exc}") from None
+
+
 _PASS_KEYS = ("wgsl", "effect", "after", "before", "params", "inputs", "name")
 
 
@@ -126,9 +143,7 @@ def _pass_from_table(t, i: int, origin: str, base_dir: Path | None):
                     after=t.get("after"), before=t.get("before"), name=t.get("name")
                 )
             return effect
-        path = Path(t["wgsl"])
-        if not path.is_absolute() and base_dir is not None:
-            path = base_dir / path
+        path = _config_path(t["wgsl"], f"{where}.wgsl", origin, base_dir)
         inputs = t.get("inputs", ["color"])
         if not isinstance(inputs, list) or not all(isinstance(x, str) for x in inputs):
             raise InputError(f"'{where}.inputs' must be a list of names")
@@ -168,9 +183,8 @@ def _build(cls, data: dict, where: str, origin: str, base_dir: Path | None = Non
         if cls is View and key == "tonemap" and isinstance(value, dict):
             kwargs[key] = _build(Tonemap, value, dotted, origin, base_dir)
             continue
-        if cls is View and key == "lut" and isinstance(value, str) and base_dir:
-            p = Path(value)
-            kwargs[key] = str(p if p.is_absolute() else base_dir / p)
+        if (cls, key) in _PATH_KEYS and isinstance(value, str) and base_dir:
+            kwargs[key] = str(_config_path(value, dotted, origin, base_dir))
             continue
         if key not in fields:
             known = ", ".join(sorted(fields))
@@ -237,9 +251,9 @@ def view_from_dict(
 
 def load_view(path, *, base: View | None = None) -> View:
     """Read a TOML config into a :class:`View`."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{p}: no such config file")
+    from .io import check_readable
+
+    p = check_readable(path, "config file")
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

@@ -3,14 +3,29 @@
 from __future__ import annotations
 
 import argparse
+import re
 
 from .errors import InputError
 
 __all__ = ["ArgumentParser", "parse_size"]
 
+_NEGATIVE_NUMBER = re.compile(
+    r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf(inity)?$", re.I
+)
+
 
 class ArgumentParser(argparse.ArgumentParser):
-    """An argparse parser whose errors are :class:`InputError` (one line, exit 2)."""
+    """An argparse parser whose errors are :class:`InputError` (one line, exit 2).
+
+    A value that reads as a negative number (``-2``, ``-0.5``, ``-1e3``,
+    ``-inf``) is an option's value, never taken for an option itself.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # argparse's own pattern misses exponents and inf; no ember option
+        # name looks like a number, so every such token can be a value.
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message: str):
         raise InputError(f"{self.prog}: {message}")

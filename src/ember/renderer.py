@@ -302,16 +302,15 @@ class Renderer:
         """The view's LUT, read once per path and modification time."""
         if self.view.lut is None:
             return None
-        from pathlib import Path
 
         from .effects.grading import Lut3D, read_lut
 
         if isinstance(self.view.lut, Lut3D):
             return self.view.lut
 
-        p = Path(self.view.lut)
-        if not p.is_file():
-            raise InputError(f"View.lut: {p}: no such file")
+        from .io import check_readable
+
+        p = check_readable(self.view.lut, "View.lut")
         key = (str(p.resolve()), p.stat().st_mtime_ns)
         if self._lut_cache is None or self._lut_cache[0] != key:
             self._lut_cache = (key, read_lut(p))

@@ -134,12 +134,12 @@ def test_load_view_names_the_file_and_key(tmp_path):
 
 def test_load_view_missing_file(tmp_path):
     cfg = tmp_path / "nothere.toml"
-    with pytest.raises(InputError, match="no such config file"):
+    with pytest.raises(InputError, match=r"config file: .*nothere\.toml: no such file"):
         load_view(cfg)
 
 
 def test_load_view_folder_is_not_a_file(tmp_path):
-    with pytest.raises(InputError, match="no such config file"):
+    with pytest.raises(InputError, match="is a folder"):
         load_view(tmp_path)
 
 

@@ -12,11 +12,11 @@ import logging
 import os
 from dataclasses import dataclass, field
 
-from ..errors import EmberError
+from ..errors import EmberError, InputError
 
 log = logging.getLogger("ember")
 
-__all__ = ["GpuContext", "NoAdapterError", "get_context"]
+__all__ = ["AdapterChoiceError", "GpuContext", "NoAdapterError", "get_context"]
 
 #: Features ember uses when the adapter has them.
 _WANTED_FEATURES = (
@@ -31,6 +31,10 @@ _WANTED_FEATURES = (
 
 class NoAdapterError(EmberError):
     """No usable GPU adapter (not even the software one)."""
+
+
+class AdapterChoiceError(NoAdapterError, InputError):
+    """``EMBER_ADAPTER`` names no adapter there is: bad input (exit 2)."""
 
 
 @dataclass
@@ -128,8 +132,9 @@ def _choose(adapters: list, want: str | None):
                 )
                 or "none"
             )
-            raise NoAdapterError(
-                f"EMBER_ADAPTER={want!r} matches no adapter; found: {names}"
+            raise AdapterChoiceError(
+                f"EMBER_ADAPTER={want!r} matches no adapter; set it to gpu, cpu or "
+                f"part of an adapter's name; available: {names}"
             )
         return sorted(cand, key=backend_rank)[0]
 

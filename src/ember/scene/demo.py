@@ -225,9 +225,23 @@ def _point_lights(count: int, seed: int, reach: float | None = None) -> Node:
                 name=f"point_light_{i}",
             ),
         )
-        for i in range(count)
+        for i in _progress(count, "demo scene: point lights")
     ]
     return group
+
+
+#: Light counts from which building the demo scene shows a progress bar (about
+#: a second of work: 100,000 lights take 5.4 s on one core).
+PROGRESS_FROM = 20_000
+
+
+def _progress(count: int, desc: str):
+    """``range(count)``, with a progress bar on stderr for long builds."""
+    if count < PROGRESS_FROM:
+        return range(count)
+    from tqdm import tqdm
+
+    return tqdm(range(count), desc=desc, unit=" lights", leave=False, mininterval=0.5)
 
 
 def demo_scene(

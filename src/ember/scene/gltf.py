@@ -291,6 +291,11 @@ def _is_index(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
+def _plural(noun: str) -> str:
+    """English plural of a glTF array's item name ("mesh" -> "meshes")."""
+    return noun + ("es" if noun.endswith(("s", "sh", "ch", "x")) else "s")
+
+
 class _UnreadableError(Exception):
     """A URI's target could not be read (missing file or similar)."""
 
@@ -394,7 +399,7 @@ class _Loader:
         if not _is_index(index) or index >= n:
             raise InputError(
                 f"{self.label}: {owner} refers to {kind} {index!r}, but the file has "
-                f"{n} {kind}{'s' if n != 1 else ''}"
+                f"{n} {kind if n == 1 else _plural(kind)}"
             )
         return items[index]  # type: ignore[index]
 

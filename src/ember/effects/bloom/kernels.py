@@ -119,9 +119,9 @@ def load_kernel_image(path: str | Path) -> np.ndarray:
     InputError
         Naming the file when it is missing, unreadable or not a valid kernel.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"bloom kernel {p}: file not found")
+    from ...io import check_readable
+
+    p = check_readable(path, "bloom kernel")
     suffix = p.suffix.lower()
     if suffix == ".exr":
         try:

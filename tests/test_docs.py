@@ -138,6 +138,33 @@ def _shell_env():
     return env
 
 
+def _bare_shell_env():
+    """The environment of a new terminal: no virtual environment active and no
+    ``ember`` anywhere on the PATH, so that only what a README block does
+    itself can make ``ember`` a command."""
+    env = _env()
+    env.pop("VIRTUAL_ENV", None)
+    dirs = env.get("PATH", "").split(os.pathsep)
+    env["PATH"] = os.pathsep.join(
+        d for d in dirs if d and not (Path(d) / "ember").exists()
+    )
+    return env
+
+
+def _checkout_venv(where: Path) -> None:
+    """``where/.venv`` is the virtual environment ``./dev`` made (this
+    interpreter's), as in the checkout after ``./dev demo``."""
+    venv = Path(sys.prefix)
+    if (
+        not (venv / "bin" / "activate").is_file()
+        or not (venv / "bin" / "ember").exists()
+    ):
+        pytest.skip(f"{venv} is not a virtual environment with ember, as ./dev makes")
+    link = where / ".venv"
+    if not link.exists():
+        link.symlink_to(venv, target_is_directory=True)
+
+
 def test_readme_setup_commands_are_the_ones_that_work():
     readme = ROOT / "README.md"
     first = blocks(readme, "bash")[0]
@@ -155,6 +182,17 @@ def test_readme_setup_commands_are_the_ones_that_work():
     assert run.returncode == 0, run.stderr
     img = Image.open(ROOT / "out" / "demo.png")
     assert img.size == (1280, 720)
+    # The README's other way to run ember without activating .venv.
+    run = subprocess.run(
+        ["./dev", "ember", "info", "--json"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=_bare_shell_env(),
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr
+    assert "adapter" in run.stdout
 
 
 def test_readme_python_blocks_run(gpu, readme_dir):
@@ -167,29 +205,32 @@ def test_readme_python_blocks_run(gpu, readme_dir):
 
 
 def test_readme_commands_run(gpu, readme_dir):
+    """Each bash block, pasted whole into a new terminal in the checkout after
+    ``./dev demo``, runs: nothing puts ``ember`` on the PATH but the block."""
     readme = ROOT / "README.md"
     shared = readme_dir.parent / "shared"
+    _checkout_venv(readme_dir)
+    env = _bare_shell_env()
+    without_assets = []
     for block in blocks(readme, "bash")[1:]:
-        for line in block.splitlines():
-            cmd = line.split(" #")[0].strip()
-            if not cmd:
-                continue
-            if "../shared/assets" in cmd and not shared.exists():
-                pytest.skip("shared test assets not found beside the checkout")
-            run = subprocess.run(
-                cmd,
-                shell=True,
-                cwd=readme_dir,
-                capture_output=True,
-                text=True,
-                env=_shell_env(),
-                timeout=600,
-            )
-            assert run.returncode == 0, f"{cmd}: {run.stderr}"
+        if "../shared/assets" in block and not shared.exists():
+            without_assets.append(block)
+            continue
+        run = subprocess.run(
+            ["bash", "-e", "-o", "pipefail", "-c", block],
+            cwd=readme_dir,
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+        )
+        assert run.returncode == 0, f"{block}: {run.stderr}"
     import json
 
     doc = json.loads((readme_dir / "graph.json").read_text())
     assert all("stage" in p for p in doc["passes"])
+    if without_assets:
+        pytest.skip("shared test assets not found beside the checkout: the post block")
 
 
 def test_readme_toml_loads_and_renders(gpu, readme_dir):

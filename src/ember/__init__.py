@@ -13,18 +13,31 @@ from .view import Clusters, Shadows, Tiles, View
 
 __version__ = "0.1.0"
 
+#: Names imported on first use (module, name): the GPU side and the post
+#: effects' settings classes, so that ``import ember`` stays cheap.
+_LAZY = {
+    "Renderer": ("renderer", "Renderer"),
+    "Frame": ("renderer", "Frame"),
+    "AutoExposure": ("effects.exposure", "AutoExposure"),
+    "Bloom": ("effects.bloom", "Bloom"),
+    "Exposure": ("effects.exposure", "Exposure"),
+    "Grade": ("effects.grading", "Grade"),
+    "Grading": ("effects.grading", "Grading"),
+    "Lut3D": ("effects.grading", "Lut3D"),
+    "Tonemap": ("effects.tonemap", "Tonemap"),
+}
+
 __all__ = [
     "Clusters",
     "EmberError",
-    "Frame",
     "InputError",
-    "Renderer",
     "Shadows",
     "Tiles",
     "View",
     "demo_scene",
     "load",
     "post",
+    *_LAZY,
 ]
 
 
@@ -54,9 +67,15 @@ def post(image, **kwargs):
 
 
 def __getattr__(name: str):
-    # The GPU side is imported lazily so that `import ember` stays cheap.
-    if name in ("Renderer", "Frame"):
-        from . import renderer
+    if name in _LAZY:
+        import importlib
 
-        return getattr(renderer, name)
+        module, attr = _LAZY[name]
+        value = getattr(importlib.import_module(f".{module}", __name__), attr)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'ember' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

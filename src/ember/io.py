@@ -97,7 +97,7 @@ def check_writable(
             raise InputError(f"{at}: not a regular file; ember replaces only files")
     if suffixes and p.suffix.lower() not in suffixes:
         ends = " or ".join(suffixes)
-        raise InputError(f"{at}: the {what} is written as {ends}; name it so")
+        raise InputError(f"{at}: {what} files are written as {ends}; name it so")
     parent = p.parent
     if not parent.exists():
         raise InputError(f"{at}: folder {parent} does not exist")

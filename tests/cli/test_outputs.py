@@ -95,6 +95,8 @@ def commands(src: Path, out: Path) -> dict[str, list]:
         ],
         "bench lights --json": [*bench_lights, "--json", out / "b.json"],
         "bench lights --chart": [*bench_lights, "--chart", out / "c.png"],
+        "bench post --out": ["bench", "post", "--quick", "--out", out / "p.json"],
+        "bench tonemap-sheet --out": ["bench", "tonemap-sheet", "--out", out / "t.png"],
     }
 
 
@@ -293,6 +295,8 @@ def test_two_outputs_through_a_link_are_refused(capsys, no_work, tmp_path):
         (["post", "in.hdr", "-o", "a.tif"], ".png or .exr"),
         (["bench", "frame", "--json", "b.txt"], ".json"),
         (["bench", "lights", "--chart", "c.jpg"], ".png"),
+        (["bench", "post", "--out", "p.txt"], ".json"),
+        (["bench", "tonemap-sheet", "--out", "t.jpg"], ".png"),
     ],
 )
 def test_output_extension_must_match_what_is_written(

@@ -192,6 +192,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-demo", action="store_true", help="skip the demo frame")
     ap.add_argument("--out", default=str(results_dir() / "post.json"))
     args = ap.parse_args(argv)
+    from ..io import check_writable, write_atomic
+
+    out = Path(args.out)
+    if out == results_dir() / "post.json":
+        out.parent.mkdir(parents=True, exist_ok=True)
+    # The results file is this benchmark's own: replaced each run.
+    check_writable(
+        out, overwrite=True, what="results", suffixes=(".json",), flag="--out"
+    )
     w, h = (320, 180) if args.quick else (1920, 1080)
     runs = 2 if args.quick else 5
     images = {"synthetic": synthetic_hdr(w, h)}
@@ -208,7 +217,5 @@ def main(argv: list[str] | None = None) -> None:
         results[name] = bench_image(name, image, runs, bar)
     bar.close()
     results["adapter"] = ember.Renderer(8, 8).ctx.name
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2) + "\n")
+    write_atomic(out, json.dumps(results, indent=2) + "\n")
     print(f"\nwrote {out}")

@@ -42,6 +42,11 @@ def main(argv: list[str] | None = None) -> None:
     ap = ArgumentParser(prog="tonemap_sheet", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "docs" / "tonemappers.png"))
     args = ap.parse_args(argv)
+    from ..io import atomic_path, check_writable
+
+    out = Path(args.out)
+    # The sheet is this script's own output: replaced each run.
+    check_writable(out, overwrite=True, what="sheet", suffixes=(".png",), flag="--out")
     w, h = 384, 216
     demo = ember.Renderer(w, h, ember.View(aovs=("hdr",))).render(ember.demo_scene())
     sources = [("demo", demo.hdr[..., :3], 0.0)]
@@ -65,7 +70,6 @@ def main(argv: list[str] | None = None) -> None:
         for i, t in enumerate(tiles):
             sheet.paste(t, ((i % 3) * w, y + (i // 3) * h))
         y += h * ((cols + 2) // 3)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    sheet.save(out)  # the sheet is this script's own output: replaced each run
+    with atomic_path(out) as tmp:
+        sheet.save(tmp, format="PNG")
     print(f"wrote {out}")

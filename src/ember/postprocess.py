@@ -206,9 +206,7 @@ def post_file(
 
     dst = Path(dst)
     suffix = dst.suffix.lower()
-    if suffix not in (".png", ".exr"):
-        raise InputError(f"{dst}: output must be .png or .exr")
-    check_writable(dst, overwrite=overwrite, what="image")
+    check_writable(dst, overwrite=overwrite, what="image", suffixes=(".png", ".exr"))
     if output_space == "pq1000" and suffix == ".png" and bits == 8:
         raise InputError(f"{dst}: PQ output needs 16 bits (--bits 16)")
     if output_space == "linear" and suffix == ".png":

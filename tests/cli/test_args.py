@@ -78,6 +78,13 @@ def test_verbose_after_the_command_logs_info(gpu, capsys, tmp_path):
     assert "ember: info: " in err
 
 
+def test_verbose_after_a_benchmark_is_embers(capsys):
+    # The benchmark's own parser never sees -v: its error is about --paths.
+    code, _, err = run(capsys, "bench", "lights", "--paths", "nope", "-v")
+    line = one_error(code, err, "--paths")
+    assert "-v" not in line
+
+
 @pytest.mark.parametrize(
     ("argv", "key", "value"),
     [

@@ -80,7 +80,15 @@ def commands(src: Path, out: Path) -> dict[str, list]:
         "demo-scene": ["demo-scene", "-o", out / "a.glb"],
         "lut neutral": ["lut", "neutral", "-o", out / "n.png"],
         "lut import": ["lut", "import", src / "strip.png", "-o", out / "l.cube"],
-        "lut match": ["lut", "match", src / "ref.png", "-o", out / "l.cube"],
+        "lut match": [
+            "lut",
+            "match",
+            src / "ref.png",
+            "--source",
+            src / "ref.png",
+            "-o",
+            out / "l.cube",
+        ],
         "bench frame --json": [
             "bench",
             "frame",
@@ -198,7 +206,17 @@ def test_full_disk_during_the_write_leaves_no_file(capsys, inputs, mount_tmpfs):
     # fit, so the disk fills during the write itself.
     out = mount_tmpfs("small", "size=64k")
     target = out / "big.cube"
-    argv = ["lut", "match", inputs / "ref.png", "-o", target, "--size", "65"]
+    argv = [
+        "lut",
+        "match",
+        inputs / "ref.png",
+        "--source",
+        inputs / "ref.png",
+        "-o",
+        target,
+        "--size",
+        "65",
+    ]
     code, err = run(capsys, *argv)
     one_error(code, err, str(target), "No space left on device")
     assert os.listdir(out) == []

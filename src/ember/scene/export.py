@@ -146,7 +146,7 @@ class _GlbWriter:
     # -- output ------------------------------------------------------------- #
 
     def build(self) -> bytes:
-        roots = [self._node(n, ()) for n in self.scene.nodes]
+        roots = [self._node(n) for n in self.scene.nodes]
         scene_def: dict[str, Any] = {"name": self.scene.name}
         if roots:
             scene_def["nodes"] = roots
@@ -229,9 +229,36 @@ class _GlbWriter:
 
     # -- nodes -------------------------------------------------------------- #
 
-    def _node(self, node: Node, ancestors: tuple[int, ...]) -> int:
-        if id(node) in ancestors:
-            raise EmberError(f"node {node.name!r} is its own ancestor")
+    def _node(self, root: Node) -> int:
+        """Write ``root`` and everything below it, parents before children.
+
+        Iterative, with the nodes of the current path in a set, so that a deep
+        hierarchy neither hits the recursion limit nor costs its depth squared.
+        """
+        index = len(self.nodes)
+        on_path: set[int] = set()
+        # ("enter", node, parent's JSON or None) and ("leave", node, None).
+        stack: list[tuple[str, Node, dict | None]] = [("enter", root, None)]
+        while stack:
+            step, node, parent = stack.pop()
+            if step == "leave":
+                on_path.discard(id(node))
+                continue
+            if id(node) in on_path:
+                raise EmberError(f"node {node.name!r} is its own ancestor")
+            on_path.add(id(node))
+            out = self._node_json(node)
+            # glTF nodes have one parent, so a Node object placed twice in the
+            # tree is written twice; what it holds (mesh, camera, light) stays
+            # shared.
+            self.nodes.append(out)
+            if parent is not None:
+                parent.setdefault("children", []).append(len(self.nodes) - 1)
+            stack.append(("leave", node, None))
+            stack.extend(("enter", c, out) for c in reversed(node.children))
+        return index
+
+    def _node_json(self, node: Node) -> dict[str, Any]:
         out: dict[str, Any] = {"name": node.name}
         if node.matrix is not None:
             m = np.asarray(node.matrix, np.float64).reshape(4, 4)
@@ -250,14 +277,7 @@ class _GlbWriter:
         if node.light is not None:
             light = self._light(node.light)
             out["extensions"] = {"KHR_lights_punctual": {"light": light}}
-        # glTF nodes have one parent, so a Node object placed twice in the tree
-        # is written twice; what it holds (mesh, camera, light) stays shared.
-        self.nodes.append(out)
-        index = len(self.nodes) - 1
-        children = [self._node(c, (*ancestors, id(node))) for c in node.children]
-        if children:
-            out["children"] = children
-        return index
+        return out
 
     def _mesh(self, mesh: Mesh) -> int:
         if id(mesh) not in self._mesh_ids:

@@ -1,9 +1,11 @@
 """glTF 2.0 loader: ``.gltf`` (JSON plus ``.bin`` and image files) and ``.glb``.
 
-pygltflib turns the JSON into objects; everything that touches bytes (the GLB
-container, buffer and image URIs, accessors, images) is done here, so that every
-malformed or hostile input ends in a one-line :class:`~ember.errors.InputError`
-that names the file and the glTF object, or in a logged fallback.
+The JSON is read as it is, through a thin attribute view (:class:`_Obj`), and
+everything (the GLB container, buffer and image URIs, accessors, images) is done
+here, so that every malformed or hostile input ends in a one-line
+:class:`~ember.errors.InputError` that names the file and the glTF object, or in
+a logged fallback. A schema library was used before; converting each object
+into a dataclass cost about 2 ms a node, 30 s or more for a 100 000-node file.
 
 What is read: triangle meshes (lists, strips and fans), the metallic-roughness
 material with its five textures, samplers, node hierarchies (matrix or TRS),
@@ -20,14 +22,13 @@ import logging
 import math
 import os
 import struct
-import warnings
+import sys
 from pathlib import Path
 from typing import Any
 from urllib.parse import unquote, unquote_to_bytes, urlsplit
 from urllib.request import url2pathname
 
 import numpy as np
-import pygltflib
 
 from ember.errors import InputError
 from ember.scene.images import ImageDecodeError, decode_image, placeholder_image
@@ -44,7 +45,7 @@ from ember.scene.model import (
     TextureRef,
 )
 
-__all__ = ["SUPPORTED_EXTENSIONS", "load_gltf"]
+__all__ = ["MAX_NODE_DEPTH", "SUPPORTED_EXTENSIONS", "load_gltf"]
 
 log = logging.getLogger("ember")
 
@@ -57,6 +58,12 @@ SUPPORTED_EXTENSIONS = frozenset(
         "KHR_mesh_quantization",
     }
 )
+
+#: The deepest node hierarchy the loader accepts, in levels (a root is level
+#: 1). Real assets nest a few tens of levels; the limit stops files whose chains
+#: of nodes would make every world-transform update walk tens of thousands of
+#: levels.
+MAX_NODE_DEPTH = 1000
 
 _GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
@@ -171,7 +178,7 @@ def load_gltf(
     except InputError:
         raise
     except (TypeError, ValueError, AttributeError, KeyError, IndexError) as e:
-        # A field of the wrong JSON type reaches numpy or pygltflib as one of
+        # A field of the wrong JSON type reaches numpy or Python as one of
         # these; report it as bad input rather than as an internal crash.
         raise InputError(f"{label}: malformed glTF: {e}") from e
 
@@ -247,6 +254,13 @@ def _parse_json(raw: bytes, label: str, where: str) -> dict:
             f"{label}: invalid JSON in {where} at line {e.lineno} column {e.colno}: "
             f"{e.msg}"
         ) from e
+    except RecursionError:
+        # Python's parser recurses once per nesting level; a glTF document
+        # needs about six, so this is a broken or hostile file.
+        raise InputError(
+            f"{label}: {where} nests JSON arrays or objects too deeply to read "
+            f"(more than about {sys.getrecursionlimit()} levels)"
+        ) from None
     if not isinstance(doc, dict):
         raise InputError(
             f"{label}: {where} must hold a JSON object, got {type(doc).__name__}"
@@ -270,8 +284,71 @@ def _check_asset(doc: dict, label: str) -> None:
         )
 
 
+class _Obj:
+    """Attribute access to one glTF JSON object: ``acc.count`` reads
+    ``{"count": ...}``, and a field that is absent reads as None."""
+
+    __slots__ = ("_d",)
+
+    def __init__(self, d: dict) -> None:
+        self._d = d
+
+    def __getattr__(self, name: str) -> Any:
+        return self._d.get(name)
+
+
+#: Top-level arrays of objects that the loader reads.
+_ARRAYS = (
+    "accessors",
+    "animations",
+    "bufferViews",
+    "buffers",
+    "cameras",
+    "images",
+    "materials",
+    "meshes",
+    "nodes",
+    "samplers",
+    "scenes",
+    "skins",
+    "textures",
+)
+
+
+def _objects(value: Any, where: str, label: str) -> list[_Obj]:
+    """``value`` (a JSON array of objects, or absent) as a list of :class:`_Obj`."""
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise InputError(
+            f"{label}: {where} must be a list of JSON objects, got "
+            f"{type(value).__name__}"
+        )
+    for i, item in enumerate(value):
+        if not isinstance(item, dict):
+            raise InputError(
+                f"{label}: {where}[{i}] must be a JSON object, got "
+                f"{type(item).__name__}"
+            )
+    return [_Obj(item) for item in value]
+
+
+class _Document:
+    """The top level of a glTF document: each array in :data:`_ARRAYS` as a list
+    of :class:`_Obj`, ``scene`` and ``extensions`` as they are."""
+
+    def __init__(self, doc: dict, label: str) -> None:
+        for key in _ARRAYS:
+            setattr(self, key, _objects(doc.get(key), f"'{key}'", label))
+        self.scene = doc.get("scene")
+        ext = doc.get("extensions")
+        if ext is not None and not isinstance(ext, dict):
+            raise InputError(f"{label}: 'extensions' must be a JSON object")
+        self.extensions = ext
+
+
 def _get(obj: Any, key: str, default: Any = None) -> Any:
-    """Field of a pygltflib object or of a raw dict (pygltflib leaves some as dicts)."""
+    """Field of an :class:`_Obj` or of a raw dict."""
     if obj is None:
         return default
     value = obj.get(key) if isinstance(obj, dict) else getattr(obj, key, None)
@@ -283,7 +360,7 @@ def _attributes(prim: Any) -> dict[str, int]:
     if attrs is None:
         return {}
     if not isinstance(attrs, dict):
-        attrs = vars(attrs)
+        raise TypeError(f"attributes must be a JSON object, got {attrs!r}")
     return {k: v for k, v in attrs.items() if v is not None}
 
 
@@ -338,17 +415,7 @@ class _Loader:
     def load(self) -> Scene:
         _check_asset(self.doc, self.label)
         self._check_extensions()
-        with warnings.catch_warnings():
-            # dataclasses_json warns about every optional field left out.
-            warnings.simplefilter("ignore")
-            try:
-                self.g = pygltflib.GLTF2.from_dict(self.doc)
-            except (TypeError, ValueError, AttributeError, KeyError) as e:
-                raise InputError(
-                    f"{self.label}: malformed glTF JSON (a field of the wrong type): "
-                    f"{e}"
-                ) from e
-        g = self.g
+        self.g = g = _Document(self.doc, self.label)
         if g.skins:
             self._ignored.add("skins")
         if g.animations:
@@ -979,7 +1046,9 @@ class _Loader:
         name = m.name or f"mesh{index}"
         label = f"mesh {index} ('{name}')" if m.name else f"mesh {index}"
         prims = []
-        for pi, prim in enumerate(m.primitives or []):
+        for pi, prim in enumerate(
+            _objects(m.primitives, f"{label} primitives", self.label)
+        ):
             built = self._primitive(prim, f"{label} primitive {pi}")
             if built is not None:
                 prims.append(built)
@@ -1228,7 +1297,10 @@ class _Loader:
                     )
                 parent[c] = i
         # With one parent each, a cycle is a parent chain that returns to itself.
+        # Each chain is walked once (iteratively), which also gives every
+        # node's depth below its root.
         state = [0] * count
+        depth = [0] * count
         for i in range(count):
             path, j = [], i
             while j is not None and state[j] == 0:
@@ -1237,7 +1309,16 @@ class _Loader:
                 j = parent[j]
             if j is not None and state[j] == 1:
                 raise InputError(f"{self.label}: node {j} is its own ancestor")
-            for k in path:
+            d = -1 if j is None else depth[j]
+            for k in reversed(path):
+                d += 1
+                if d >= MAX_NODE_DEPTH:
+                    raise InputError(
+                        f"{self.label}: node {k} is nested {d + 1} levels deep; "
+                        f"ember reads node hierarchies up to {MAX_NODE_DEPTH} "
+                        "levels deep"
+                    )
+                depth[k] = d
                 state[k] = 2
 
         scene_index = g.scene

@@ -674,7 +674,8 @@ def test_sparse_index_out_of_range(tmp_path):
 
 def test_accessor_past_buffer_view(tmp_path):
     doc, blob = _base()
-    doc["accessors"][0]["count"] = 5
+    # Both attributes, so that their declared counts agree.
+    doc["accessors"][0]["count"] = doc["accessors"][1]["count"] = 5
     with pytest.raises(InputError, match="accessor 0 needs 60 bytes of bufferView 0"):
         load_gltf(_write_gltf(tmp_path, doc, blob))
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import struct
 import sys
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -182,3 +183,225 @@ class TestNesting:
         b.children.append(a)
         with pytest.raises(Exception, match="node 'a' is its own ancestor"):
             write_glb(Scene(nodes=[a]), tmp_path / "loop.glb")
+
+
+# --------------------------------------------------------------------------- #
+# The geometry budget
+
+
+def _peak_of(fn) -> tuple[object, int]:
+    tracemalloc.start()
+    try:
+        try:
+            result = fn()
+        except InputError as e:
+            result = e
+        return result, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def _estimate(vertices: int, indices: int) -> int:
+    return vertices * gltf._PEAK_PER_VERTEX + indices * gltf._PEAK_PER_INDEX
+
+
+class TestBudget:
+    def test_accessor_counts_beyond_the_budget_are_refused_before_allocation(
+        self, tmp_path
+    ):
+        # 10^9 vertices with no bufferView: zeros that would be 12 GB as
+        # float32, and far more while normals and tangents are generated.
+        doc, blob = _mesh_doc()
+        doc["accessors"][0] = {"componentType": 5126, "count": 10**9, "type": "VEC3"}
+        path = _write(tmp_path, doc, blob)
+        err, peak = _peak_of(lambda: load_gltf(path))
+        assert isinstance(err, InputError)
+        assert "mesh 0 ('Tri') primitive 0: POSITION (accessor 0, 1000000000 " in str(
+            err
+        )
+        assert "over the 4.0 GiB budget" in str(err)
+        # Parsing the small JSON takes tens of kilobytes; any array of the
+        # accessor's size would be gigabytes.
+        assert peak < 1 << 20
+
+    def test_index_counts_beyond_the_budget_are_refused_before_allocation(
+        self, tmp_path
+    ):
+        index = {"componentType": 5125, "count": 3 * 10**8, "type": "SCALAR"}
+        doc, blob = _mesh_doc(
+            extra_accessors=[index],
+            primitive={"attributes": {"POSITION": 0}, "indices": 1},
+        )
+        path = _write(tmp_path, doc, blob)
+        err, peak = _peak_of(lambda: load_gltf(path))
+        assert isinstance(err, InputError)
+        assert "indices (accessor 1, 300000000 indices)" in str(err)
+        assert peak < 1 << 20
+
+    def test_attribute_counts_are_checked_before_any_is_read(self, tmp_path):
+        # A NORMAL of 10^8 zeros beside a 3-vertex POSITION.
+        normal = {"componentType": 5126, "count": 10**8, "type": "VEC3"}
+        doc, blob = _mesh_doc(
+            extra_accessors=[normal],
+            primitive={"attributes": {"POSITION": 0, "NORMAL": 1}},
+        )
+        path = _write(tmp_path, doc, blob)
+        err, peak = _peak_of(lambda: load_gltf(path))
+        assert isinstance(err, InputError)
+        assert "attribute NORMAL has 100000000 values but POSITION has 3" in str(err)
+        assert peak < 1 << 20
+
+    def test_a_primitive_within_the_budget_loads_and_one_byte_less_refuses(
+        self, tmp_path
+    ):
+        doc, blob = _mesh_doc()
+        path = _write(tmp_path, doc, blob)
+        need = _estimate(3, 3)
+        assert load_gltf(path, budget_bytes=need).nodes[0].mesh is not None
+        with pytest.raises(InputError, match="would need about 1248 bytes to load"):
+            load_gltf(path, budget_bytes=need - 1)
+
+    def test_strips_are_charged_for_the_triangle_list_they_become(self, tmp_path):
+        quad = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32)
+        for mode, triangles in ((4, 4 // 3), (5, 2)):
+            doc, blob = _mesh_doc(
+                quad, primitive={"attributes": {"POSITION": 0}, "mode": mode}
+            )
+            path = _write(tmp_path / str(mode), doc, blob)
+            index_count = 4 if mode == 4 else 3 * triangles
+            need = _estimate(4, index_count)
+            load_gltf(path, budget_bytes=need)
+            with pytest.raises(InputError, match="budget for geometry"):
+                load_gltf(path, budget_bytes=need - 1)
+
+    def test_meshes_that_fit_alone_are_refused_together(self, tmp_path):
+        doc, blob = _mesh_doc()
+        # A second accessor on the same bytes, so the two meshes share nothing.
+        doc["accessors"].append(dict(doc["accessors"][0]))
+        doc["meshes"].append(
+            {"name": "Second", "primitives": [{"attributes": {"POSITION": 1}}]}
+        )
+        doc["nodes"].append({"mesh": 1})
+        path = _write(tmp_path, doc, blob)
+        one = _estimate(3, 3)
+        # The first mesh keeps 48 bytes a vertex and 4 an index once loaded.
+        kept = 3 * 48 + 3 * 4
+        load_gltf(path, budget_bytes=one + kept)
+        with pytest.raises(
+            InputError,
+            match=r"mesh 1 \('Second'\) primitive 0: .* on top of 156 bytes for the "
+            "meshes before it",
+        ):
+            load_gltf(path, budget_bytes=one + kept - 1)
+
+    def test_primitives_sharing_every_accessor_are_charged_once(self, tmp_path):
+        doc, blob = _mesh_doc()
+        prim = doc["meshes"][0]["primitives"][0]
+        doc["materials"] = [{"name": "a"}, {"name": "b"}]
+        doc["meshes"][0]["primitives"] = [
+            {**prim, "material": 0},
+            {**prim, "material": 1},
+        ]
+        path = _write(tmp_path, doc, blob)
+        mesh = load_gltf(path, budget_bytes=_estimate(3, 3)).nodes[0].mesh
+        assert [p.material.name for p in mesh.primitives] == ["a", "b"]
+
+    @pytest.mark.parametrize(("vertices", "indices"), [(60_000, 0), (20_000, 200_000)])
+    def test_the_estimate_bounds_the_measured_peak(self, tmp_path, vertices, indices):
+        rng = np.random.default_rng(3)
+        positions = rng.random((vertices, 3)).astype(np.float32)
+        doc, blob = _mesh_doc(positions)
+        if indices:
+            idx = rng.integers(0, vertices, indices).astype(np.uint32)
+            doc["bufferViews"].append(
+                {"buffer": 0, "byteOffset": len(blob), "byteLength": idx.nbytes}
+            )
+            doc["accessors"].append(
+                {
+                    "bufferView": 1,
+                    "componentType": 5125,
+                    "count": indices,
+                    "type": "SCALAR",
+                }
+            )
+            doc["meshes"][0]["primitives"][0]["indices"] = 1
+            blob += idx.tobytes()
+            doc["buffers"][0]["byteLength"] = len(blob)
+        path = _write(tmp_path, doc, blob)
+        scene, peak = _peak_of(lambda: load_gltf(path))
+        assert scene.nodes[0].mesh is not None
+        estimate = _estimate(vertices, indices or vertices)
+        # Measured 0.89 and 0.93 of the estimate: an upper bound, and not so
+        # loose that the budget would refuse files that fit.
+        assert 0.75 * estimate < peak <= estimate
+
+
+# --------------------------------------------------------------------------- #
+# Accessors, bufferViews and buffers against each other
+
+
+class TestLayout:
+    def test_buffer_views_past_the_declared_byte_length_are_refused(self, tmp_path):
+        doc, blob = _mesh_doc()
+        # The file holds 36 bytes more than the buffer declares.
+        doc["buffers"][0]["byteLength"] = 24
+        with pytest.raises(
+            InputError,
+            match=r"bufferView 0 \(bytes 0..36\) runs past the end of buffer 0 "
+            r"\(24 bytes\)",
+        ):
+            load_gltf(_write(tmp_path, doc, blob + bytes(36)))
+
+    def test_buffers_shorter_than_their_byte_length_are_refused(self, tmp_path):
+        doc, blob = _mesh_doc()
+        doc["buffers"][0]["byteLength"] = 10**12
+        with pytest.raises(
+            InputError, match=r"buffer 0 'a\.bin' has 36 bytes, but its byteLength is"
+        ):
+            load_gltf(_write(tmp_path, doc, blob))
+
+    def test_a_glb_bin_chunk_shorter_than_its_buffer_is_refused(self, tmp_path):
+        doc, blob = _mesh_doc()
+        doc["buffers"] = [{"byteLength": 4096}]
+        path = tmp_path / "a.glb"
+        path.write_bytes(_glb(doc, blob))
+        with pytest.raises(
+            InputError, match="buffer 0 has 36 bytes, but its byteLength"
+        ):
+            load_gltf(path)
+
+    @pytest.mark.parametrize("stride", [0, 2, 256, "12", -12])
+    def test_invalid_byte_strides_are_refused_naming_the_buffer_view(
+        self, tmp_path, stride
+    ):
+        doc, blob = _mesh_doc()
+        doc["bufferViews"][0]["byteStride"] = stride
+        with pytest.raises(
+            InputError, match=rf"bufferView 0 has invalid byteStride {stride!r}"
+        ):
+            load_gltf(_write(tmp_path, doc, blob))
+
+    @pytest.mark.parametrize(
+        ("field", "value", "need"),
+        [("byteStride", 16, 44), ("byteOffset", 4, 40)],
+    )
+    def test_strides_and_offsets_past_the_view_name_the_accessor(
+        self, tmp_path, field, value, need
+    ):
+        doc, blob = _mesh_doc()
+        target = doc["bufferViews"][0] if field == "byteStride" else doc["accessors"][0]
+        target[field] = value
+        with pytest.raises(
+            InputError, match=rf"accessor 0 needs {need} bytes of bufferView 0, which"
+        ):
+            load_gltf(_write(tmp_path, doc, blob))
+
+    @pytest.mark.parametrize("key", ["nodes", "accessors", "meshes"])
+    def test_top_level_arrays_of_the_wrong_shape_are_named(self, tmp_path, key):
+        doc, blob = _mesh_doc()
+        doc[key] = {"0": {}}
+        with pytest.raises(InputError, match=f"'{key}' must be a list of JSON objects"):
+            load_gltf(_write(tmp_path, doc, blob))
+        doc[key] = [7]
+        with pytest.raises(InputError, match=rf"'{key}'\[0\] must be a JSON object"):
+            load_gltf(_write(tmp_path, doc, blob))

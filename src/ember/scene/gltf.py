@@ -45,7 +45,7 @@ from ember.scene.model import (
     TextureRef,
 )
 
-__all__ = ["MAX_NODE_DEPTH", "SUPPORTED_EXTENSIONS", "load_gltf"]
+__all__ = ["GEOMETRY_BUDGET", "MAX_NODE_DEPTH", "SUPPORTED_EXTENSIONS", "load_gltf"]
 
 log = logging.getLogger("ember")
 
@@ -58,6 +58,26 @@ SUPPORTED_EXTENSIONS = frozenset(
         "KHR_mesh_quantization",
     }
 )
+
+#: Memory in bytes that loading a file's geometry may take: 4 GiB. Before a
+#: primitive's accessors are read, its declared vertex and index counts are
+#: charged what the loader keeps (:data:`_KEPT_PER_VERTEX`,
+#: :data:`_KEPT_PER_INDEX`) plus what it needs while it builds the primitive
+#: (:data:`_PEAK_PER_VERTEX`, :data:`_PEAK_PER_INDEX`); a file whose next
+#: primitive would take the total past the budget is refused.
+GEOMETRY_BUDGET = 4 << 30
+
+# Kept per vertex: float32 position, normal, tangent and UV (12 + 12 + 16 + 8);
+# per index: one uint32.
+_KEPT_PER_VERTEX = 48
+_KEPT_PER_INDEX = 4
+# Peak while loading one primitive whose normals and tangents are generated
+# (float64 work arrays in compute_normals and compute_tangents, the file's own
+# bytes, the accessors' copies). tracemalloc measured 0.89 to 0.93 of this
+# estimate for files of 30 000 to 200 000 vertices, non-indexed, indexed (10
+# indices a vertex) and strips; the margin keeps it an upper bound.
+_PEAK_PER_VERTEX = 352
+_PEAK_PER_INDEX = 64
 
 #: The deepest node hierarchy the loader accepts, in levels (a root is level
 #: 1). Real assets nest a few tens of levels; the limit stops files whose chains
@@ -115,6 +135,7 @@ def load_gltf(
     *,
     strict: bool = False,
     allow_external: bool = False,
+    budget_bytes: int = GEOMETRY_BUDGET,
 ) -> Scene:
     """Load a glTF 2.0 asset (``.gltf`` or ``.glb``) into a :class:`Scene`.
 
@@ -131,6 +152,10 @@ def load_gltf(
         Allow URIs that leave the asset's folder (``../``, absolute paths,
         ``file:`` URIs). Off by default so that an asset cannot make ember read
         arbitrary files. Network URIs are always refused.
+    budget_bytes
+        Memory the loader may use for geometry, worked out from the accessors'
+        declared counts before any array is allocated (see
+        :data:`GEOMETRY_BUDGET`). A primitive that would pass it is refused.
 
     Returns
     -------
@@ -172,7 +197,7 @@ def load_gltf(
     else:
         doc, bin_chunk = _parse_json(data, label, "file"), None
 
-    loader = _Loader(p, label, doc, bin_chunk, strict, allow_external)
+    loader = _Loader(p, label, doc, bin_chunk, strict, allow_external, budget_bytes)
     try:
         return loader.load()
     except InputError:
@@ -368,6 +393,14 @@ def _is_index(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
+def _size(nbytes: int) -> str:
+    """A byte count for messages: ``1.5 GiB``, ``12.0 MiB``, ``300 bytes``."""
+    for unit, scale in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.1f} {unit}"
+    return f"{nbytes} bytes"
+
+
 class _UnreadableError(Exception):
     """A URI's target could not be read (missing file or similar)."""
 
@@ -385,6 +418,7 @@ class _Loader:
         bin_chunk: memoryview | None,
         strict: bool,
         allow_external: bool,
+        budget_bytes: int = 0,
     ) -> None:
         self.path = path
         self.label = label
@@ -393,6 +427,9 @@ class _Loader:
         self.bin_chunk = bin_chunk
         self.strict = strict
         self.allow_external = allow_external
+        self.budget = budget_bytes
+        # Bytes of geometry the primitives built so far keep (see _charge).
+        self._kept = 0
 
         self._buffers: dict[int, memoryview] = {}
         self._accessors: dict[int, np.ndarray] = {}
@@ -554,6 +591,9 @@ class _Loader:
                 f"{self.label}: {what} {src}{' ' if src else ''}has {len(data)} bytes, "
                 f"but its byteLength is {need} (truncated?)"
             )
+        # Views are checked against the declared length: bytes past it (a GLB's
+        # padding, or a longer file) are not part of the buffer.
+        data = data[:need]
         self._buffers[index] = data
         return data
 
@@ -577,7 +617,14 @@ class _Loader:
                 f"{self.label}: bufferView {index} (bytes {off}..{off + length}) runs "
                 f"past the end of buffer {bv.buffer} ({len(buf)} bytes)"
             )
-        return buf, off, length, bv.byteStride
+        stride = bv.byteStride
+        # glTF 2.0 section 5.11: byteStride is 4 to 252.
+        if stride is not None and (not _is_index(stride) or not 4 <= stride <= 252):
+            raise InputError(
+                f"{self.label}: bufferView {index} has invalid byteStride {stride!r} "
+                "(glTF allows 4 to 252)"
+            )
+        return buf, off, length, stride
 
     def _view_bytes(self, index: Any, owner: str) -> bytes:
         buf, off, length, _ = self._view(index, owner)
@@ -1108,6 +1155,7 @@ class _Loader:
                 material=material,
             )
 
+        self._charge(mode, prim.indices, attrs, owner)
         positions = self._attribute(attrs["POSITION"], "POSITION", owner)
         n = len(positions)
         if n == 0:
@@ -1152,6 +1200,52 @@ class _Loader:
             raise InputError(f"{self.label}: {owner}: {e}") from e
         self._geometry[key] = built
         return built
+
+    def _declared(self, index: Any, what: str, owner: str) -> tuple[Any, int]:
+        """``(accessor, declared count)``, read from the JSON without its data."""
+        acc = self._ref(index, self.g.accessors, "accessor", f"{owner} {what}")
+        count = acc.count
+        if not _is_index(count):
+            raise InputError(
+                f"{self.label}: accessor {index} has invalid count {count!r}"
+            )
+        return acc, count
+
+    def _charge(self, mode: int, indices: Any, attrs: dict, owner: str) -> None:
+        """Check a primitive's declared sizes against the budget before any of
+        its arrays is allocated, and count what it will keep."""
+        _, n = self._declared(attrs["POSITION"], "POSITION", owner)
+        for attr in ("NORMAL", "TANGENT", "TEXCOORD_0"):
+            if attr in attrs:
+                _, count = self._declared(attrs[attr], attr, owner)
+                if count != n:
+                    raise InputError(
+                        f"{self.label}: {owner} attribute {attr} has {count} "
+                        f"values but POSITION has {n}"
+                    )
+        if indices is None:
+            n_idx, what = n, f"POSITION (accessor {attrs['POSITION']}, {n} vertices)"
+        else:
+            _, n_idx = self._declared(indices, "indices", owner)
+            what = (
+                f"POSITION (accessor {attrs['POSITION']}, {n} vertices) and "
+                f"indices (accessor {indices}, {n_idx} indices)"
+            )
+        # Strips and fans become a triangle list of three indices a triangle.
+        tri = n_idx if mode == 4 else 3 * max(n_idx - 2, 0)
+        peak = n * _PEAK_PER_VERTEX + tri * _PEAK_PER_INDEX
+        if self._kept + peak > self.budget:
+            before = (
+                f" on top of {_size(self._kept)} for the meshes before it"
+                if self._kept
+                else ""
+            )
+            raise InputError(
+                f"{self.label}: {owner}: {what} would need about {_size(peak)} to "
+                f"load{before}, over the {_size(self.budget)} budget for geometry; "
+                "refusing it before reading (load_gltf's budget_bytes sets another)"
+            )
+        self._kept += n * _KEPT_PER_VERTEX + tri * _KEPT_PER_INDEX
 
     def _triangulate(self, idx: np.ndarray, mode: int, owner: str) -> np.ndarray:
         if mode == 4:

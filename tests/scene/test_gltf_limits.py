@@ -405,3 +405,95 @@ class TestLayout:
         doc[key] = [7]
         with pytest.raises(InputError, match=rf"'{key}'\[0\] must be a JSON object"):
             load_gltf(_write(tmp_path, doc, blob))
+
+
+# --------------------------------------------------------------------------- #
+# Links out of the asset's folder
+
+
+def _png() -> bytes:
+    import io
+
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.new("RGBA", (2, 2), (10, 200, 30, 255)).save(out, format="PNG")
+    return out.getvalue()
+
+
+def _textured(folder: Path, uri: str) -> Path:
+    """The triangle with a base colour texture at ``uri``."""
+    doc, blob = _mesh_doc()
+    doc["meshes"][0]["primitives"][0]["material"] = 0
+    doc["materials"] = [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]
+    doc["textures"] = [{"source": 0}]
+    doc["images"] = [{"uri": uri}]
+    return _write(folder, doc, blob)
+
+
+class TestLinks:
+    def test_a_link_to_a_file_outside_the_folder_is_refused(self, tmp_path):
+        secret = tmp_path / "outside" / "secret.bin"
+        secret.parent.mkdir()
+        doc, blob = _mesh_doc()
+        secret.write_bytes(blob)
+        path = _write(tmp_path / "asset", doc, blob)
+        (path.parent / "a.bin").unlink()
+        (path.parent / "a.bin").symlink_to(secret)
+        with pytest.raises(
+            InputError,
+            match=rf"buffer 0 URI 'a\.bin' is a link to '{secret}', which is not "
+            r"inside the asset's folder; refusing to read it \(--allow-external",
+        ):
+            load_gltf(path)
+        scene = load_gltf(path, allow_external=True)
+        np.testing.assert_array_equal(
+            scene.nodes[0].mesh.primitives[0].positions, TRIANGLE
+        )
+
+    def test_a_link_to_a_system_file_is_not_read(self, tmp_path):
+        # The case from the report: an image link to /etc/passwd.
+        path = _textured(tmp_path / "asset", "passwd.png")
+        (path.parent / "passwd.png").symlink_to("/etc/passwd")
+        with pytest.raises(InputError, match="is a link to '/etc/passwd'"):
+            load_gltf(path)
+
+    def test_a_linked_folder_that_leads_outside_is_refused(self, tmp_path):
+        outside = tmp_path / "outside"
+        outside.mkdir()
+        (outside / "paint.png").write_bytes(_png())
+        path = _textured(tmp_path / "asset", "textures/paint.png")
+        (path.parent / "textures").symlink_to(outside, target_is_directory=True)
+        with pytest.raises(InputError, match=r"is a link to .*outside/paint\.png"):
+            load_gltf(path)
+        tex = load_gltf(path, allow_external=True).nodes[0].mesh.primitives[0]
+        assert not tex.material.base_color_texture.texture.placeholder
+
+    def test_links_that_stay_inside_the_folder_are_read(self, tmp_path):
+        path = _textured(tmp_path / "asset", "paint.png")
+        (path.parent / "store").mkdir()
+        (path.parent / "store" / "real.png").write_bytes(_png())
+        (path.parent / "paint.png").symlink_to(path.parent / "store" / "real.png")
+        prim = load_gltf(path).nodes[0].mesh.primitives[0]
+        assert not prim.material.base_color_texture.texture.placeholder
+
+    def test_an_asset_folder_reached_through_a_link_reads_its_own_files(self, tmp_path):
+        path = _textured(tmp_path / "asset", "paint.png")
+        (path.parent / "paint.png").write_bytes(_png())
+        (tmp_path / "via").symlink_to(path.parent, target_is_directory=True)
+        prim = load_gltf(tmp_path / "via" / path.name).nodes[0].mesh.primitives[0]
+        assert not prim.material.base_color_texture.texture.placeholder
+
+    def test_the_command_line_refuses_the_link_with_one_line(self, tmp_path, capsys):
+        from ember.cli.main import main
+
+        path = _textured(tmp_path / "asset", "passwd.png")
+        (path.parent / "passwd.png").symlink_to("/etc/passwd")
+        out = tmp_path / "out.png"
+        code = main(["render", str(path), "--size", "32x18", "-o", str(out)])
+        err = capsys.readouterr().err
+        assert code == 2
+        assert err.count("\n") == 1
+        assert err.startswith("ember: error: ")
+        assert "is a link to '/etc/passwd'" in err
+        assert not out.exists()

@@ -150,8 +150,9 @@ def load_gltf(
         placeholder and logging a warning.
     allow_external
         Allow URIs that leave the asset's folder (``../``, absolute paths,
-        ``file:`` URIs). Off by default so that an asset cannot make ember read
-        arbitrary files. Network URIs are always refused.
+        ``file:`` URIs, and links inside the folder whose real path is outside
+        it). Off by default so that an asset cannot make ember read arbitrary
+        files. Network URIs are always refused.
     budget_bytes
         Memory the loader may use for geometry, worked out from the accessors'
         declared counts before any array is allocated (see
@@ -393,6 +394,15 @@ def _is_index(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
+def _inside(folder: Path, target: Path, resolve) -> bool:
+    """Whether ``target`` lies in ``folder`` once both go through ``resolve``
+    (``os.path.abspath`` for the path as written, ``os.path.realpath`` for the
+    file it really is)."""
+    base = os.path.normpath(resolve(folder))
+    full = os.path.normpath(resolve(target))
+    return os.path.commonpath([base, full]) == base
+
+
 def _size(nbytes: int) -> str:
     """A byte count for messages: ``1.5 GiB``, ``12.0 MiB``, ``300 bytes``."""
     for unit, scale in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20)):
@@ -533,11 +543,18 @@ class _Loader:
                 target, external = rel, True
             else:
                 target = self.folder / rel
-                # Lexical check, not resolve(): the guard is about what the
-                # asset asks for, and symlinks the user placed are theirs.
-                base = os.path.normpath(os.path.abspath(self.folder))
-                full = os.path.normpath(os.path.abspath(target))
-                external = os.path.commonpath([base, full]) != base
+                # Both the path as written and the file it really is (links
+                # resolved) must stay inside the folder: a link in an asset
+                # folder could otherwise hand out any file on the machine.
+                external = not _inside(self.folder, target, os.path.abspath)
+                if not external and not _inside(self.folder, target, os.path.realpath):
+                    if not self.allow_external:
+                        raise InputError(
+                            f"{self.label}: {what} URI '{uri}' is a link to "
+                            f"'{os.path.realpath(target)}', which is not inside the "
+                            "asset's folder; refusing to read it (--allow-external "
+                            "or allow_external=True allows it)"
+                        )
         if external and not self.allow_external:
             raise InputError(
                 f"{self.label}: {what} URI '{uri}' is not inside the asset's folder; "

@@ -150,6 +150,9 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
                 add(f)
             r.hdr = _run_user(f, placed, "after", point, r.hdr)
 
+    with f.stage("transparent"):
+        add_nonfinite_count(f, r.hdr)
+
     with f.stage("post"):
         r.display = build_post(f, post, r.hdr, placed)
 
@@ -283,4 +286,80 @@ def add_visible_count_readback(f) -> None:
             staging.unmap()
 
     f.add_pass("readback_visible_counts", setup, execute, kind="transfer")
+    f.after_frame(after)
+
+
+def add_nonfinite_count(f, color) -> None:
+    """Count the pixels of the lit colour (before the post chain) holding NaN or
+    Inf; the frame stats get ``nonfinite_lit_pixels`` and a warning is logged
+    when it is not 0, since post effects would hide or spread them."""
+    from ..graph import BufferDesc
+    from .passes import compute_pipeline
+
+    d = f.desc(color)
+    w, h = d.width, d.height
+    counter = f.cache.get(
+        ("nonfinite-lit-counter",),
+        lambda: f.device.create_buffer(
+            label="nonfinite-lit-counter",
+            size=16,
+            usage=wgpu.BufferUsage.STORAGE
+            | wgpu.BufferUsage.COPY_SRC
+            | wgpu.BufferUsage.COPY_DST,
+        ),
+    )
+    counter_h = f.graph.import_buffer(
+        "nonfinite_lit_count", counter, BufferDesc(size=16)
+    )
+    staging = f.staging_buffer("nonfinite-lit", 4)
+
+    def setup(b):
+        b.sample(color)
+        b.write(counter_h, "storage")
+        b.side_effect()
+
+    def execute(ctx, _):
+        from ..gpu.shaders import load_wgsl
+
+        pipe = compute_pipeline(
+            f,
+            (),
+            code=lambda: load_wgsl("ember.shaders", "common/count_nonfinite.wgsl"),
+            label="count-nonfinite-lit",
+        )
+        bg = f.bind_group(
+            ("count-nonfinite-lit", pipe, ctx.texture(color), counter),
+            lambda: f.device.create_bind_group(
+                layout=pipe.get_bind_group_layout(0),
+                entries=[
+                    {"binding": 0, "resource": ctx.view(color)},
+                    {"binding": 1, "resource": {"buffer": counter}},
+                ],
+            ),
+        )
+        ctx.encoder.clear_buffer(counter, 0, 16)
+        cp = ctx.begin_compute_pass()
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(0, bg)
+        cp.dispatch_workgroups((w + 7) // 8, (h + 7) // 8)
+        cp.end()
+        ctx.encoder.copy_buffer_to_buffer(counter, 0, staging, 0, 4)
+
+    def after():
+        staging.map_sync(wgpu.MapMode.READ, 0, 4)
+        try:
+            n = int(np.frombuffer(staging.read_mapped(0, 4), np.uint32)[0])
+        finally:
+            staging.unmap()
+        if n:
+            log.warning(
+                "%d of %d pixels are NaN or infinite after lighting; the scene "
+                "holds values the GPU cannot shade (look for warnings about its "
+                "lights, materials and meshes)",
+                n,
+                w * h,
+            )
+        return {"nonfinite_lit_pixels": n}
+
+    f.add_pass("count_nonfinite_lit", setup, execute, kind="compute")
     f.after_frame(after)

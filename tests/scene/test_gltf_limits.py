@@ -5,9 +5,12 @@ cannot hold, and links out of the asset's folder."""
 from __future__ import annotations
 
 import json
+import logging
+import math
 import struct
 import sys
 import tracemalloc
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +20,7 @@ from ember.errors import InputError
 from ember.scene import gltf
 from ember.scene.export import write_glb
 from ember.scene.gltf import MAX_NODE_DEPTH, load_gltf
-from ember.scene.model import Node, Scene
+from ember.scene.model import Camera, Light, Material, Mesh, Node, Primitive, Scene
 
 TRIANGLE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
 
@@ -497,3 +500,206 @@ class TestLinks:
         assert err.startswith("ember: error: ")
         assert "is a link to '/etc/passwd'" in err
         assert not out.exists()
+
+
+# --------------------------------------------------------------------------- #
+# Values the GPU cannot hold
+
+
+def _with_light(light: dict) -> tuple[dict, bytes]:
+    doc, blob = _mesh_doc()
+    doc["extensionsUsed"] = ["KHR_lights_punctual"]
+    doc["extensions"] = {"KHR_lights_punctual": {"lights": [light]}}
+    doc["nodes"].append({"extensions": {"KHR_lights_punctual": {"light": 0}}})
+    return doc, blob
+
+
+def _messages(caplog) -> list[str]:
+    return [r.getMessage() for r in caplog.records]
+
+
+class TestValues:
+    @pytest.mark.parametrize("value", [3e38, -3e38, 2e18])
+    def test_positions_beyond_the_gpu_range_are_refused_naming_the_accessor(
+        self, tmp_path, value
+    ):
+        positions = TRIANGLE.copy()
+        positions[1, 0] = value
+        doc, blob = _mesh_doc(positions)
+        path = _write(tmp_path, doc, blob)
+        # Refused before any numpy overflow warning could be printed.
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with pytest.raises(
+                InputError,
+                match=r"mesh 0 \('Tri'\) primitive 0 attribute POSITION \(accessor 0\)"
+                r": coordinates must be finite and within \+-1e\+18",
+            ):
+                load_gltf(path)
+
+    def test_positions_within_the_range_load(self, tmp_path):
+        doc, blob = _mesh_doc(TRIANGLE * np.float32(1e17))
+        prim = load_gltf(_write(tmp_path, doc, blob)).nodes[0].mesh.primitives[0]
+        assert np.isfinite(prim.normals).all()
+        np.testing.assert_allclose(prim.normals[:, 2], 1.0)
+
+    def test_node_translations_beyond_the_gpu_range_are_refused(self, tmp_path):
+        doc, blob = _mesh_doc()
+        doc["nodes"][0]["translation"] = [0, 1e20, 0]
+        with pytest.raises(InputError, match=r"node 0 translation must stay within"):
+            load_gltf(_write(tmp_path, doc, blob))
+
+    def test_light_intensities_beyond_the_gpu_range_are_clamped_naming_the_light(
+        self, tmp_path, caplog
+    ):
+        doc, blob = _with_light(
+            {"type": "directional", "intensity": 1e38, "name": "Sun"}
+        )
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            scene = load_gltf(_write(tmp_path, doc, blob))
+        (light,) = [n.light for n, _ in scene.walk() if n.light is not None]
+        assert light.intensity == 1e30
+        assert any(
+            "light 'Sun': intensity 1e+38" in m
+            and "clamped the intensity to 1e+30" in m
+            for m in _messages(caplog)
+        ), _messages(caplog)
+
+    def test_a_bright_color_counts_with_the_intensity(self, caplog):
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            light = Light(
+                kind="point", color=(1e20, 1.0, 0.0), intensity=1e20, name="L"
+            )
+        assert light.intensity == pytest.approx(1e10)
+        assert any("light 'L'" in m for m in _messages(caplog))
+
+    def test_lights_within_the_range_are_kept_without_a_warning(self, caplog):
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            light = Light(kind="directional", intensity=1e5, name="sun")
+        assert light.intensity == 1e5
+        assert _messages(caplog) == []
+
+    def test_infinite_light_intensities_are_refused_naming_the_light(self, tmp_path):
+        doc, blob = _with_light({"type": "point", "name": "Lamp"})
+        text = json.dumps(doc).replace(
+            '"name": "Lamp"', '"name": "Lamp", "intensity": Infinity'
+        )
+        with pytest.raises(
+            InputError,
+            match=r"light 0 \('Lamp'\) is invalid: .*intensity must be finite",
+        ):
+            load_gltf(_write(tmp_path, text, blob))
+
+    def test_emissive_strengths_beyond_the_gpu_range_are_clamped_naming_the_material(
+        self, tmp_path, caplog
+    ):
+        doc, blob = _mesh_doc()
+        doc["extensionsUsed"] = ["KHR_materials_emissive_strength"]
+        doc["materials"] = [
+            {
+                "name": "Glow",
+                "emissiveFactor": [1, 1, 1],
+                "extensions": {
+                    "KHR_materials_emissive_strength": {"emissiveStrength": 1e38}
+                },
+            }
+        ]
+        doc["meshes"][0]["primitives"][0]["material"] = 0
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            scene = load_gltf(_write(tmp_path, doc, blob))
+        assert scene.nodes[0].mesh.primitives[0].material.emissive_strength == 1e30
+        assert any(
+            "material 0 ('Glow'): emissiveStrength 1e+38 is out of range; clamped to "
+            "1e+30" in m
+            for m in _messages(caplog)
+        ), _messages(caplog)
+
+    def test_zero_length_normals_are_replaced_with_a_warning_naming_the_mesh(
+        self, tmp_path, caplog
+    ):
+        normals = np.array([[0, 0, 0], [0, 0, 1], [0, 0, 1e-30]], np.float32)
+        doc, blob = _mesh_doc(normals=normals)
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            scene = load_gltf(_write(tmp_path, doc, blob))
+        got = scene.nodes[0].mesh.primitives[0].normals
+        # The triangle lies in the XY plane, counter-clockwise: +Z.
+        np.testing.assert_array_equal(got, [[0, 0, 1]] * 3)
+        assert any(
+            "mesh 0 ('Tri') primitive 0 attribute NORMAL (accessor 1): 2 of 3 normals "
+            "have zero length" in m
+            for m in _messages(caplog)
+        ), _messages(caplog)
+
+    def test_normals_of_usable_length_are_kept_as_given(self, tmp_path, caplog):
+        normals = np.array([[0, 1, 0], [0, 0, 2], [1e-6, 0, 0]], np.float32)
+        doc, blob = _mesh_doc(normals=normals)
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            scene = load_gltf(_write(tmp_path, doc, blob))
+        np.testing.assert_array_equal(
+            scene.nodes[0].mesh.primitives[0].normals, normals
+        )
+        assert _messages(caplog) == []
+
+    def test_primitives_built_in_python_get_the_same_rules(self, caplog):
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            prim = Primitive(positions=TRIANGLE, normals=np.zeros((3, 3), np.float32))
+        np.testing.assert_array_equal(prim.normals, [[0, 0, 1]] * 3)
+        assert any("3 of 3 normals have zero length" in m for m in _messages(caplog))
+        with pytest.raises(InputError, match="primitive positions: coordinates"):
+            Primitive(positions=TRIANGLE * np.float32(1e30))
+        with pytest.raises(InputError, match="emissive_strength must be finite"):
+            Material(emissive_strength=math.inf)
+
+
+class TestFrameStats:
+    @staticmethod
+    def _scene(light: Light, normals=None) -> Scene:
+        prim = Primitive(positions=TRIANGLE - [0.5, 0.5, 0], normals=normals)
+        return Scene(
+            nodes=[
+                Node(name="tri", mesh=Mesh([prim], name="tri")),
+                Node(name="sun", light=light),
+                Node(name="cam", camera=Camera(), translation=(0.0, 0.0, 2.0)),
+            ]
+        )
+
+    def test_nonfinite_pixels_after_lighting_are_counted_and_logged(self, gpu, caplog):
+        import ember
+        from ember.view import View
+
+        light = Light(kind="directional", intensity=3.0, name="sun")
+        scene = self._scene(light)
+        renderer = ember.Renderer(64, 36, View(aovs=("hdr",)))
+        frame = renderer.render(scene)
+        assert frame.stats["nonfinite_lit_pixels"] == 0
+        # Assigned after construction, so nothing clamps it: the frame stats
+        # are what shows the problem.
+        light.intensity = 1e38
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            frame = renderer.render(scene)
+        bad = int((~np.isfinite(frame.hdr)).any(axis=-1).sum())
+        assert bad > 100  # 1912 of 2304 on lavapipe
+        assert frame.stats["nonfinite_lit_pixels"] == bad
+        assert any(
+            f"{bad} of 2304 pixels are NaN or infinite after lighting" in m
+            for m in _messages(caplog)
+        ), _messages(caplog)
+
+    def test_the_reported_scenes_now_render_finite(self, gpu, caplog):
+        import ember
+        from ember.view import View
+
+        renderer = ember.Renderer(64, 36, View(aovs=("hdr",)))
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            scenes = [
+                self._scene(Light(kind="directional", intensity=1e38, name="sun")),
+                self._scene(
+                    Light(kind="directional", intensity=3.0, name="sun"),
+                    normals=np.zeros((3, 3), np.float32),
+                ),
+            ]
+            for scene in scenes:
+                frame = renderer.render(scene)
+                assert np.isfinite(frame.hdr).all()
+                assert frame.stats["nonfinite_lit_pixels"] == 0
+        assert not any("after lighting" in m for m in _messages(caplog))

@@ -33,6 +33,8 @@ import numpy as np
 from ember.errors import InputError
 from ember.scene.images import ImageDecodeError, decode_image, placeholder_image
 from ember.scene.model import (
+    MAX_COORDINATE,
+    MAX_INTENSITY,
     Camera,
     Light,
     Material,
@@ -43,6 +45,8 @@ from ember.scene.model import (
     Scene,
     Texture,
     TextureRef,
+    check_positions,
+    repair_normals,
 )
 
 __all__ = ["GEOMETRY_BUDGET", "MAX_NODE_DEPTH", "SUPPORTED_EXTENSIONS", "load_gltf"]
@@ -790,6 +794,10 @@ class _Loader:
                 f"{self.label}: {owner} attribute {attr} (accessor {index}) has "
                 "NaN or infinite values"
             )
+        if attr == "POSITION":
+            check_positions(
+                arr, f"{self.label}: {owner} attribute POSITION (accessor {index})"
+            )
         return arr
 
     def _indices(self, index: Any, n_vertices: int, owner: str) -> np.ndarray:
@@ -1030,7 +1038,12 @@ class _Loader:
         )
         ext = (m.extensions or {}).get("KHR_materials_emissive_strength") or {}
         strength = self._number(
-            _get(ext, "emissiveStrength"), 1.0, "emissiveStrength", mat, 0.0
+            _get(ext, "emissiveStrength"),
+            1.0,
+            "emissiveStrength",
+            mat,
+            0.0,
+            MAX_INTENSITY,
         )
         alpha_mode = m.alphaMode or "OPAQUE"
         if alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
@@ -1204,6 +1217,19 @@ class _Loader:
         if len(tris) == 0:
             log.warning("%s: %s has no triangles, skipped", self.label, owner)
             return None
+        if arrays["NORMAL"] is not None:
+            arrays["NORMAL"], bad = repair_normals(arrays["NORMAL"], positions, tris)
+            if bad:
+                log.warning(
+                    "%s: %s attribute NORMAL (accessor %s): %d of %d normals have "
+                    "zero length (or cannot be normalized); replaced by normals of "
+                    "the triangles",
+                    self.label,
+                    owner,
+                    attrs["NORMAL"],
+                    bad,
+                    n,
+                )
         try:
             built = Primitive(
                 positions=positions,
@@ -1374,6 +1400,15 @@ class _Loader:
                 raise InputError(
                     f"{self.label}: {what} {field} must be {n} finite numbers, "
                     f"got {value!r}"
+                )
+            if (
+                field in ("matrix", "translation")
+                and np.abs(arr).max() > MAX_COORDINATE
+            ):
+                raise InputError(
+                    f"{self.label}: {what} {field} must stay within "
+                    f"+-{MAX_COORDINATE:g} (the GPU squares distances in 32-bit "
+                    f"floats), got {value!r}"
                 )
             return tuple(float(x) for x in arr)
 

@@ -20,6 +20,8 @@ a new array, or call :meth:`Scene.touch`.
 from __future__ import annotations
 
 import itertools
+import logging
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
@@ -29,6 +31,8 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = [
+    "MAX_COORDINATE",
+    "MAX_INTENSITY",
     "AlphaMode",
     "Camera",
     "Light",
@@ -40,9 +44,11 @@ __all__ = [
     "Scene",
     "Texture",
     "TextureRef",
+    "check_positions",
     "compute_normals",
     "compute_tangents",
     "quat_to_matrix",
+    "repair_normals",
     "trs_matrix",
 ]
 
@@ -50,7 +56,26 @@ AlphaMode = Literal["OPAQUE", "MASK", "BLEND"]
 WrapMode = Literal["repeat", "clamp-to-edge", "mirror-repeat"]
 FilterMode = Literal["nearest", "linear"]
 
+log = logging.getLogger("ember")
+
 _ids = itertools.count(1)
+
+#: Largest coordinate a position may have, in metres. The GPU works in 32-bit
+#: floats (largest 3.4e38) and squares distances, so coordinates must stay
+#: below its square root (1.8e19); beyond this, lighting and the automatic
+#: camera overflow.
+MAX_COORDINATE = 1e18
+
+#: Largest light intensity (cd or lux) and emissive strength kept; larger
+#: values are clamped with a warning. Shading multiplies them by the BRDF, up to
+#: about 1e5 for a smooth surface, and a directional light of 1e38 lux left
+#: 1912 of 2304 pixels NaN on lavapipe while 1e35 left none; 1e30 keeps that
+#: margin and is still 25 orders of magnitude brighter than the sun (1e5 lux).
+MAX_INTENSITY = 1e30
+
+# Normals shorter than this (or longer than its inverse) cannot be normalized in
+# 32-bit floats: the squared length underflows (or overflows).
+_MIN_NORMAL_LENGTH = 1e-15
 
 #: Kinds of change, each with its own counter (see :func:`change_counts`).
 CHANGE_KINDS = ("structure", "transform", "light", "material", "camera")
@@ -301,11 +326,21 @@ class Material(_Tracked):
                 raise InputError(
                     f"material {self.name!r}: {fname} must be in [0, 1], got {v}"
                 )
-        if self.emissive_strength < 0:
+        if not 0 <= self.emissive_strength < math.inf:
             raise InputError(
-                f"material {self.name!r}: emissive_strength must be >= 0, "
-                f"got {self.emissive_strength}"
+                f"material {self.name!r}: emissive_strength must be finite and "
+                f">= 0, got {self.emissive_strength}"
             )
+        if self.emissive_strength > MAX_INTENSITY:
+            log.warning(
+                "material %r: emissive_strength %g is beyond %g, which the GPU's "
+                "32-bit shading cannot hold; clamped to %g",
+                self.name,
+                self.emissive_strength,
+                MAX_INTENSITY,
+                MAX_INTENSITY,
+            )
+            self.emissive_strength = MAX_INTENSITY
         self.base_color_factor = tuple(float(x) for x in self.base_color_factor)
         self.emissive_factor = tuple(float(x) for x in self.emissive_factor)
         if len(self.base_color_factor) != 4 or len(self.emissive_factor) != 3:
@@ -366,6 +401,7 @@ class Primitive(_Tracked):
         p = np.ascontiguousarray(self.positions, dtype=np.float32)
         if p.ndim != 2 or p.shape[1] != 3 or len(p) == 0:
             raise InputError(f"primitive positions must be (N, 3), got {p.shape}")
+        check_positions(p, "primitive positions")
         self.positions = p
         n = len(p)
         if self.indices is None:
@@ -381,11 +417,23 @@ class Primitive(_Tracked):
         if self.uvs is None:
             self.uvs = np.zeros((n, 2), np.float32)
         self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(n, 2)
-        if self.normals is None:
+        supplied = self.normals is not None
+        if not supplied:
             self.normals = compute_normals(p, idx)
         self.normals = np.ascontiguousarray(self.normals, dtype=np.float32).reshape(
             n, 3
         )
+        bad = 0
+        if supplied:
+            self.normals, bad = repair_normals(self.normals, p, idx)
+        if bad:
+            log.warning(
+                "primitive with material %r: %d of %d normals have zero length "
+                "(or cannot be normalized); replaced by normals of its triangles",
+                self.material.name if self.material is not None else "default",
+                bad,
+                n,
+            )
         if self.tangents is None:
             self.tangents = compute_tangents(p, self.normals, self.uvs, idx)
         self.tangents = np.ascontiguousarray(self.tangents, dtype=np.float32).reshape(
@@ -470,17 +518,18 @@ class Light(_Tracked):
                 f"light {self.name!r}: kind must be directional, point or spot, "
                 f"got {self.kind!r}"
             )
-        if not self.intensity >= 0:
+        if not 0 <= self.intensity < math.inf:
             raise InputError(
-                f"light {self.name!r}: intensity must be >= 0, got {self.intensity}"
+                f"light {self.name!r}: intensity must be finite and >= 0, got "
+                f"{self.intensity}"
             )
         if self.range is not None and not self.range > 0:
             raise InputError(
                 f"light {self.name!r}: range must be > 0 (or None), got {self.range}"
             )
-        if any(not c >= 0 for c in self.color):
+        if any(not 0 <= c < math.inf for c in self.color):
             raise InputError(
-                f"light {self.name!r}: color must be >= 0, got {self.color}"
+                f"light {self.name!r}: color must be finite and >= 0, got {self.color}"
             )
         if self.kind == "spot" and not (
             0 <= self.inner_cone_angle < self.outer_cone_angle <= np.pi / 2 + 1e-6
@@ -490,6 +539,20 @@ class Light(_Tracked):
                 f"<= pi/2, got {self.inner_cone_angle}, {self.outer_cone_angle}"
             )
         self.color = tuple(float(c) for c in self.color)
+        # What the shader multiplies: the brightest channel times the intensity.
+        peak = max(self.color) * self.intensity
+        if peak > MAX_INTENSITY:
+            clamped = self.intensity * (MAX_INTENSITY / peak)
+            log.warning(
+                "light %r: intensity %g times color %s is beyond %g, which the "
+                "GPU's 32-bit shading cannot hold; clamped the intensity to %g",
+                self.name,
+                self.intensity,
+                self.color,
+                MAX_INTENSITY,
+                clamped,
+            )
+            self.intensity = clamped
 
 
 @dataclass(eq=False)
@@ -693,6 +756,38 @@ def trs_matrix(t, r, s) -> np.ndarray:
     m[:3, :3] = quat_to_matrix(r) * np.asarray(s, np.float64)[None, :]
     m[:3, 3] = t
     return m
+
+
+def check_positions(positions: np.ndarray, what: str) -> None:
+    """Raise :class:`InputError` naming ``what`` when a coordinate is NaN,
+    infinite or beyond :data:`MAX_COORDINATE`."""
+    if not len(positions):
+        return
+    with np.errstate(invalid="ignore"):
+        big = float(np.max(np.abs(positions)))
+    if not big <= MAX_COORDINATE:
+        got = "NaN or infinite values" if not math.isfinite(big) else f"{big:g}"
+        raise InputError(
+            f"{what}: coordinates must be finite and within +-{MAX_COORDINATE:g} "
+            f"(the GPU squares them in 32-bit floats), got {got}"
+        )
+
+
+def repair_normals(
+    normals: np.ndarray, positions: np.ndarray, indices: np.ndarray
+) -> tuple[np.ndarray, int]:
+    """``(normals, how many were replaced)``: normals of zero length, or too
+    short or long to normalize in 32-bit floats, or not finite, replaced by the
+    area-weighted normals of the triangles (:func:`compute_normals`)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        length = np.linalg.norm(normals.astype(np.float64), axis=1)
+    bad = ~((length > _MIN_NORMAL_LENGTH) & (length < 1.0 / _MIN_NORMAL_LENGTH))
+    count = int(bad.sum())
+    if not count:
+        return normals, 0
+    out = normals.copy()
+    out[bad] = compute_normals(positions, indices)[bad]
+    return out, count
 
 
 def compute_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:

@@ -263,7 +263,8 @@ class Material(_Tracked):
     emissive_texture
         sRGB texture, multiplied by the factor.
     emissive_strength
-        ``KHR_materials_emissive_strength`` multiplier, >= 0. Default 1.
+        ``KHR_materials_emissive_strength`` multiplier, finite and >= 0; clamped
+        to :data:`MAX_INTENSITY` with a warning when constructed. Default 1.
     alpha_mode
         ``"OPAQUE"``, ``"MASK"`` (cut out below ``alpha_cutoff``) or ``"BLEND"``.
     alpha_cutoff
@@ -371,11 +372,14 @@ class Primitive(_Tracked):
     Attributes
     ----------
     positions
-        ``(N, 3)`` float32 object-space positions.
+        ``(N, 3)`` float32 object-space positions, finite and within
+        :data:`MAX_COORDINATE`.
     indices
         ``(3T,)`` uint32 triangle-list indices.
     normals
-        ``(N, 3)`` float32, computed (area-weighted) when None.
+        ``(N, 3)`` float32, computed (area-weighted) when None. Given normals
+        of zero length (or too short or long to normalize in 32-bit floats) are
+        replaced by computed ones, with a warning.
     tangents
         ``(N, 4)`` float32 with handedness in w, computed from UVs when None.
     uvs
@@ -480,7 +484,9 @@ class Light(_Tracked):
     color
         Linear RGB, each >= 0.
     intensity
-        Candela for point and spot, lux for directional; >= 0.
+        Candela for point and spot, lux for directional; finite and >= 0. When
+        constructed, an intensity whose product with the brightest colour
+        channel passes :data:`MAX_INTENSITY` is clamped with a warning.
     range
         Distance in metres where a point/spot light's influence reaches zero
         (smoothly); None for unbounded (inverse-square only).

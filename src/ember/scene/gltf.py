@@ -1,9 +1,11 @@
 """glTF 2.0 loader: ``.gltf`` (JSON plus ``.bin`` and image files) and ``.glb``.
 
-pygltflib turns the JSON into objects; everything that touches bytes (the GLB
-container, buffer and image URIs, accessors, images) is done here, so that every
-malformed or hostile input ends in a one-line :class:`~ember.errors.InputError`
-that names the file and the glTF object, or in a logged fallback.
+The JSON is read as it is, through a thin attribute view (:class:`_Obj`), and
+everything (the GLB container, buffer and image URIs, accessors, images) is done
+here, so that every malformed or hostile input ends in a one-line
+:class:`~ember.errors.InputError` that names the file and the glTF object, or in
+a logged fallback. A schema library was used before; converting each object
+into a dataclass cost about 2 ms a node, 30 s or more for a 100 000-node file.
 
 What is read: triangle meshes (lists, strips and fans), the metallic-roughness
 material with its five textures, samplers, node hierarchies (matrix or TRS),
@@ -20,18 +22,19 @@ import logging
 import math
 import os
 import struct
-import warnings
+import sys
 from pathlib import Path
 from typing import Any
 from urllib.parse import unquote, unquote_to_bytes, urlsplit
 from urllib.request import url2pathname
 
 import numpy as np
-import pygltflib
 
 from ember.errors import InputError
 from ember.scene.images import ImageDecodeError, decode_image, placeholder_image
 from ember.scene.model import (
+    MAX_COORDINATE,
+    MAX_INTENSITY,
     Camera,
     Light,
     Material,
@@ -42,9 +45,11 @@ from ember.scene.model import (
     Scene,
     Texture,
     TextureRef,
+    check_positions,
+    repair_normals,
 )
 
-__all__ = ["SUPPORTED_EXTENSIONS", "load_gltf"]
+__all__ = ["GEOMETRY_BUDGET", "MAX_NODE_DEPTH", "SUPPORTED_EXTENSIONS", "load_gltf"]
 
 log = logging.getLogger("ember")
 
@@ -57,6 +62,32 @@ SUPPORTED_EXTENSIONS = frozenset(
         "KHR_mesh_quantization",
     }
 )
+
+#: Memory in bytes that loading a file's geometry may take: 4 GiB. Before a
+#: primitive's accessors are read, its declared vertex and index counts are
+#: charged what the loader keeps (:data:`_KEPT_PER_VERTEX`,
+#: :data:`_KEPT_PER_INDEX`) plus what it needs while it builds the primitive
+#: (:data:`_PEAK_PER_VERTEX`, :data:`_PEAK_PER_INDEX`); a file whose next
+#: primitive would take the total past the budget is refused.
+GEOMETRY_BUDGET = 4 << 30
+
+# Kept per vertex: float32 position, normal, tangent and UV (12 + 12 + 16 + 8);
+# per index: one uint32.
+_KEPT_PER_VERTEX = 48
+_KEPT_PER_INDEX = 4
+# Peak while loading one primitive whose normals and tangents are generated
+# (float64 work arrays in compute_normals and compute_tangents, the file's own
+# bytes, the accessors' copies). tracemalloc measured 0.89 to 0.93 of this
+# estimate for files of 30 000 to 200 000 vertices, non-indexed, indexed (10
+# indices a vertex) and strips; the margin keeps it an upper bound.
+_PEAK_PER_VERTEX = 352
+_PEAK_PER_INDEX = 64
+
+#: The deepest node hierarchy the loader accepts, in levels (a root is level
+#: 1). Real assets nest a few tens of levels; the limit stops files whose chains
+#: of nodes would make every world-transform update walk tens of thousands of
+#: levels.
+MAX_NODE_DEPTH = 1000
 
 _GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
@@ -108,6 +139,7 @@ def load_gltf(
     *,
     strict: bool = False,
     allow_external: bool = False,
+    budget_bytes: int = GEOMETRY_BUDGET,
 ) -> Scene:
     """Load a glTF 2.0 asset (``.gltf`` or ``.glb``) into a :class:`Scene`.
 
@@ -122,8 +154,13 @@ def load_gltf(
         placeholder and logging a warning.
     allow_external
         Allow URIs that leave the asset's folder (``../``, absolute paths,
-        ``file:`` URIs). Off by default so that an asset cannot make ember read
-        arbitrary files. Network URIs are always refused.
+        ``file:`` URIs, and links inside the folder whose real path is outside
+        it). Off by default so that an asset cannot make ember read arbitrary
+        files. Network URIs are always refused.
+    budget_bytes
+        Memory the loader may use for geometry, worked out from the accessors'
+        declared counts before any array is allocated (see
+        :data:`GEOMETRY_BUDGET`). A primitive that would pass it is refused.
 
     Returns
     -------
@@ -165,13 +202,13 @@ def load_gltf(
     else:
         doc, bin_chunk = _parse_json(data, label, "file"), None
 
-    loader = _Loader(p, label, doc, bin_chunk, strict, allow_external)
+    loader = _Loader(p, label, doc, bin_chunk, strict, allow_external, budget_bytes)
     try:
         return loader.load()
     except InputError:
         raise
     except (TypeError, ValueError, AttributeError, KeyError, IndexError) as e:
-        # A field of the wrong JSON type reaches numpy or pygltflib as one of
+        # A field of the wrong JSON type reaches numpy or Python as one of
         # these; report it as bad input rather than as an internal crash.
         raise InputError(f"{label}: malformed glTF: {e}") from e
 
@@ -247,6 +284,13 @@ def _parse_json(raw: bytes, label: str, where: str) -> dict:
             f"{label}: invalid JSON in {where} at line {e.lineno} column {e.colno}: "
             f"{e.msg}"
         ) from e
+    except RecursionError:
+        # Python's parser recurses once per nesting level; a glTF document
+        # needs about six, so this is a broken or hostile file.
+        raise InputError(
+            f"{label}: {where} nests JSON arrays or objects too deeply to read "
+            f"(more than about {sys.getrecursionlimit()} levels)"
+        ) from None
     if not isinstance(doc, dict):
         raise InputError(
             f"{label}: {where} must hold a JSON object, got {type(doc).__name__}"
@@ -270,8 +314,71 @@ def _check_asset(doc: dict, label: str) -> None:
         )
 
 
+class _Obj:
+    """Attribute access to one glTF JSON object: ``acc.count`` reads
+    ``{"count": ...}``, and a field that is absent reads as None."""
+
+    __slots__ = ("_d",)
+
+    def __init__(self, d: dict) -> None:
+        self._d = d
+
+    def __getattr__(self, name: str) -> Any:
+        return self._d.get(name)
+
+
+#: Top-level arrays of objects that the loader reads.
+_ARRAYS = (
+    "accessors",
+    "animations",
+    "bufferViews",
+    "buffers",
+    "cameras",
+    "images",
+    "materials",
+    "meshes",
+    "nodes",
+    "samplers",
+    "scenes",
+    "skins",
+    "textures",
+)
+
+
+def _objects(value: Any, where: str, label: str) -> list[_Obj]:
+    """``value`` (a JSON array of objects, or absent) as a list of :class:`_Obj`."""
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise InputError(
+            f"{label}: {where} must be a list of JSON objects, got "
+            f"{type(value).__name__}"
+        )
+    for i, item in enumerate(value):
+        if not isinstance(item, dict):
+            raise InputError(
+                f"{label}: {where}[{i}] must be a JSON object, got "
+                f"{type(item).__name__}"
+            )
+    return [_Obj(item) for item in value]
+
+
+class _Document:
+    """The top level of a glTF document: each array in :data:`_ARRAYS` as a list
+    of :class:`_Obj`, ``scene`` and ``extensions`` as they are."""
+
+    def __init__(self, doc: dict, label: str) -> None:
+        for key in _ARRAYS:
+            setattr(self, key, _objects(doc.get(key), f"'{key}'", label))
+        self.scene = doc.get("scene")
+        ext = doc.get("extensions")
+        if ext is not None and not isinstance(ext, dict):
+            raise InputError(f"{label}: 'extensions' must be a JSON object")
+        self.extensions = ext
+
+
 def _get(obj: Any, key: str, default: Any = None) -> Any:
-    """Field of a pygltflib object or of a raw dict (pygltflib leaves some as dicts)."""
+    """Field of an :class:`_Obj` or of a raw dict."""
     if obj is None:
         return default
     value = obj.get(key) if isinstance(obj, dict) else getattr(obj, key, None)
@@ -283,7 +390,7 @@ def _attributes(prim: Any) -> dict[str, int]:
     if attrs is None:
         return {}
     if not isinstance(attrs, dict):
-        attrs = vars(attrs)
+        raise TypeError(f"attributes must be a JSON object, got {attrs!r}")
     return {k: v for k, v in attrs.items() if v is not None}
 
 
@@ -294,6 +401,23 @@ def _is_index(value: Any) -> bool:
 def _plural(noun: str) -> str:
     """English plural of a glTF array's item name ("mesh" -> "meshes")."""
     return noun + ("es" if noun.endswith(("s", "sh", "ch", "x")) else "s")
+
+
+def _inside(folder: Path, target: Path, resolve) -> bool:
+    """Whether ``target`` lies in ``folder`` once both go through ``resolve``
+    (``os.path.abspath`` for the path as written, ``os.path.realpath`` for the
+    file it really is)."""
+    base = os.path.normpath(resolve(folder))
+    full = os.path.normpath(resolve(target))
+    return os.path.commonpath([base, full]) == base
+
+
+def _size(nbytes: int) -> str:
+    """A byte count for messages: ``1.5 GiB``, ``12.0 MiB``, ``300 bytes``."""
+    for unit, scale in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.1f} {unit}"
+    return f"{nbytes} bytes"
 
 
 class _UnreadableError(Exception):
@@ -313,6 +437,7 @@ class _Loader:
         bin_chunk: memoryview | None,
         strict: bool,
         allow_external: bool,
+        budget_bytes: int = 0,
     ) -> None:
         self.path = path
         self.label = label
@@ -321,6 +446,9 @@ class _Loader:
         self.bin_chunk = bin_chunk
         self.strict = strict
         self.allow_external = allow_external
+        self.budget = budget_bytes
+        # Bytes of geometry the primitives built so far keep (see _charge).
+        self._kept = 0
 
         self._buffers: dict[int, memoryview] = {}
         self._accessors: dict[int, np.ndarray] = {}
@@ -343,17 +471,7 @@ class _Loader:
     def load(self) -> Scene:
         _check_asset(self.doc, self.label)
         self._check_extensions()
-        with warnings.catch_warnings():
-            # dataclasses_json warns about every optional field left out.
-            warnings.simplefilter("ignore")
-            try:
-                self.g = pygltflib.GLTF2.from_dict(self.doc)
-            except (TypeError, ValueError, AttributeError, KeyError) as e:
-                raise InputError(
-                    f"{self.label}: malformed glTF JSON (a field of the wrong type): "
-                    f"{e}"
-                ) from e
-        g = self.g
+        self.g = g = _Document(self.doc, self.label)
         if g.skins:
             self._ignored.add("skins")
         if g.animations:
@@ -434,11 +552,18 @@ class _Loader:
                 target, external = rel, True
             else:
                 target = self.folder / rel
-                # Lexical check, not resolve(): the guard is about what the
-                # asset asks for, and symlinks the user placed are theirs.
-                base = os.path.normpath(os.path.abspath(self.folder))
-                full = os.path.normpath(os.path.abspath(target))
-                external = os.path.commonpath([base, full]) != base
+                # Both the path as written and the file it really is (links
+                # resolved) must stay inside the folder: a link in an asset
+                # folder could otherwise hand out any file on the machine.
+                external = not _inside(self.folder, target, os.path.abspath)
+                if not external and not _inside(self.folder, target, os.path.realpath):
+                    if not self.allow_external:
+                        raise InputError(
+                            f"{self.label}: {what} URI '{uri}' is a link to "
+                            f"'{os.path.realpath(target)}', which is not inside the "
+                            "asset's folder; refusing to read it (--allow-external "
+                            "or allow_external=True allows it)"
+                        )
         if external and not self.allow_external:
             raise InputError(
                 f"{self.label}: {what} URI '{uri}' is not inside the asset's folder; "
@@ -492,6 +617,9 @@ class _Loader:
                 f"{self.label}: {what} {src}{' ' if src else ''}has {len(data)} bytes, "
                 f"but its byteLength is {need} (truncated?)"
             )
+        # Views are checked against the declared length: bytes past it (a GLB's
+        # padding, or a longer file) are not part of the buffer.
+        data = data[:need]
         self._buffers[index] = data
         return data
 
@@ -515,7 +643,14 @@ class _Loader:
                 f"{self.label}: bufferView {index} (bytes {off}..{off + length}) runs "
                 f"past the end of buffer {bv.buffer} ({len(buf)} bytes)"
             )
-        return buf, off, length, bv.byteStride
+        stride = bv.byteStride
+        # glTF 2.0 section 5.11: byteStride is 4 to 252.
+        if stride is not None and (not _is_index(stride) or not 4 <= stride <= 252):
+            raise InputError(
+                f"{self.label}: bufferView {index} has invalid byteStride {stride!r} "
+                "(glTF allows 4 to 252)"
+            )
+        return buf, off, length, stride
 
     def _view_bytes(self, index: Any, owner: str) -> bytes:
         buf, off, length, _ = self._view(index, owner)
@@ -663,6 +798,10 @@ class _Loader:
             raise InputError(
                 f"{self.label}: {owner} attribute {attr} (accessor {index}) has "
                 "NaN or infinite values"
+            )
+        if attr == "POSITION":
+            check_positions(
+                arr, f"{self.label}: {owner} attribute POSITION (accessor {index})"
             )
         return arr
 
@@ -904,7 +1043,12 @@ class _Loader:
         )
         ext = (m.extensions or {}).get("KHR_materials_emissive_strength") or {}
         strength = self._number(
-            _get(ext, "emissiveStrength"), 1.0, "emissiveStrength", mat, 0.0
+            _get(ext, "emissiveStrength"),
+            1.0,
+            "emissiveStrength",
+            mat,
+            0.0,
+            MAX_INTENSITY,
         )
         alpha_mode = m.alphaMode or "OPAQUE"
         if alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
@@ -984,7 +1128,9 @@ class _Loader:
         name = m.name or f"mesh{index}"
         label = f"mesh {index} ('{name}')" if m.name else f"mesh {index}"
         prims = []
-        for pi, prim in enumerate(m.primitives or []):
+        for pi, prim in enumerate(
+            _objects(m.primitives, f"{label} primitives", self.label)
+        ):
             built = self._primitive(prim, f"{label} primitive {pi}")
             if built is not None:
                 prims.append(built)
@@ -1044,6 +1190,7 @@ class _Loader:
                 material=material,
             )
 
+        self._charge(mode, prim.indices, attrs, owner)
         positions = self._attribute(attrs["POSITION"], "POSITION", owner)
         n = len(positions)
         if n == 0:
@@ -1075,6 +1222,19 @@ class _Loader:
         if len(tris) == 0:
             log.warning("%s: %s has no triangles, skipped", self.label, owner)
             return None
+        if arrays["NORMAL"] is not None:
+            arrays["NORMAL"], bad = repair_normals(arrays["NORMAL"], positions, tris)
+            if bad:
+                log.warning(
+                    "%s: %s attribute NORMAL (accessor %s): %d of %d normals have "
+                    "zero length (or cannot be normalized); replaced by normals of "
+                    "the triangles",
+                    self.label,
+                    owner,
+                    attrs["NORMAL"],
+                    bad,
+                    n,
+                )
         try:
             built = Primitive(
                 positions=positions,
@@ -1088,6 +1248,52 @@ class _Loader:
             raise InputError(f"{self.label}: {owner}: {e}") from e
         self._geometry[key] = built
         return built
+
+    def _declared(self, index: Any, what: str, owner: str) -> tuple[Any, int]:
+        """``(accessor, declared count)``, read from the JSON without its data."""
+        acc = self._ref(index, self.g.accessors, "accessor", f"{owner} {what}")
+        count = acc.count
+        if not _is_index(count):
+            raise InputError(
+                f"{self.label}: accessor {index} has invalid count {count!r}"
+            )
+        return acc, count
+
+    def _charge(self, mode: int, indices: Any, attrs: dict, owner: str) -> None:
+        """Check a primitive's declared sizes against the budget before any of
+        its arrays is allocated, and count what it will keep."""
+        _, n = self._declared(attrs["POSITION"], "POSITION", owner)
+        for attr in ("NORMAL", "TANGENT", "TEXCOORD_0"):
+            if attr in attrs:
+                _, count = self._declared(attrs[attr], attr, owner)
+                if count != n:
+                    raise InputError(
+                        f"{self.label}: {owner} attribute {attr} has {count} "
+                        f"values but POSITION has {n}"
+                    )
+        if indices is None:
+            n_idx, what = n, f"POSITION (accessor {attrs['POSITION']}, {n} vertices)"
+        else:
+            _, n_idx = self._declared(indices, "indices", owner)
+            what = (
+                f"POSITION (accessor {attrs['POSITION']}, {n} vertices) and "
+                f"indices (accessor {indices}, {n_idx} indices)"
+            )
+        # Strips and fans become a triangle list of three indices a triangle.
+        tri = n_idx if mode == 4 else 3 * max(n_idx - 2, 0)
+        peak = n * _PEAK_PER_VERTEX + tri * _PEAK_PER_INDEX
+        if self._kept + peak > self.budget:
+            before = (
+                f" on top of {_size(self._kept)} for the meshes before it"
+                if self._kept
+                else ""
+            )
+            raise InputError(
+                f"{self.label}: {owner}: {what} would need about {_size(peak)} to "
+                f"load{before}, over the {_size(self.budget)} budget for geometry; "
+                "refusing it before reading (load_gltf's budget_bytes sets another)"
+            )
+        self._kept += n * _KEPT_PER_VERTEX + tri * _KEPT_PER_INDEX
 
     def _triangulate(self, idx: np.ndarray, mode: int, owner: str) -> np.ndarray:
         if mode == 4:
@@ -1200,6 +1406,15 @@ class _Loader:
                     f"{self.label}: {what} {field} must be {n} finite numbers, "
                     f"got {value!r}"
                 )
+            if (
+                field in ("matrix", "translation")
+                and np.abs(arr).max() > MAX_COORDINATE
+            ):
+                raise InputError(
+                    f"{self.label}: {what} {field} must stay within "
+                    f"+-{MAX_COORDINATE:g} (the GPU squares distances in 32-bit "
+                    f"floats), got {value!r}"
+                )
             return tuple(float(x) for x in arr)
 
         matrix = vec(nd.matrix, 16, "matrix")
@@ -1233,7 +1448,10 @@ class _Loader:
                     )
                 parent[c] = i
         # With one parent each, a cycle is a parent chain that returns to itself.
+        # Each chain is walked once (iteratively), which also gives every
+        # node's depth below its root.
         state = [0] * count
+        depth = [0] * count
         for i in range(count):
             path, j = [], i
             while j is not None and state[j] == 0:
@@ -1242,7 +1460,16 @@ class _Loader:
                 j = parent[j]
             if j is not None and state[j] == 1:
                 raise InputError(f"{self.label}: node {j} is its own ancestor")
-            for k in path:
+            d = -1 if j is None else depth[j]
+            for k in reversed(path):
+                d += 1
+                if d >= MAX_NODE_DEPTH:
+                    raise InputError(
+                        f"{self.label}: node {k} is nested {d + 1} levels deep; "
+                        f"ember reads node hierarchies up to {MAX_NODE_DEPTH} "
+                        "levels deep"
+                    )
+                depth[k] = d
                 state[k] = 2
 
         scene_index = g.scene

@@ -1,14 +1,22 @@
 """HDR image files: Radiance .hdr (RGBE), OpenEXR and 16-bit PNG with cICP.
 
-Readers return ``(H, W, 3)`` float32 arrays, rows top to bottom. 16-bit PNGs
-are written by hand (zlib + chunks) because Pillow cannot write 48-bit RGB;
-the ``cICP`` chunk (PNG Third Edition) records the colour primaries, transfer
+Readers return ``(H, W, 3)`` float32 arrays, rows top to bottom. Every reader
+reads the image size from the file's header first (the PNG IHDR chunk, the
+Radiance resolution line, the EXR data window) and refuses an image over the
+pixel budget (:func:`max_image_pixels`) before any pixel is decoded. Decoding
+is done by libraries: imagecodecs (libpng for PNG at any bit depth, the
+Radiance reference code for RGBE) and OpenEXR.
+
+16-bit PNGs are written here with zlib and struct: Pillow cannot write 48-bit
+RGB, and the file is a few fixed chunks with unfiltered rows, including the
+``cICP`` chunk (PNG Third Edition) that records the colour primaries, transfer
 function and matrix, e.g. Rec.2020 + PQ for HDR output. Writers refuse to
 replace an existing file unless asked.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import struct
@@ -23,6 +31,12 @@ from .io import check_writable
 __all__ = [
     "CICP_PQ_REC2020",
     "CICP_SRGB",
+    "DEFAULT_MAX_IMAGE_PIXELS",
+    "MAX_IMAGE_PIXELS",
+    "check_image_size",
+    "image_pixel_budget",
+    "max_image_pixels",
+    "read_exr",
     "read_hdr",
     "read_image",
     "read_png16",
@@ -38,16 +52,92 @@ CICP_PQ_REC2020 = (9, 16, 0, 1)
 CICP_SRGB = (1, 13, 0, 1)
 
 
+# -- the pixel budget -------------------------------------------------------------
+
+#: The largest image ember decodes, in pixels (width x height): 8192 x 8192.
+#: At this size an image read as float32 RGB takes 768 MiB and a texture as
+#: RGBA8 256 MiB; 8K x 4K environment maps and 8K textures fit.
+DEFAULT_MAX_IMAGE_PIXELS = 1 << 26
+#: Set to change the budget for this process; None uses the environment
+#: variable ``EMBER_MAX_IMAGE_PIXELS`` or else :data:`DEFAULT_MAX_IMAGE_PIXELS`.
+#: The command line's ``--max-image-pixels`` sets it for one command.
+MAX_IMAGE_PIXELS: int | None = None
+
+_ENV = "EMBER_MAX_IMAGE_PIXELS"
+
+
+def max_image_pixels() -> int:
+    """The pixel budget: :data:`MAX_IMAGE_PIXELS`, else the environment, else 2^26."""
+    if MAX_IMAGE_PIXELS is not None:
+        return _budget(MAX_IMAGE_PIXELS, "MAX_IMAGE_PIXELS")
+    env = os.environ.get(_ENV)
+    if env is None or not env.strip():
+        return DEFAULT_MAX_IMAGE_PIXELS
+    return _budget(env, f"{_ENV}={env!r}")
+
+
+def _budget(value, what: str) -> int:
+    try:
+        n = int(str(value).strip().replace(",", "_"))
+    except ValueError:
+        raise InputError(f"{what}: must be a whole number of pixels") from None
+    if n < 1:
+        raise InputError(f"{what}: must be at least 1 pixel, got {n}")
+    return n
+
+
+@contextlib.contextmanager
+def image_pixel_budget(pixels: int | None):
+    """Use ``pixels`` as the budget inside the ``with`` block (None: leave it)."""
+    global MAX_IMAGE_PIXELS
+    saved = MAX_IMAGE_PIXELS
+    if pixels is not None:
+        MAX_IMAGE_PIXELS = _budget(pixels, "--max-image-pixels")
+    try:
+        yield
+    finally:
+        MAX_IMAGE_PIXELS = saved
+
+
+def check_image_size(what, width: int, height: int) -> None:
+    """Refuse an empty image or one over the pixel budget, by its header's size.
+
+    Raises
+    ------
+    InputError
+        Naming ``what`` (a file, a glTF image), the size and the budget.
+    """
+    if width < 1 or height < 1:
+        raise InputError(f"{what}: empty image ({width}x{height})")
+    budget = max_image_pixels()
+    if width * height > budget:
+        raise InputError(f"{what}: {over_budget(width, height, budget)}")
+
+
+def over_budget(width: int, height: int, budget: int) -> str:
+    """The reason text for an image over the budget."""
+    return (
+        f"{width}x{height} is {width * height:,} pixels, over the image pixel "
+        f"budget of {budget:,} (raise it with --max-image-pixels or {_ENV})"
+    )
+
+
 # -- Radiance RGBE ------------------------------------------------------------
+
+# The header and the resolution line are parsed here (to refuse what is not
+# supported and to check the size first); the run-length decoding is Greg
+# Ward's and Bruce Walter's reference rgbe.c, as built into imagecodecs.
+_RGBE_ERRORS = {
+    "READ_ERROR": "truncated pixel data",
+    "FORMAT_ERROR": "corrupt run-length pixel data",
+    "MEMORY_ERROR": "out of memory",
+}
 
 
 def read_hdr(path) -> np.ndarray:
     """Read a Radiance RGBE file (flat or new-style run-length encoded)."""
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
+    data = _read_bytes(p)
     if not (data.startswith(b"#?RADIANCE") or data.startswith(b"#?RGBE")):
         raise InputError(f"{p}: not a Radiance .hdr file (no #?RADIANCE header)")
     end = data.find(b"\n\n")
@@ -57,56 +147,31 @@ def read_hdr(path) -> np.ndarray:
     if "FORMAT=" in header and "32-bit_rle_rgbe" not in header:
         raise InputError(f"{p}: only FORMAT=32-bit_rle_rgbe is supported")
     line_end = data.find(b"\n", end + 2)
-    m = re.match(
-        r"-Y (\d+) \+X (\d+)", data[end + 2 : line_end].decode("ascii", "replace")
-    )
+    if line_end < 0:
+        raise InputError(f"{p}: truncated .hdr header (no resolution line)")
+    line = data[end + 2 : line_end].decode("ascii", "replace").strip()
+    m = re.fullmatch(r"-Y (\d{1,9}) \+X (\d{1,9})", line)
     if not m:
         raise InputError(f"{p}: only '-Y H +X W' (top-down) .hdr images are supported")
     h, w = int(m.group(1)), int(m.group(2))
-    if h < 1 or w < 1 or h * w > 1 << 28:
-        raise InputError(f"{p}: implausible image size {w}x{h}")
-    buf = np.frombuffer(data, np.uint8, offset=line_end + 1)
-    rgbe = np.empty((h, w, 4), np.uint8)
-    pos = 0
+    check_image_size(p, w, h)
+    # A flat scanline takes 4 bytes a pixel, a run-length one at least 4 bytes
+    # of header and 2 per run of up to 127 pixels in each of 4 channels: a file
+    # shorter than that is truncated, and is refused before the decoder
+    # allocates the whole image it declares.
+    least = min(4 * w, 4 + 8 * -(-w // 127))
+    if len(data) - line_end - 1 < h * least:
+        raise InputError(f"{p}: truncated pixel data ({w}x{h} declared)")
+    import imagecodecs
+
     try:
-        for y in range(h):
-            if (
-                w < 8
-                or w > 0x7FFF
-                or buf[pos] != 2
-                or buf[pos + 1] != 2
-                or buf[pos + 2] & 0x80
-            ):
-                # Flat (uncompressed) scanline.
-                if pos + 4 * w > buf.size:
-                    raise IndexError
-                rgbe[y] = buf[pos : pos + 4 * w].reshape(w, 4)
-                pos += 4 * w
-                continue
-            if (int(buf[pos + 2]) << 8 | int(buf[pos + 3])) != w:
-                raise InputError(f"{p}: scanline {y} has a wrong length")
-            pos += 4
-            for c in range(4):
-                x = 0
-                row = rgbe[y, :, c]
-                while x < w:
-                    n = int(buf[pos])
-                    pos += 1
-                    if n > 128:  # a run
-                        n -= 128
-                        row[x : x + n] = buf[pos]
-                        pos += 1
-                    else:
-                        row[x : x + n] = buf[pos : pos + n]
-                        pos += n
-                    if n == 0 or x + n > w:
-                        raise InputError(f"{p}: corrupt run at scanline {y}")
-                    x += n
-    except IndexError:
-        raise InputError(f"{p}: truncated pixel data") from None
-    e = rgbe[..., 3].astype(np.int32)
-    scale = np.where(e > 0, np.ldexp(1.0, e - 136), 0.0).astype(np.float32)
-    return rgbe[..., :3].astype(np.float32) * scale[..., None]
+        img = imagecodecs.rgbe_decode(data)
+    except (imagecodecs.RgbeError, ValueError) as exc:
+        code = next((v for k, v in _RGBE_ERRORS.items() if k in str(exc)), str(exc))
+        raise InputError(f"{p}: {code}") from None
+    if img.shape != (h, w, 3):
+        raise InputError(f"{p}: decoded {img.shape[1]}x{img.shape[0]}, not {w}x{h}")
+    return np.ascontiguousarray(img, np.float32)
 
 
 def write_hdr(path, image: np.ndarray, *, overwrite: bool = False) -> None:
@@ -126,6 +191,10 @@ def write_hdr(path, image: np.ndarray, *, overwrite: bool = False) -> None:
 
 
 # -- PNG, 16 bits per channel ---------------------------------------------------
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+# Allowed bit depths for each colour type (PNG specification, table 11.1).
+_PNG_DEPTHS = {0: (1, 2, 4, 8, 16), 2: (8, 16), 3: (1, 2, 4, 8), 4: (8, 16), 6: (8, 16)}
 
 
 def _chunk(kind: bytes, payload: bytes) -> bytes:
@@ -163,7 +232,7 @@ def write_png16(
     raw[:, 0] = 0  # filter: none
     raw[:, 1:] = rows.view(np.uint8).reshape(h, 6 * w)
     parts = [
-        b"\x89PNG\r\n\x1a\n",
+        _PNG_SIGNATURE,
         _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0)),
     ]
     if cicp is not None:
@@ -173,73 +242,74 @@ def write_png16(
 
 
 def read_png16(path) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
-    """Read a PNG as float32 in [0, 1] (8- or 16-bit) and its cICP, if any."""
-    from PIL import Image
+    """Read a PNG as float32 in [0, 1] and its cICP, if any.
 
+    Any PNG is read: grey, grey + alpha, palette, RGB and RGBA at every bit
+    depth, interlaced or not; 16-bit samples keep all 16 bits. Grey is repeated
+    into R, G and B; alpha is dropped. libpng (through imagecodecs) decodes, and
+    refuses a corrupt file (bad CRC, bad zlib data, an unknown row filter).
+    """
     p = Path(path)
-    data = _read(p)
-    cicp = None
-    i = data.find(b"cICP")
-    if i >= 4:
-        cicp = tuple(data[i + 4 : i + 8])
-    if data[24] == 16 and data[25] in (2, 6):  # 16-bit RGB(A): decode ourselves
-        return _decode_png16(p, data), cicp
+    data = _read_bytes(p)
+    (w, h), cicp = _png_header(p, data)
+    check_image_size(p, w, h)
+    import imagecodecs
+
     try:
-        with Image.open(p) as img:
-            arr = np.asarray(img.convert("RGB"), np.float32) / 255.0
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read PNG ({exc})") from None
-    return arr, cicp
+        px = imagecodecs.png_decode(data)
+    except (imagecodecs.PngError, ValueError) as exc:
+        raise InputError(f"{p}: corrupt PNG ({exc})") from None
+    if px.shape[:2] != (h, w):
+        raise InputError(f"{p}: decoded {px.shape[1]}x{px.shape[0]}, not {w}x{h}")
+    if px.ndim == 2:
+        px = px[..., None]
+    px = px[..., :1] if px.shape[2] == 2 else px[..., :3]
+    out = px.astype(np.float32) / np.float32(65535 if px.dtype == np.uint16 else 255)
+    return np.ascontiguousarray(np.broadcast_to(out, (h, w, 3))), cicp
 
 
-def _decode_png16(p: Path, data: bytes) -> np.ndarray:
-    w, h = struct.unpack(">II", data[16:24])
-    channels = 3 if data[25] == 2 else 4
-    if data[28] != 0:
-        raise InputError(f"{p}: interlaced 16-bit PNGs are not supported")
-    idat = bytearray()
-    pos = 8
-    while pos + 8 <= len(data):
+def _png_header(p: Path, data: bytes):
+    """``((width, height), cicp or None)``.
+
+    Walks the chunks up to the first IDAT: IHDR must come first and be valid;
+    a cICP chunk counts only there (the specification puts it before IDAT),
+    and only with a correct CRC.
+    """
+    if not data.startswith(_PNG_SIGNATURE) or len(data) < 33:
+        raise InputError(f"{p}: not a PNG file")
+    pos, ihdr, cicp = 8, None, None
+    while True:
+        if pos + 8 > len(data):
+            raise InputError(f"{p}: truncated PNG (no image data)")
         n = struct.unpack(">I", data[pos : pos + 4])[0]
         kind = data[pos + 4 : pos + 8]
-        if kind == b"IDAT":
-            idat += data[pos + 8 : pos + 8 + n]
+        body = data[pos + 8 : pos + 8 + n]
+        if pos + 12 + n > len(data):
+            raise InputError(f"{p}: truncated PNG ({kind!r} chunk)")
+        if ihdr is None:
+            if kind != b"IHDR" or n != 13:
+                raise InputError(f"{p}: corrupt PNG (the first chunk is not IHDR)")
+            ihdr = struct.unpack(">IIBBBBB", body)
+            w, h, depth, colour, comp, filt, interlace = ihdr
+            if (
+                depth not in _PNG_DEPTHS.get(colour, ())
+                or comp
+                or filt
+                or interlace > 1
+            ):
+                raise InputError(
+                    f"{p}: corrupt PNG header (bit depth {depth}, colour type "
+                    f"{colour}, compression {comp}, filter {filt}, interlace "
+                    f"{interlace})"
+                )
+        elif kind == b"cICP":
+            crc = struct.unpack(">I", data[pos + 8 + n : pos + 12 + n])[0]
+            if n != 4 or zlib.crc32(kind + body) & 0xFFFFFFFF != crc:
+                raise InputError(f"{p}: corrupt cICP chunk")
+            cicp = tuple(body)
+        elif kind in (b"IDAT", b"IEND"):
+            return (w, h), cicp
         pos += 12 + n
-    try:
-        raw = np.frombuffer(zlib.decompress(bytes(idat)), np.uint8)
-    except zlib.error as exc:
-        raise InputError(f"{p}: corrupt PNG data ({exc})") from None
-    stride = 2 * channels * w
-    if raw.size != h * (stride + 1):
-        raise InputError(f"{p}: PNG data has the wrong size")
-    rows = raw.reshape(h, stride + 1)
-    out = np.zeros((h, stride), np.int32)
-    bpp = 2 * channels
-    prev = np.zeros(stride, np.int32)
-    for y in range(h):
-        f, line = rows[y, 0], rows[y, 1:].astype(np.int32)
-        cur = np.zeros(stride, np.int32)
-        if f == 0:
-            cur = line
-        elif f == 2:
-            cur = (line + prev) & 0xFF
-        elif f == 1:  # Sub: a running sum per byte position within a pixel
-            cur = (np.cumsum(line.reshape(-1, bpp), axis=0) & 0xFF).reshape(-1)
-        else:  # Average and Paeth depend on the byte to the left: go per byte
-            for x in range(stride):
-                a = cur[x - bpp] if x >= bpp else 0
-                b = prev[x]
-                c = prev[x - bpp] if x >= bpp else 0
-                if f == 3:
-                    pred = (a + b) // 2
-                else:
-                    pa, pb, pc = abs(b - c), abs(a - c), abs(a + b - 2 * c)
-                    pred = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
-                cur[x] = (line[x] + pred) & 0xFF
-        out[y] = cur
-        prev = cur
-    v = out.astype(np.uint8).view(">u2").reshape(h, w, channels).astype(np.float32)
-    return v[..., :3] / 65535.0
 
 
 # -- OpenEXR --------------------------------------------------------------------
@@ -262,6 +332,13 @@ def read_exr(path) -> np.ndarray:
     if not p.is_file():
         raise InputError(f"{p}: no such file")
     try:
+        # The header first: the data window gives the size to check.
+        with exr.File(str(p), header_only=True) as f:
+            lo, hi = (np.asarray(v, np.int64) for v in f.header()["dataWindow"])
+    except Exception as exc:
+        raise InputError(f"{p}: cannot read EXR ({_one_line(exc)})") from None
+    check_image_size(p, int(hi[0] - lo[0] + 1), int(hi[1] - lo[1] + 1))
+    try:
         with exr.File(str(p)) as f:
             ch = f.channels()
             if "RGB" in ch:
@@ -275,7 +352,7 @@ def read_exr(path) -> np.ndarray:
     except InputError:
         raise
     except Exception as exc:
-        raise InputError(f"{p}: cannot read EXR ({exc})") from None
+        raise InputError(f"{p}: cannot read EXR ({_one_line(exc)})") from None
     return np.ascontiguousarray(px)
 
 
@@ -308,14 +385,19 @@ def read_image(path) -> np.ndarray:
     raise InputError(f"{p}: unsupported image type {suffix!r} (use .exr, .hdr or .png)")
 
 
-def _read(p: Path) -> bytes:
+def _read_bytes(p: Path) -> bytes:
     try:
-        data = p.read_bytes()
+        return p.read_bytes()
     except FileNotFoundError:
         raise InputError(f"{p}: no such file") from None
-    if not data.startswith(b"\x89PNG\r\n\x1a\n") or len(data) < 33:
-        raise InputError(f"{p}: not a PNG file")
-    return data
+    except IsADirectoryError:
+        raise InputError(f"{p}: is a directory") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _atomic_write(p: Path, data: bytes) -> None:

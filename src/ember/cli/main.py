@@ -50,7 +50,18 @@ def _view(args):
     return view
 
 
+def _add_max_image_pixels(p) -> None:
+    p.add_argument(
+        "--max-image-pixels",
+        type=int,
+        metavar="N",
+        help="largest image or texture to decode, in pixels (default 67108864, "
+        "8192x8192; or EMBER_MAX_IMAGE_PIXELS)",
+    )
+
+
 def _add_scene_args(p) -> None:
+    _add_max_image_pixels(p)
     p.add_argument(
         "scene", nargs="?", help="a .gltf/.glb file (default: the demo scene)"
     )
@@ -274,6 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="PNG bits per channel (default 8; 16 for pq1000)",
     )
     po.add_argument("--force", action="store_true", help="overwrite the output")
+    _add_max_image_pixels(po)
     po.set_defaults(func=cmd_post)
 
     lu = sub.add_parser("lut", help="make and read grading LUTs")
@@ -423,7 +435,10 @@ def main(argv: list[str] | None = None) -> int:
         log.setLevel(logging.INFO if args.verbose else logging.WARNING)
         if getattr(args, "demo_lights", 0) and args.demo_lights < 0:
             raise InputError(f"--demo-lights must be >= 0, got {args.demo_lights}")
-        return args.func(args)
+        from ..imageio import image_pixel_budget
+
+        with image_pixel_budget(getattr(args, "max_image_pixels", None)):
+            return args.func(args)
     except InputError as exc:
         print(f"ember: error: {_one_line(exc)}", file=sys.stderr)
         return 2

@@ -708,9 +708,9 @@ class _Loader:
             reason = "it has neither a uri nor a bufferView"
         if data is not None:
             try:
-                pixels = decode_image(data)
+                pixels = decode_image(data, f"{self.label}: {what} '{name}'")
             except ImageDecodeError as e:
-                reason = f"not a readable PNG/JPEG image: {e}"
+                reason = f"{what}: {e}"
         result = (pixels, name, reason)
         self._images[index] = result
         return result

@@ -1,33 +1,50 @@
 """Image decoding and encoding for the scene loaders and writers.
 
 Everything is RGBA8 with rows top to bottom, the layout :class:`ember.scene.model.
-Texture` holds. Pillow does the codec work.
+Texture` holds. Pillow does the codec work. An image's size is read from its
+header before its pixels: one over the pixel budget
+(:func:`ember.imageio.max_image_pixels`) is decoded at a reduced size where the
+format allows it (JPEG's DCT scaling, 1/2 to 1/8) and refused otherwise.
 """
 
 from __future__ import annotations
 
 import io
+import logging
+import struct
+import threading
 import warnings
 
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from ..errors import InputError
+from ..imageio import max_image_pixels, over_budget
 
 __all__ = ["ImageDecodeError", "decode_image", "encode_png", "placeholder_image"]
+
+log = logging.getLogger("ember")
+
+# Pillow's own decompression-bomb limit is a module global; ember's budget
+# replaces it while a texture's header is opened (then the size is checked
+# below, before any pixel is decoded), so that the one budget is the one that
+# counts, raised or lowered.
+_PILLOW_LIMIT = threading.Lock()
 
 
 class ImageDecodeError(Exception):
     """The bytes are not an image Pillow can decode; the message says why."""
 
 
-def decode_image(data: bytes) -> np.ndarray:
+def decode_image(data: bytes, what: str = "image") -> np.ndarray:
     """Decode PNG, JPEG (or any format Pillow reads) into RGBA8.
 
     Parameters
     ----------
     data
         The encoded file contents.
+    what
+        The image's name for the warning when it is decoded at a reduced size.
 
     Returns
     -------
@@ -37,20 +54,62 @@ def decode_image(data: bytes) -> np.ndarray:
     Raises
     ------
     ImageDecodeError
-        When the data is not a readable image.
+        When the data is not a readable image or is over the pixel budget (and
+        not a JPEG that fits it at 1/8 size); the message says why in one line.
     """
+    budget = max_image_pixels()
     try:
-        # Decompression-bomb warnings would otherwise surface as a Python warning
-        # far from the asset that caused them; huge textures are legitimate.
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _PILLOW_LIMIT:
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            with Image.open(io.BytesIO(data)) as img:
-                img.load()
-                return _to_rgba8(img)
-    except Image.DecompressionBombError as e:
-        raise ImageDecodeError(f"image too large to decode safely ({e})") from e
-    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as e:
-        raise ImageDecodeError(str(e) or type(e).__name__) from e
+            saved, Image.MAX_IMAGE_PIXELS = Image.MAX_IMAGE_PIXELS, None
+            try:
+                img = Image.open(io.BytesIO(data))
+            finally:
+                Image.MAX_IMAGE_PIXELS = saved
+        with img:
+            w, h = img.size
+            if w < 1 or h < 1:
+                raise ImageDecodeError(f"empty image ({w}x{h})")
+            if w * h > budget:
+                _reduce(img, budget, what)
+            img.load()
+            return _to_rgba8(img)
+    except UnidentifiedImageError:
+        head = " ".join(f"{b:02x}" for b in data[:8]) or "none"
+        raise ImageDecodeError(
+            f"not a readable PNG/JPEG image (unknown format; first bytes: {head})"
+        ) from None
+    except (OSError, ValueError, SyntaxError, EOFError, struct.error) as e:
+        raise ImageDecodeError(f"not a readable PNG/JPEG image ({_one_line(e)})") from e
+
+
+def _reduce(img: Image.Image, budget: int, what: str) -> None:
+    """Decode a JPEG over the budget at 1/2, 1/4 or 1/8 size; refuse the rest."""
+    w, h = img.size
+    for scale in (2, 4, 8):
+        rw, rh = -(-w // scale), -(-h // scale)
+        if img.format == "JPEG" and rw * rh <= budget:
+            # draft() picks the smallest DCT scale whose size is at least the
+            # one asked, so the decoder itself writes only rw x rh pixels.
+            img.draft(img.mode, (rw, rh))
+            if img.size[0] * img.size[1] <= budget:
+                log.warning(
+                    "%s: %dx%d is over the image pixel budget of %s; decoded at "
+                    "%dx%d (1/%d)",
+                    what,
+                    w,
+                    h,
+                    f"{budget:,}",
+                    img.size[0],
+                    img.size[1],
+                    round(w / img.size[0]),
+                )
+                return
+    raise ImageDecodeError(over_budget(w, h, budget))
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _to_rgba8(img: Image.Image) -> np.ndarray:

@@ -169,6 +169,7 @@ def test_png16_every_colour_type_and_filter_reads_exactly(tmp_path, colour, filt
     (tmp_path / "a.png").write_bytes(_png16(v, colour, [filt] * 6))
     img, cicp = read_png16(tmp_path / "a.png")
     assert img.shape == (6, 9, 3) and img.dtype == np.float32 and cicp is None
+    assert img.flags.writeable and img.flags.c_contiguous
     colour_part = v[..., :1] if colour in (0, 4) else v[..., :3]  # alpha dropped
     expect = np.broadcast_to(colour_part, (6, 9, 3)).astype(np.int64)
     np.testing.assert_array_equal(_as_codes(img), expect)
@@ -394,6 +395,22 @@ def test_png_over_the_budget_is_refused_before_decoding(tmp_path, w, h, depth):
     assert peak < 1 << 20
 
 
+def test_hdr_shorter_than_its_declared_size_is_refused_before_decoding(tmp_path):
+    # 8000 x 8000 is within the budget, but 10 bytes cannot hold it: refused
+    # without the decoder first allocating the 768 MB float image.
+    (tmp_path / "short.hdr").write_bytes(
+        b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 8000 +X 8000\n" + bytes(10)
+    )
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError, match=r"short\.hdr: truncated pixel data"):
+            read_hdr(tmp_path / "short.hdr")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1 << 20
+
+
 def test_hdr_and_exr_over_the_budget_are_refused(tmp_path, monkeypatch):
     (tmp_path / "big.hdr").write_bytes(
         b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 100000 +X 100000\n\x02\x02"
@@ -439,3 +456,45 @@ def test_budget_for_one_block():
     with pytest.raises(InputError, match="--max-image-pixels: must be at least 1"):
         with imageio.image_pixel_budget(0):
             pass
+
+
+# -- the command line ---------------------------------------------------------------
+
+
+def test_cli_refuses_an_image_over_the_flag_budget(tmp_path, capsys):
+    from ember.cli.main import main
+
+    write_hdr(tmp_path / "in.hdr", np.ones((4, 5, 3)))
+    out = tmp_path / "out.png"
+    argv = ["post", str(tmp_path / "in.hdr"), "-o", str(out)]
+    assert main([*argv, "--max-image-pixels", "19"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ember: error: ") and err.count("\n") == 1
+    assert f"{tmp_path / 'in.hdr'}: 5x4 is 20 pixels" in err
+    assert "budget of 19 (raise it with --max-image-pixels" in err
+    assert imageio.MAX_IMAGE_PIXELS is None and not out.exists()
+    assert main([*argv, "--max-image-pixels", "0"]) == 2
+    assert "--max-image-pixels: must be at least 1" in capsys.readouterr().err
+
+
+def test_cli_truncated_hdr_is_one_line_exit_2(tmp_path, capsys):
+    from ember.cli.main import main
+
+    write_hdr(tmp_path / "in.hdr", np.ones((4, 5, 3)))
+    data = (tmp_path / "in.hdr").read_bytes()
+    (tmp_path / "cut.hdr").write_bytes(data[:-7])
+    assert main(["post", str(tmp_path / "cut.hdr"), "-o", str(tmp_path / "o.png")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"ember: error: {tmp_path / 'cut.hdr'}: truncated pixel data\n"
+
+
+def test_cli_flag_raises_the_budget_over_the_environment(tmp_path, monkeypatch):
+    from ember.cli.main import main
+
+    pytest.importorskip("wgpu")
+    write_hdr(tmp_path / "in.hdr", np.ones((4, 5, 3)))
+    monkeypatch.setenv("EMBER_MAX_IMAGE_PIXELS", "10")
+    argv = ["post", str(tmp_path / "in.hdr"), "-o", str(tmp_path / "o.png")]
+    assert main(argv) == 2
+    assert main([*argv, "--max-image-pixels", "20"]) == 0
+    assert (tmp_path / "o.png").exists()

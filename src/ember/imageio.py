@@ -264,8 +264,11 @@ def read_png16(path) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
     if px.ndim == 2:
         px = px[..., None]
     px = px[..., :1] if px.shape[2] == 2 else px[..., :3]
-    out = px.astype(np.float32) / np.float32(65535 if px.dtype == np.uint16 else 255)
-    return np.ascontiguousarray(np.broadcast_to(out, (h, w, 3))), cicp
+    out = px.astype(np.float32)
+    out /= np.float32(65535 if px.dtype == np.uint16 else 255)
+    if out.shape[2] == 1:
+        out = np.repeat(out, 3, axis=2)
+    return out, cicp
 
 
 def _png_header(p: Path, data: bytes):
@@ -283,9 +286,10 @@ def _png_header(p: Path, data: bytes):
             raise InputError(f"{p}: truncated PNG (no image data)")
         n = struct.unpack(">I", data[pos : pos + 4])[0]
         kind = data[pos + 4 : pos + 8]
-        body = data[pos + 8 : pos + 8 + n]
         if pos + 12 + n > len(data):
-            raise InputError(f"{p}: truncated PNG ({kind!r} chunk)")
+            raise InputError(f"{p}: truncated PNG ({kind.decode('latin-1')} chunk)")
+        # Only the small chunks are sliced: a slice of bytes is a copy.
+        body = data[pos + 8 : pos + 8 + n] if kind in (b"IHDR", b"cICP") else b""
         if ihdr is None:
             if kind != b"IHDR" or n != 13:
                 raise InputError(f"{p}: corrupt PNG (the first chunk is not IHDR)")

@@ -498,3 +498,23 @@ def test_cli_flag_raises_the_budget_over_the_environment(tmp_path, monkeypatch):
     assert main(argv) == 2
     assert main([*argv, "--max-image-pixels", "20"]) == 0
     assert (tmp_path / "o.png").exists()
+
+
+def test_cli_lut_match_reference_photo_over_the_budget(tmp_path, capsys):
+    from ember.cli.main import main
+
+    Image.new("RGB", (64, 48), (90, 120, 200)).save(tmp_path / "ref.jpg")
+    argv = ["lut", "match", str(tmp_path / "ref.jpg"), "-o", str(tmp_path / "m.cube")]
+    # 1/8 size (8x6) is still over 47 pixels: refused, naming the photo.
+    assert main([*argv, "--size", "17", "--max-image-pixels", "47"]) == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'ref.jpg'}: 64x48 is 3,072 pixels, over" in err
+    # 1/8 size fits 48: decoded small, with a warning, and matched.
+    assert main([*argv, "--size", "17", "--max-image-pixels", "48"]) == 0
+    assert "decoded at 8x6 (1/8)" in capsys.readouterr().err
+    (tmp_path / "bad.jpg").write_bytes(b"GIF89a")
+    argv[2] = str(tmp_path / "bad.jpg")
+    argv[-1] = str(tmp_path / "n.cube")
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "bad.jpg: not a readable PNG/JPEG image (unknown format" in err

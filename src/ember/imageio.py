@@ -175,7 +175,12 @@ def read_hdr(path) -> np.ndarray:
 
 
 def write_hdr(path, image: np.ndarray, *, overwrite: bool = False) -> None:
-    """Write a flat (uncompressed) Radiance RGBE file."""
+    """Write a flat (uncompressed) Radiance RGBE file.
+
+    Written here, in numpy: flat scanlines are the format's simplest form,
+    which every reader accepts, and the encoding is Ward's float2rgbe (the
+    largest channel's frexp mantissa times 256, truncated) on whole arrays.
+    """
     p = check_writable(path, overwrite=overwrite, what="image")
     rgb = np.clip(np.nan_to_num(np.asarray(image, np.float64)[..., :3]), 0, None)
     h, w = rgb.shape[:2]

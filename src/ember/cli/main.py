@@ -12,8 +12,6 @@ import logging
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import EmberError, InputError
 from ..options import ArgumentParser as _Parser
 from ..options import parse_size
@@ -308,6 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
     lm.add_argument("-o", "--output", required=True)
     lm.add_argument("--size", type=int, default=33, help="LUT size (default 33)")
     lm.add_argument("--force", action="store_true")
+    _add_max_image_pixels(lm)
     lu.set_defaults(func=cmd_lut)
 
     b = sub.add_parser("bench", help="benchmarks (see benchmarks/)")
@@ -396,15 +395,15 @@ def cmd_lut(args) -> int:
     if args.lut_command == "import":
         lut = g.lut_from_strip(args.strip)
     else:
-        from PIL import Image, UnidentifiedImageError
+        from ..scene.images import ImageDecodeError, decode_image
 
         try:
-            with Image.open(args.reference) as im:
-                ref = np.asarray(im.convert("RGB"))
+            ref = decode_image(Path(args.reference).read_bytes(), args.reference)
         except FileNotFoundError:
             raise InputError(f"{args.reference}: no such file") from None
-        except (UnidentifiedImageError, OSError) as exc:
-            raise InputError(f"{args.reference}: cannot read image ({exc})") from None
+        except (ImageDecodeError, OSError) as exc:
+            raise InputError(f"{args.reference}: {exc}") from None
+        ref = ref[..., :3]
         lut = g.lut_match(ref, size=args.size)
     lut.save_cube(args.output, overwrite=args.force)
     print(f"{args.output}: {lut.size}^3 LUT")

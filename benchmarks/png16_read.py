@@ -5,9 +5,10 @@ and the one whose predictor depends on the byte to the left, so it is the
 slowest to undo. The file is made here (a smooth gradient plus noise, like a
 render with film grain), written to a temporary folder and read with
 ``ember.imageio.read_png16``; the script prints the median read time and the
-peak memory numpy and the decoder allocate while reading (tracemalloc).
+peak memory numpy and the decoder allocate during one more read (tracemalloc).
 
-    python benchmarks/png16_read.py [--size 4096x2048] [--repeat 3] [--json PATH]
+    python benchmarks/png16_read.py [--size 4096x2048] [--repeat 3] [--no-memory]
+                                    [--json PATH]
 """
 
 from __future__ import annotations
@@ -66,6 +67,12 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--size", default="4096x2048", help="WIDTHxHEIGHT")
     ap.add_argument("--repeat", type=int, default=3, help="reads to time")
     ap.add_argument("--json", metavar="PATH", help="also write the figures here")
+    ap.add_argument(
+        "--memory",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="one more read, traced, for the peak memory it allocates",
+    )
     args = ap.parse_args(argv)
     w, h = (int(v) for v in args.size.lower().split("x"))
     rng = np.random.default_rng(0)
@@ -78,29 +85,32 @@ def main(argv: list[str] | None = None) -> dict:
         size = path.stat().st_size
         del base
         times = []
-        for i in range(max(1, args.repeat)):
-            if i == 0:
-                tracemalloc.start()
+        for _ in range(max(1, args.repeat)):
             t0 = time.perf_counter()
             img, _ = read_png16(path)
             times.append(time.perf_counter() - t0)
-            if i == 0:
-                peak = tracemalloc.get_traced_memory()[1]
-                tracemalloc.stop()
             exact = np.array_equal(np.rint(img * 65535.0).astype(np.uint16), values)
             del img
+        peak = None
+        if args.memory:
+            # A separate read: tracing every allocation slows Python code a lot.
+            tracemalloc.start()
+            read_png16(path)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
     result = {
         "size": f"{w}x{h}",
         "file_bytes": size,
         "reads": len(times),
         "median_s": round(statistics.median(times), 3),
-        "peak_mib": round(peak / 2**20, 1),
+        "peak_mib": None if peak is None else round(peak / 2**20, 1),
         "exact": exact,
     }
+    memory = "" if peak is None else f", peak {peak / 2**20:.0f} MiB allocated"
     print(
         f"read_png16 {w}x{h} Paeth 48-bit ({size / 2**20:.1f} MiB file): "
-        f"median {result['median_s']:.3f} s over {len(times)} reads, "
-        f"peak {result['peak_mib']:.0f} MiB allocated, exact: {exact}"
+        f"median {result['median_s']:.3f} s over {len(times)} reads{memory}, "
+        f"exact: {exact}"
     )
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")

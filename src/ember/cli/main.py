@@ -12,7 +12,6 @@ import logging
 import sys
 from pathlib import Path
 
-
 from ..errors import EmberError, InputError
 from ..options import ArgumentParser as _Parser
 from ..options import parse_size
@@ -163,7 +162,18 @@ def _add_tonemap_arg(p) -> None:
     )
 
 
+def _add_max_image_pixels(p) -> None:
+    p.add_argument(
+        "--max-image-pixels",
+        type=int,
+        metavar="N",
+        help="largest image or texture to decode, in pixels (default 67108864, "
+        "8192x8192; or EMBER_MAX_IMAGE_PIXELS)",
+    )
+
+
 def _add_scene_args(p) -> None:
+    _add_max_image_pixels(p)
     p.add_argument(
         "scene", nargs="?", help="a .gltf/.glb file (default: the demo scene)"
     )
@@ -398,6 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="PNG bits per channel: 8 or 16 (default 8; 16 for pq1000)",
     )
     po.add_argument("--force", action="store_true", help="overwrite the output")
+    _add_max_image_pixels(po)
     po.set_defaults(func=cmd_post)
 
     lu = sub.add_parser("lut", help="make and read grading LUTs")
@@ -427,6 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     lm.add_argument("-o", "--output", required=True)
     lm.add_argument("--size", type=int, default=33, help="LUT size (default 33)")
     lm.add_argument("--force", action="store_true")
+    _add_max_image_pixels(lm)
     lu.set_defaults(func=cmd_lut)
 
     b = sub.add_parser("bench", help="benchmarks (see benchmarks/)")
@@ -546,7 +558,10 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         log.setLevel(logging.INFO if args.verbose else logging.WARNING)
         _check_demo_lights(args)
-        return args.func(args)
+        from ..imageio import image_pixel_budget
+
+        with image_pixel_budget(getattr(args, "max_image_pixels", None)):
+            return args.func(args)
     except InputError as exc:
         print(f"ember: error: {_one_line(exc)}", file=sys.stderr)
         return 2

@@ -738,22 +738,14 @@ def write_neutral_strip(
 def lut_from_strip(png_path) -> Lut3D:
     """Read a graded strip PNG (256x16 or 1024x32) as a display-space Lut3D.
 
-    Pixels are read as 8-bit RGB (Pillow reads 16-bit colour PNGs at 8 bits).
+    Pixels are read as 8-bit RGB, under the image pixel budget.
     A strip is graded in an image editor beside a display image, so its
     space is ``"display"``.
     """
-    from PIL import Image, UnidentifiedImageError
+    from ...scene.images import read_image_file
 
     p = Path(png_path)
-    try:
-        with Image.open(p) as im:
-            arr = np.asarray(im.convert("RGB")).astype(np.float64) / 255.0
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except (UnidentifiedImageError, OSError, ValueError) as exc:
-        raise InputError(f"{p}: not a readable image ({exc})") from None
-    except Image.DecompressionBombError as exc:
-        raise InputError(f"{p}: image too large ({exc})") from None
+    arr = read_image_file(p)[..., :3].astype(np.float64) / 255.0
     h, w = arr.shape[:2]
     n = next((s for s in STRIP_LAYOUTS.values() if (w, h) == (s * s, s)), None)
     if n is None:

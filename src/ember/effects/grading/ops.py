@@ -704,7 +704,7 @@ def read_display_image(path, what: str = "image") -> np.ndarray:
     """
     from pathlib import Path
 
-    from PIL import Image, UnidentifiedImageError
+    from ...scene.images import read_image_file
 
     p = Path(path)
     if p.suffix.lower() in _HDR_SUFFIXES:
@@ -713,15 +713,7 @@ def read_display_image(path, what: str = "image") -> np.ndarray:
             f"linear HDR: make the display image with `ember post {p} -o "
             f"{p.with_suffix('.png').name}` first, with the settings the look is for"
         )
-    try:
-        with Image.open(p) as im:
-            return np.asarray(im.convert("RGB"))
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except Image.DecompressionBombError as exc:
-        raise InputError(f"{p}: image too large ({exc})") from None
-    except (UnidentifiedImageError, OSError, ValueError) as exc:
-        raise InputError(f"{p}: cannot read image ({exc})") from None
+    return np.ascontiguousarray(read_image_file(p)[..., :3])
 
 
 def lut_match_files(reference, source=None, size: int = 33) -> Lut3D:

@@ -458,9 +458,11 @@ class SceneGpu:
             if p >= 0:
                 depth[i] = depth[p] + 1
         # Rows of each depth of the hierarchy, to update worlds level by level.
-        self._levels = [
-            np.nonzero(depth == d)[0] for d in range(int(depth.max(initial=-1)) + 1)
-        ]
+        # One stable sort, split by the count of each depth: linear in the
+        # nodes however deep the hierarchy is.
+        order = np.argsort(depth, kind="stable")
+        counts = np.bincount(depth, minlength=int(depth.max(initial=-1)) + 1)
+        self._levels = np.split(order, np.cumsum(counts)[:-1]) if len(depth) else []
         # Parents whose world is exactly the identity (a scene's root groups,
         # typically): their children's worlds are their locals, no product.
         self._has_children = np.zeros(len(self._nodes), bool)

@@ -313,7 +313,10 @@ def test_fft_too_large_is_a_clear_error():
 
 
 def test_shaders_compose():
-    assert "fn fs_composite" in load_wgsl("ember.effects.bloom", "bloom.wgsl")
+    for tent in (True, False):
+        src = load_wgsl("ember.effects.bloom", "bloom.wgsl", {"TENT": tent})
+        assert "fn fs_composite" in src
+        assert ("var bloom = tent_b(uv);" in src) == tent
     fmt = {"FORMAT": "rgba16float"}
     assert "fn cs_pack" in load_wgsl("ember.effects.bloom", "fft_io.wgsl", fmt)
     src = load_wgsl("ember.effects.bloom", "sanitize.wgsl", {**fmt, "LIMIT": "65504.0"})

@@ -305,11 +305,13 @@ def bloom_kernel(settings: Bloom) -> np.ndarray:
 # -- GPU objects -----------------------------------------------------------------
 
 
-def _render_pipeline(f, entry: str, fmt: str):
+def _render_pipeline(f, entry: str, fmt: str, tent: bool = False):
+    # TENT only changes fs_composite; the other entries share one variant.
+    tent = tent and entry == "fs_composite"
     return fullscreen_pipeline(
         f,
-        (entry, fmt),
-        code=lambda: load_wgsl(_PKG, "bloom.wgsl"),
+        (entry, fmt, tent),
+        code=lambda: load_wgsl(_PKG, "bloom.wgsl", {"TENT": tent}),
         label=f"bloom-{entry}",
         entry=entry,
         targets=[fmt],
@@ -375,7 +377,16 @@ def _params(
 
 
 def _fullscreen_pass(
-    f, name: str, entry: str, size, a, b, params: np.ndarray, sampler: bool, fmt
+    f,
+    name: str,
+    entry: str,
+    size,
+    a,
+    b,
+    params: np.ndarray,
+    sampler: bool,
+    fmt,
+    tent: bool = False,
 ):
     """One full-screen pass writing a new ``size`` texture from ``a`` (and ``b``)."""
     w, h = size
@@ -387,7 +398,7 @@ def _fullscreen_pass(
     return add_fullscreen_pass(
         f,
         name,
-        pipeline=lambda: _render_pipeline(f, entry, fmt),
+        pipeline=lambda: _render_pipeline(f, entry, fmt, tent),
         output=TextureDesc(width=w, height=h, format=fmt),
         bindings=bindings,
     )
@@ -815,10 +826,9 @@ def add_bloom(
     d = f.desc(hdr)
     w, h = d.width, d.height
     src = _add_sanitize(f, hdr, name, stats, fmt)
-    tent = 0.0
-    if settings.method == "pyramid":
+    tent = settings.method == "pyramid"  # the composite's tent upsample
+    if tent:
         bloom, _, scale = _add_pyramid(f, src, settings, name, fmt)
-        tent = 1.0
     elif settings.method == "gaussian":
         bloom, _ = _add_gaussian(f, src, settings, name, fmt)
         scale = 1.0
@@ -833,7 +843,7 @@ def add_bloom(
         mix=(
             float(settings.intensity),
             1.0 if settings.energy_conserving else 0.0,
-            tent,
+            0.0,
             scale,
         ),
     )
@@ -841,7 +851,16 @@ def add_bloom(
         desc_size = _pyramid_top_size(w, h)
         p["texel"][0, 2:4] = (1.0 / desc_size[0], 1.0 / desc_size[1])
     return _fullscreen_pass(
-        f, f"{name}_composite", "fs_composite", (w, h), src, bloom, p, True, fmt
+        f,
+        f"{name}_composite",
+        "fs_composite",
+        (w, h),
+        src,
+        bloom,
+        p,
+        True,
+        fmt,
+        tent=tent,
     )
 
 

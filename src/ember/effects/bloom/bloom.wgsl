@@ -10,6 +10,13 @@
 // 3x3 tent upsample accumulated level by level.
 // Gaussian: the lecture's separable blur, a 1-4-6-4-1 binomial kernel or weights
 // from the normal distribution, horizontal then vertical.
+//
+// No branch of the composite depends on a uniform: the tent is a pipeline
+// variant (TENT) and the energy flag a factor. lavapipe (Mesa 22.x) compiles
+// a fresh copy of a shader, with the uniform values folded in, each time it
+// binds one whose uniform-driven branches fold away most of its code
+// (lvp_execute.c, update_inline_shader_state), and never frees the copies:
+// a branch on the tent flag leaked about 1 MB of compiled code per frame.
 #include <common/fullscreen.wgsl>
 #include <common/color.wgsl>
 #include "bright.wgsl"
@@ -17,7 +24,7 @@
 struct BloomParams {
     texel: vec4f,          // xy: 1 / size of tex_a, zw: 1 / size of tex_b
     bright: vec4f,         // x: threshold, y: knee width, z: first-level flag, w: box scale
-    mix: vec4f,            // x: weight/intensity, y: energy flag, z: tent flag, w: tex_b scale
+    mix: vec4f,            // x: weight/intensity, y: energy flag (0 or 1), z: unused, w: tex_b scale
     blur: vec4f,           // xy: blur direction (texels), z: radius in taps, w: karis flag
     weights: array<vec4f, 16>,  // blur weights w[0..63], w[i] for offset +-i
 };
@@ -140,19 +147,17 @@ fn fs_blur(in: FullscreenOut) -> @location(0) vec4f {
 fn fs_composite(in: FullscreenOut) -> @location(0) vec4f {
     let c = textureLoad(tex_a, vec2i(in.position.xy), 0);
     let uv = in.position.xy * params.texel.xy;
-    var bloom: vec3f;
-    if (params.mix.z > 0.5) {
-        bloom = tent_b(uv);
-    } else {
-        bloom = textureSampleLevel(tex_b, lin, uv, 0.0).rgb;
-    }
+#if TENT
+    var bloom = tent_b(uv);
+#else
+    var bloom = textureSampleLevel(tex_b, lin, uv, 0.0).rgb;
+#endif
     bloom *= params.mix.w;
     let k = params.mix.x;
-    var rgb = c.rgb + k * bloom;
-    if (params.mix.y > 0.5) {
-        // Energy conserving: the bright part is replaced by its spread-out copy,
-        // mix(hdr, bloom, k) when the threshold is 0.
-        rgb = c.rgb + k * (bloom - bright_pass(c.rgb));
-    }
+    // Energy conserving (mix.y = 1): the bright part is replaced by its
+    // spread-out copy, mix(hdr, bloom, k) when the threshold is 0. Additive
+    // (mix.y = 0): the bright pass of the sanitized, finite input times 0 is
+    // exactly 0, so the sum is c + k * bloom to the bit.
+    let rgb = c.rgb + k * (bloom - params.mix.y * bright_pass(c.rgb));
     return vec4f(rgb, c.a);
 }

@@ -1,6 +1,7 @@
-"""Benchmarks: the frame, the many-light sweep, the post effects and the tone
-mapper contact sheet. Each module has ``run_cli(argv)`` (``ember bench <name>``)
-and ``main()`` (``python benchmarks/<script>.py``, which writes into
+"""Benchmarks: the frame, the many-light sweep, the post effects, the tone
+mapper contact sheet and the soak run (memory over many frames). Each module
+has ``run_cli(argv)`` (``ember bench <name>``) and ``main()`` (``python
+benchmarks/<script>.py``, which writes into
 ``benchmarks/results/`` of a checkout). Absolute times depend on the device:
 compare figures measured in one run on one device.
 """
@@ -19,6 +20,7 @@ BENCHMARKS = {
     "frame": "ember.bench.frame",
     "lights": "ember.bench.lights",
     "post": "ember.bench.post",
+    "soak": "ember.bench.soak",
     "tonemap-sheet": "ember.bench.tonemap_sheet",
 }
 

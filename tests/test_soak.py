@@ -1,0 +1,39 @@
+"""Soak: one renderer, every path and every effect, settings changing every 50
+frames and the camera moving, keeps a flat resident set as the operating system
+counts it (``benchmarks/soak.py`` runs the 1,000-frame version and plots it).
+
+The pool, cache and bind-group counters of the steady-state tests see only
+what ember makes; this sees the driver too. Bloom once leaked about 1 MB a
+frame there (lavapipe compiled a fresh copy of its composite shader at every
+bind) while all of those counters stayed flat.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ember.bench.soak import resident_bytes, soak
+from ember.errors import InputError
+from ember.view import PATHS
+
+#: Measured frames: six phases of 50 (one per path, each with other settings).
+FRAMES = 6 * 50
+#: Bound on the resident set's least-squares slope after the warm-up, KiB per
+#: frame. Measured 4.7 to 5.9 on lavapipe at 64x36 (three runs on a loaded
+#: machine; allocator noise of +-2 MiB from frame to frame), against 700 to
+#: 1,000 with the bloom leak. 20 leaves 3x the measured figure for noise and
+#: still fails a leak of one 64x36 rgba32float target (36 KiB) a frame.
+MAX_SLOPE_KIB = 20.0
+
+
+def test_resident_memory_is_flat_under_every_effect_and_path(gpu):
+    try:
+        assert resident_bytes() > 0
+    except InputError as exc:  # neither /proc/self/statm nor psutil
+        pytest.skip(str(exc))
+    res = soak(FRAMES, width=64, height=36, phase_frames=50)
+    assert len(res.resident_mb) == FRAMES
+    assert sorted(set(res.phases)) == list(range(len(PATHS)))
+    slope = res.slope_kb_per_frame
+    print(res.summary())
+    assert slope < MAX_SLOPE_KIB, res.summary()

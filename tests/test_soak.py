@@ -10,9 +10,13 @@ bind) while all of those counters stayed flat.
 
 from __future__ import annotations
 
-import pytest
+import importlib.util
 
-from ember.bench.soak import resident_bytes, soak
+import pytest
+from PIL import Image
+
+from ember.bench.soak import SoakResult, resident_bytes, soak, write_chart
+from ember.cli.main import main
 from ember.errors import InputError
 from ember.view import PATHS
 
@@ -37,3 +41,46 @@ def test_resident_memory_is_flat_under_every_effect_and_path(gpu):
     slope = res.slope_kb_per_frame
     print(res.summary())
     assert slope < MAX_SLOPE_KIB, res.summary()
+
+
+def test_soak_slope_json_and_chart_of_a_made_up_run(tmp_path):
+    # 10 KiB a frame on top of +-1 MiB of alternating noise: the fit finds it.
+    frames = 300
+    mb = [300.0 + i * 10.0 / 1024 + (1.0 if i % 2 else -1.0) for i in range(frames)]
+    res = SoakResult(
+        size=(64, 36),
+        resident_mb=mb,
+        frame_ms=[50.0] * frames,
+        phases=[i // 50 for i in range(frames)],
+        warmup_frames=36,
+        seconds=20.0,
+    )
+    assert abs(res.slope_kb_per_frame - 10.0) < 0.1
+    d = res.as_dict()
+    assert d["frames"] == frames and d["phases"][-1] == 5
+    assert "slope 10.0" in res.summary()
+    png = tmp_path / "soak.png"
+    if importlib.util.find_spec("matplotlib") is None:
+        assert not write_chart(res, png)
+    else:
+        assert write_chart(res, png)
+        assert Image.open(png).size[0] > 100
+
+
+def test_bench_soak_names_a_bad_frame_count(tmp_path, capsys):
+    code = main(
+        [
+            "bench",
+            "soak",
+            "--frames",
+            "1",
+            "--json",
+            str(tmp_path / "s.json"),
+            "--chart",
+            str(tmp_path / "s.png"),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "ember: error: soak: frames must be >= 2" in err
+    assert not (tmp_path / "s.json").exists()

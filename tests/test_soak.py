@@ -22,11 +22,12 @@ from ember.view import PATHS
 
 #: Measured frames: six phases of 50 (one per path, each with other settings).
 FRAMES = 6 * 50
-#: Bound on the resident set's least-squares slope after the warm-up, KiB per
-#: frame. Measured 4.7 to 5.9 on lavapipe at 64x36 (three runs on a loaded
-#: machine; allocator noise of +-2 MiB from frame to frame), against 700 to
-#: 1,000 with the bloom leak. 20 leaves 3x the measured figure for noise and
-#: still fails a leak of one 64x36 rgba32float target (36 KiB) a frame.
+#: Bound on the slope of the resident set after the warm-up (the lowest
+#: reading of each camera loop), KiB per frame. Measured 4.0 to 7.5 on lavapipe
+#: at 64x36 over seven runs, loaded and not (a settling of about 2 MiB over the
+#: first 300 frames; 1.3 over 1,000), against 905 to 964 with the bloom leak
+#: back and 87 with a 36 KiB buffer kept every frame. 20 leaves over 2.5x the
+#: highest measured figure for noise and fails a leak of 20 KiB a frame.
 MAX_SLOPE_KIB = 20.0
 
 

@@ -15,8 +15,8 @@ exist before the measured frames; after it, a renderer that reuses what it
 made keeps a flat resident set. The resident set is the operating system's
 figure (``/proc/self/statm``, or psutil where there is no ``/proc``), so
 memory held below Python and wgpu (the driver, mapped buffers) counts too.
-The slope is the least-squares fit of resident bytes against the frame number
-over the measured frames.
+The slope is the least-squares fit of the lowest resident set of each loop
+against the frame number, over the measured frames.
 
     ember bench soak                      # 1000 frames at 64x36, PNG + JSON
     ember bench soak --frames 300 --size 48x27
@@ -49,6 +49,9 @@ __all__ = [
     "soak_views",
     "write_chart",
 ]
+
+#: Camera positions of the loop the camera goes round, one per frame.
+LOOP_FRAMES = 6
 
 
 def resident_bytes() -> int:
@@ -171,11 +174,25 @@ class SoakResult:
 
     @property
     def slope_kb_per_frame(self) -> float:
-        """Least-squares slope of the resident set over the measured frames,
-        KiB per frame."""
-        y = np.asarray(self.resident_mb, np.float64) * 1024.0
-        x = np.arange(len(y), dtype=np.float64)
-        return float(np.polyfit(x, y, 1)[0])
+        """Least-squares slope, KiB per frame, of the lowest resident set of
+        each loop of :data:`LOOP_FRAMES` measured frames against its frame.
+
+        The resident set swings by 1 to 2 MiB from one frame to the next
+        (allocations that come and go within a frame's read-backs); the
+        lowest reading of each loop leaves those out, while memory that is
+        kept raises every later loop's lowest reading just the same.
+        """
+        x, lowest = self.lowest_per_loop()
+        return float(np.polyfit(x, lowest * 1024.0, 1)[0])
+
+    def lowest_per_loop(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(frame, MiB)``: the first frame of each loop and the lowest
+        resident set over it (each frame alone when there are under two
+        loops)."""
+        y = np.asarray(self.resident_mb, np.float64)
+        b = LOOP_FRAMES if len(y) >= 2 * LOOP_FRAMES else 1
+        n = len(y) // b * b
+        return np.arange(0, n, b, dtype=np.float64), y[:n].reshape(-1, b).min(1)
 
     @property
     def growth_mb(self) -> float:
@@ -210,10 +227,6 @@ class SoakResult:
             f"{d['frame_ms_median']:.1f} ms median, {d['frame_ms_p95']:.1f} ms p95; "
             f"{d['seconds']:.1f} s in all"
         )
-
-
-#: Camera positions of the loop the camera goes round, one per frame.
-LOOP_FRAMES = 6
 
 
 def _motion(scene, yfov: float = 0.8) -> Callable[[int], object]:
@@ -331,11 +344,12 @@ def write_chart(res: SoakResult, path) -> bool:
     x = np.arange(len(res.resident_mb))
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(8.0, 5.5), dpi=120, sharex=True)
     try:
-        ax0.plot(x, res.resident_mb, lw=1.0, color="tab:blue")
-        y = np.asarray(res.resident_mb)
-        fit = np.polyfit(x, y, 1)
-        ax0.plot(x, np.polyval(fit, x), lw=0.8, ls="--", color="tab:red",
-                 label=f"fit: {fit[0] * 1024:.2f} KiB/frame")  # fmt: skip
+        ax0.plot(x, res.resident_mb, lw=0.6, color="0.7", label="each frame")
+        lx, low = res.lowest_per_loop()
+        ax0.plot(lx, low, lw=1.0, color="tab:blue", label="lowest of each loop")
+        fit = np.polyfit(lx, low, 1)
+        ax0.plot(lx, np.polyval(fit, lx), lw=0.8, ls="--", color="tab:red",
+                 label=f"fit: {res.slope_kb_per_frame:.2f} KiB/frame")  # fmt: skip
         ax0.set_ylabel("resident set (MiB)")
         ax0.legend(loc="upper left", fontsize=8)
         ax1.plot(x, res.frame_ms, lw=0.6, color="tab:green")

@@ -1,0 +1,87 @@
+"""Soak: one renderer, every path and every effect, settings changing every 50
+frames and the camera moving, keeps a flat resident set as the operating system
+counts it (``benchmarks/soak.py`` runs the 1,000-frame version and plots it).
+
+The pool, cache and bind-group counters of the steady-state tests see only
+what ember makes; this sees the driver too. Bloom once leaked about 1 MB a
+frame there (lavapipe compiled a fresh copy of its composite shader at every
+bind) while all of those counters stayed flat.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+from PIL import Image
+
+from ember.bench.soak import SoakResult, resident_bytes, soak, write_chart
+from ember.cli.main import main
+from ember.errors import InputError
+from ember.view import PATHS
+
+#: Measured frames: six phases of 50 (one per path, each with other settings).
+FRAMES = 6 * 50
+#: Bound on the slope of the resident set after the warm-up (the lowest
+#: reading of each camera loop), KiB per frame. Measured 4.0 to 7.5 on lavapipe
+#: at 64x36 over seven runs, loaded and not (a settling of about 2 MiB over the
+#: first 300 frames; 1.3 over 1,000), against 905 to 964 with the bloom leak
+#: back and 87 with a 36 KiB buffer kept every frame. 20 leaves over 2.5x the
+#: highest measured figure for noise and fails a leak of 20 KiB a frame.
+MAX_SLOPE_KIB = 20.0
+
+
+def test_resident_memory_is_flat_under_every_effect_and_path(gpu):
+    try:
+        assert resident_bytes() > 0
+    except InputError as exc:  # neither /proc/self/statm nor psutil
+        pytest.skip(str(exc))
+    res = soak(FRAMES, width=64, height=36, phase_frames=50)
+    assert len(res.resident_mb) == FRAMES
+    assert sorted(set(res.phases)) == list(range(len(PATHS)))
+    slope = res.slope_kb_per_frame
+    print(res.summary())
+    assert slope < MAX_SLOPE_KIB, res.summary()
+
+
+def test_soak_slope_json_and_chart_of_a_made_up_run(tmp_path):
+    # 10 KiB a frame on top of +-1 MiB of alternating noise: the fit finds it.
+    frames = 300
+    mb = [300.0 + i * 10.0 / 1024 + (1.0 if i % 2 else -1.0) for i in range(frames)]
+    res = SoakResult(
+        size=(64, 36),
+        resident_mb=mb,
+        frame_ms=[50.0] * frames,
+        phases=[i // 50 for i in range(frames)],
+        warmup_frames=36,
+        seconds=20.0,
+    )
+    assert abs(res.slope_kb_per_frame - 10.0) < 0.1
+    d = res.as_dict()
+    assert d["frames"] == frames and d["phases"][-1] == 5
+    assert "slope 10.0" in res.summary()
+    png = tmp_path / "soak.png"
+    if importlib.util.find_spec("matplotlib") is None:
+        assert not write_chart(res, png)
+    else:
+        assert write_chart(res, png)
+        assert Image.open(png).size[0] > 100
+
+
+def test_bench_soak_names_a_bad_frame_count(tmp_path, capsys):
+    code = main(
+        [
+            "bench",
+            "soak",
+            "--frames",
+            "1",
+            "--json",
+            str(tmp_path / "s.json"),
+            "--chart",
+            str(tmp_path / "s.png"),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "ember: error: soak: frames must be >= 2" in err
+    assert not (tmp_path / "s.json").exists()

@@ -209,11 +209,12 @@ class GpuTextures:
         return v
 
     def sampler(self, key: tuple):
-        """A sampler for ``(wrap_s, wrap_t, mag, min, mipmap)``."""
+        """An isotropic sampler for ``(wrap_s, wrap_t, mag, min, mipmap)``: the
+        material shaders filter trilinear textures anisotropically themselves
+        (:func:`shader_anisotropic`, ``texture_grad`` in ``common/mesh.wgsl``)."""
         s = self._samplers.get(key)
         if s is None:
             ws, wt, mag, mn, mip = key
-            aniso = 8 if (mag == mn == "linear" and mip == "linear") else 1
             s = self.ctx.device.create_sampler(
                 address_mode_u=ws,
                 address_mode_v=wt,
@@ -221,7 +222,6 @@ class GpuTextures:
                 min_filter=mn,
                 mipmap_filter=mip or "nearest",
                 lod_max_clamp=32.0 if mip else 0.0,
-                max_anisotropy=aniso,
             )
             self._samplers[key] = s
         return s
@@ -312,6 +312,13 @@ class Layouts:
         )
 
 
+def shader_anisotropic(sampler_key: tuple) -> bool:
+    """Whether a texture with this sampler key is filtered anisotropically (in
+    the shader): the trilinear ones."""
+    _ws, _wt, mag, mn, mip = sampler_key
+    return mag == mn == "linear" and mip == "linear"
+
+
 def material_uniforms(m: Material) -> np.ndarray:
     """The :data:`MATERIAL` record (``MaterialUniforms`` of ``common/mesh.wgsl``)
     of ``m``."""
@@ -330,6 +337,19 @@ def material_uniforms(m: Material) -> np.ndarray:
         m.alpha_cutoff,
         1.0 if m.alpha_mode == "BLEND" else 0.0,
         1.0 if m.double_sided else 0.0,
+    )
+    # Bit i: texture slot i (binding i + 1) is filtered anisotropically.
+    slots = (
+        m.base_color_texture,
+        m.metallic_roughness_texture,
+        m.normal_texture,
+        m.occlusion_texture,
+        m.emissive_texture,
+    )
+    u["alpha"][0, 3] = sum(
+        1 << i
+        for i, ref in enumerate(slots)
+        if ref is not None and shader_anisotropic(ref.texture.sampler.key())
     )
     return u
 

@@ -18,12 +18,11 @@
    group (WGSL has no bindless texture arrays); a fragment of another material
    is discarded. A fragment fetches its instance and triangle, rebuilds the
    barycentrics and their screen-space derivatives analytically, evaluates the
-   glTF material with explicit gradients and shades with the same BRDF, shadow,
-   ambient and cluster light lists as every path, then the sky fills the
-   pixels that hold no ID. Anisotropic filtering is done in the shader from
-   those gradients, over isotropic samplers: lavapipe ignores explicit
-   gradients on anisotropic samplers and falls back to quad differences, which
-   neighbouring pixels of other triangles or materials make wrong.
+   glTF material with explicit gradients (the shared material bind groups and
+   the same shader filtering as every path, ``texture_grad`` in
+   ``common/mesh.wgsl``) and shades with the same BRDF, shadow, ambient and
+   cluster light lists as every path, then the sky fills the pixels that hold
+   no ID.
 
 Transparent surfaces are shaded forward afterwards over the visibility depth.
 At 4 bytes of ID and 4 of depth a pixel costs 8 bytes, against about 20 for a
@@ -48,7 +47,7 @@ from ...frame.passes import fullscreen_pipeline
 from ..common import DEPTH_FORMAT, HDR_FORMAT, depth_test, draw_opaque, mesh_pipeline
 from ..lightgrid import grid_bind_group, grid_layout
 from ..lightgrid.clusters import add_cluster_culling
-from ..scene_gpu import VERTEX_BUFFERS, SceneGpu, material_uniforms
+from ..scene_gpu import VERTEX_BUFFERS, SceneGpu
 from ..stages import add_mesh_normals
 
 __all__ = [
@@ -244,8 +243,6 @@ class _SceneData:
                     usage=wgpu.BufferUsage.INDEX,
                 ),
             )
-        self.material_groups = [_resolve_material_group(f, m) for m in sg.materials]
-        self.material_version = sg.material_version
         self.geometry_group = dev.create_bind_group(
             label="visibility-geometry",
             layout=_geometry_layout(f),
@@ -256,66 +253,6 @@ class _SceneData:
                 {"binding": 7, "resource": {"buffer": self.params}},
             ],
         )
-
-
-def _anisotropic(sampler_key: tuple) -> bool:
-    # GpuTextures.sampler's rule: trilinear samplers are anisotropic.
-    _ws, _wt, mag, mn, mip = sampler_key
-    return mag == mn == "linear" and mip == "linear"
-
-
-def _isotropic_sampler(f, key: tuple):
-    def build():
-        ws, wt, mag, mn, mip = key
-        return f.device.create_sampler(
-            label="visibility-isotropic",
-            address_mode_u=ws,
-            address_mode_v=wt,
-            mag_filter=mag,
-            min_filter=mn,
-            mipmap_filter=mip or "nearest",
-            lod_max_clamp=32.0 if mip else 0.0,
-        )
-
-    return f.cache.get(("visibility-sampler", key), build)
-
-
-def _resolve_material_group(f, m):
-    """Material ``m`` for the resolve: its textures with isotropic samplers and
-    the anisotropic slots flagged, so that the shader filters them itself from
-    the analytic gradients (explicit gradients on an anisotropic sampler are
-    ignored by some drivers, lavapipe among them)."""
-    tex = f.services.textures
-    slots = (
-        (m.base_color_texture, "white_srgb"),
-        (m.metallic_roughness_texture, "white"),
-        (m.normal_texture, "normal"),
-        (m.occlusion_texture, "white"),
-        (m.emissive_texture, "white_srgb"),
-    )
-    u = material_uniforms(m)
-    mask = 0
-    entries = []
-    for i, (ref, default) in enumerate(slots):
-        view = tex.view(ref.texture) if ref else tex.defaults[default]
-        if ref:
-            key = ref.texture.sampler.key()
-            smp = _isotropic_sampler(f, key)
-            mask |= int(_anisotropic(key)) << i
-        else:
-            smp = tex.default_sampler
-        entries.append({"binding": 1 + i, "resource": view})
-        entries.append({"binding": 6 + i, "resource": smp})
-    u["alpha"][0, 3] = mask
-    dev = f.device
-    ub = dev.create_buffer_with_data(
-        label=f"visibility-material-{m.name}", data=u, usage=wgpu.BufferUsage.UNIFORM
-    )
-    return dev.create_bind_group(
-        label=f"visibility-material-{m.name}",
-        layout=f.layouts.material,
-        entries=[{"binding": 0, "resource": {"buffer": ub}}, *entries],
-    )
 
 
 class _WithIndices:
@@ -330,12 +267,7 @@ class _WithIndices:
 
 
 def _scene_data(f, sg: SceneGpu) -> _SceneData:
-    data = sg.extension("visibility", lambda: _SceneData(f, sg))
-    if data.material_version != sg.material_version:
-        # Material factors changed in place: the resolve's copies follow.
-        data.material_groups = [_resolve_material_group(f, m) for m in sg.materials]
-        data.material_version = sg.material_version
-    return data
+    return sg.extension("visibility", lambda: _SceneData(f, sg))
 
 
 #: ``VisParams`` of ``geometry.wgsl``.
@@ -700,7 +632,7 @@ def add_resolve_pass(f, tiles) -> None:
             ),
         )
         g3 = grid_bind_group(f, ctx, grid)
-        groups = tuple(data.material_groups)
+        groups = tuple(sg.material_bind_groups)
 
         def build_bundle():
             enc = f.device.create_render_bundle_encoder(

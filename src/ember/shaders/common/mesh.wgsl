@@ -80,80 +80,17 @@ fn vs_shadow(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
     return transform_vertex(v, ii, frame.shadow_view_proj);
 }
 
-fn material_alpha(uv: vec2f) -> f32 {
-    return material.base_color.a * textureSample(base_color_tex, base_color_smp, uv).a;
-}
-
-// Discards fragments below the cut-off in the MASK variant.
-fn alpha_test(uv: vec2f) {
-#if ALPHA_MASK
-    if (material_alpha(uv) < material.alpha.x) {
-        discard;
-    }
-#endif
-}
-
-// The interpolated vertex normal, facing the viewer on back faces of
-// double-sided materials (glTF 2.0: back faces use the reversed normal).
-fn geometric_normal(in: VertexOut, front: bool) -> vec3f {
-    let n = normalize(in.normal);
-    return select(n, -n, !front && material.alpha.z > 0.5);
-}
-
-// Shading normal with the tangent-space normal map applied. On back faces of
-// double-sided materials the whole tangent frame is reversed, as the Khronos
-// sample viewer does, so the map tilts the reversed normal the mirrored way.
-fn material_normal(in: VertexOut, front: bool) -> vec3f {
-    var n = normalize(in.normal);
-    var t = in.tangent.xyz - n * dot(n, in.tangent.xyz);
-    let tl = length(t);
-    if (!front && material.alpha.z > 0.5) {
-        n = -n;
-        t = -t;
-    }
-    let sample = textureSample(normal_tex, normal_smp, in.uv).xyz * 2.0 - 1.0;
-    if (tl > 1e-6) {
-        t = t / tl;
-        let b = cross(n, t) * in.tangent.w;
-        let ts = vec3f(sample.xy * material.params.z, sample.z);
-        n = normalize(t * ts.x + b * ts.y + n * ts.z);
-    }
-    return n;
-}
-
-struct MaterialSample {
-    base_color: vec3f,
-    alpha: f32,
-    metallic: f32,
-    roughness: f32,
-    occlusion: f32,
-    emissive: vec3f,
-};
-
-fn sample_material(uv: vec2f) -> MaterialSample {
-    var m: MaterialSample;
-    let bc = material.base_color * textureSample(base_color_tex, base_color_smp, uv);
-    let mr = textureSample(metallic_roughness_tex, metallic_roughness_smp, uv);
-    let ao = textureSample(occlusion_tex, occlusion_smp, uv).r;
-    let em = textureSample(emissive_tex, emissive_smp, uv).rgb;
-    m.base_color = bc.rgb;
-    m.alpha = bc.a;
-    m.roughness = material.params.y * mr.g;
-    m.metallic = material.params.x * mr.b;
-    m.occlusion = 1.0 + material.params.w * (ao - 1.0);
-    m.emissive = material.emissive.rgb * em;
-    return m;
-}
-
-// Explicit-gradient variants of sample_material and material_normal, for passes
-// that rebuild a surface's attributes themselves and have no hardware
-// derivatives (the visibility buffer's resolve). duv_dx and duv_dy are the uv
-// derivatives per pixel; the results match the implicit ones for equal gradients.
-// Slots flagged in material.alpha.w are filtered anisotropically here, with the
-// footprint of EXT_texture_filter_anisotropic (N = min(ceil(Pmax / Pmin), 8)
-// trilinear taps along the major axis at the LOD of Pmax / N), and must be bound
-// with isotropic samplers: some drivers (lavapipe) ignore explicit gradients on
-// anisotropic samplers.
+// Every material texture is read through texture_grad, with the uv derivatives
+// per pixel: the rasterized passes take them from the quad (dpdxFine, dpdyFine),
+// the visibility buffer's resolve rebuilds them analytically. Slots flagged in
+// material.alpha.w (the trilinear ones) are filtered anisotropically here, with
+// the footprint of EXT_texture_filter_anisotropic (N = min(ceil(Pmax / Pmin), 8)
+// trilinear taps along the major axis at the LOD of Pmax / N), over isotropic
+// samplers. Filtering in the shader rather than with the device's anisotropic
+// sampler gives every path, and every device, the same texels: devices'
+// anisotropic filters differ (lavapipe's is blurrier, and 16x16 supersampling
+// of the demo puts this footprint closer to it), and some (lavapipe) ignore
+// explicit gradients on anisotropic samplers, which the resolve needs.
 const MAX_ANISOTROPY = 8.0;
 
 fn texture_grad(t: texture_2d<f32>, s: sampler, uv: vec2f, dx: vec2f, dy: vec2f,
@@ -176,6 +113,47 @@ fn texture_grad(t: texture_2d<f32>, s: sampler, uv: vec2f, dx: vec2f, dy: vec2f,
     return sum / n;
 }
 
+fn material_alpha(uv: vec2f) -> f32 {
+    return material.base_color.a
+        * texture_grad(base_color_tex, base_color_smp, uv, dpdxFine(uv), dpdyFine(uv), 0u).a;
+}
+
+// Discards fragments below the cut-off in the MASK variant.
+fn alpha_test(uv: vec2f) {
+#if ALPHA_MASK
+    if (material_alpha(uv) < material.alpha.x) {
+        discard;
+    }
+#endif
+}
+
+// The interpolated vertex normal, facing the viewer on back faces of
+// double-sided materials (glTF 2.0: back faces use the reversed normal).
+fn geometric_normal(in: VertexOut, front: bool) -> vec3f {
+    let n = normalize(in.normal);
+    return select(n, -n, !front && material.alpha.z > 0.5);
+}
+
+// material_normal_grad with the quad's uv derivatives.
+fn material_normal(in: VertexOut, front: bool) -> vec3f {
+    return material_normal_grad(in, front, dpdxFine(in.uv), dpdyFine(in.uv));
+}
+
+struct MaterialSample {
+    base_color: vec3f,
+    alpha: f32,
+    metallic: f32,
+    roughness: f32,
+    occlusion: f32,
+    emissive: vec3f,
+};
+
+// sample_material_grad with the quad's uv derivatives.
+fn sample_material(uv: vec2f) -> MaterialSample {
+    return sample_material_grad(uv, dpdxFine(uv), dpdyFine(uv));
+}
+
+// The material at uv with explicit derivatives duv_dx, duv_dy per pixel.
 fn sample_material_grad(uv: vec2f, duv_dx: vec2f, duv_dy: vec2f) -> MaterialSample {
     var m: MaterialSample;
     let bc = material.base_color
@@ -193,6 +171,9 @@ fn sample_material_grad(uv: vec2f, duv_dx: vec2f, duv_dy: vec2f) -> MaterialSamp
     return m;
 }
 
+// Shading normal with the tangent-space normal map applied. On back faces of
+// double-sided materials the whole tangent frame is reversed, as the Khronos
+// sample viewer does, so the map tilts the reversed normal the mirrored way.
 fn material_normal_grad(in: VertexOut, front: bool, duv_dx: vec2f,
                         duv_dy: vec2f) -> vec3f {
     var n = normalize(in.normal);

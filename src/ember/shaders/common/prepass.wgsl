@@ -11,7 +11,8 @@ struct PrepassOut {
 fn fs_prepass(in: VertexOut, @builtin(front_facing) front: bool) -> PrepassOut {
     alpha_test(in.uv);
     var out: PrepassOut;
-    let mr = textureSample(metallic_roughness_tex, metallic_roughness_smp, in.uv);
+    let mr = texture_grad(metallic_roughness_tex, metallic_roughness_smp, in.uv,
+                          dpdxFine(in.uv), dpdyFine(in.uv), 1u);
     out.normal = vec4f(material_normal(in, front), material.params.y * mr.g);
     return out;
 }

@@ -7,6 +7,7 @@ import numpy as np
 from ember.paths.common import look_at
 from ember.renderer import CameraSpec, Renderer
 from ember.scene.model import Camera, Mesh, Node, Primitive, Scene
+from ember.view import View
 
 #: A 2 m square in the z = 0 plane facing +Z.
 QUAD = dict(
@@ -73,3 +74,54 @@ def assert_steady_state(renderer: Renderer, scene, frames: int = 3) -> None:
     for _ in range(frames):
         renderer.render(scene)
     assert counters() == before
+
+
+class _TileCamera(Camera):
+    """``camera``'s frustum cut into ``tiles`` x ``tiles`` and narrowed to tile
+    ``(i, j)`` (column, row from the top): an off-centre projection whose NDC
+    square is that tile's part of the full one."""
+
+    def __init__(self, camera: Camera, aspect: float, tiles: int, i: int, j: int):
+        super().__init__(yfov=camera.yfov, znear=camera.znear, zfar=camera.zfar)
+        self._full = camera.projection(aspect)
+        self._tiles, self._i, self._j = tiles, i, j
+
+    def projection(self, aspect: float) -> np.ndarray:
+        full, t = self._full, self._tiles
+        m = full.copy()
+        # x' = t x + (t - 1 - 2 i) and y' = t y - (t - 1 - 2 j) in NDC, written on
+        # the clip rows (clip w is row 3).
+        m[0] = t * full[0] + (t - 1 - 2 * self._i) * full[3]
+        m[1] = t * full[1] - (t - 1 - 2 * self._j) * full[3]
+        return m
+
+
+def supersampled_hdr(
+    path: str,
+    scene: Scene,
+    camera: CameraSpec,
+    size: tuple[int, int],
+    *,
+    samples: int = 16,
+    tiles: int = 4,
+    **view,
+) -> np.ndarray:
+    """The linear HDR image of ``camera`` at ``size``, each pixel the box mean of
+    ``samples`` x ``samples`` sub-pixels: the frame rendered ``samples`` times
+    larger, as ``tiles`` x ``tiles`` off-centre renders of ``size * samples /
+    tiles`` each, then averaged per pixel. For scenes without sun shadows (whose
+    fit follows the frustum) and screen-space effects."""
+    w, h = size
+    assert (w * samples) % tiles == 0 and (h * samples) % tiles == 0
+    assert w % tiles == 0 and h % tiles == 0
+    tw, th = w * samples // tiles, h * samples // tiles
+    r = Renderer(tw, th, View(path=path, aovs=("hdr",), **view))
+    out = np.empty((h, w, 3), np.float64)
+    bw, bh = w // tiles, h // tiles
+    for j in range(tiles):
+        for i in range(tiles):
+            cam = _TileCamera(camera.camera, w / h, tiles, i, j)
+            hdr = r.render(scene, CameraSpec(camera.view, cam, camera.name)).hdr
+            block = hdr[..., :3].astype(np.float64).reshape(bh, samples, bw, samples, 3)
+            out[j * bh : (j + 1) * bh, i * bw : (i + 1) * bw] = block.mean(axis=(1, 3))
+    return out

@@ -11,7 +11,7 @@ import pytest
 import ember
 from ember.cli.main import main
 from ember.renderer import Renderer
-from ember.view import PATHS, View
+from ember.view import PATHS, Clusters, Tiles, View
 
 from .helpers import assert_steady_state
 
@@ -56,16 +56,46 @@ def test_zero_lights_render_ambient_only(gpu, path):
     assert np.isfinite(lit).all() and lit.max() > 0  # the sky hemisphere lights it
 
 
+def _demo_with_lights(keep) -> ember.Scene:
+    """The demo with 4096 point lights of range 1 m, keeping those whose index
+    ``keep`` accepts."""
+    scene = ember.demo_scene(point_lights=4096, point_light_range=1.0)
+    group = next(n for n in scene.nodes if n.name == "point_lights")
+    group.children[:] = [c for k, c in enumerate(group.children) if keep(k)]
+    return scene
+
+
 @pytest.mark.parametrize("path", PATHS)
 def test_thousands_of_lights_are_not_capped(gpu, path):
-    # 4096 lights, each reaching the pixels near it: no shader constant caps
-    # the count, and the lights near the camera brighten the image.
-    few = ember.demo_scene(point_lights=0)
-    many = ember.demo_scene(point_lights=4096, point_light_range=1.0)
-    r = Renderer(48, 27, View(path=path, aovs=("hdr",)))
-    a, b = r.render(few).hdr[..., :3], r.render(many).hdr[..., :3]
-    assert np.isfinite(b).all()
-    assert float(np.mean(b - a)) > 0.01
+    # Light adds up: the image of all 4096 lights is the image of the first
+    # 2048 plus that of the last 2048, less the unlit one counted twice. A cap
+    # anywhere below 4096 (a shader constant, the upload, a list) loses the
+    # last lights from the whole image but not from the halves, and breaks the
+    # sum by the last half's light (mean 0.31 over the frame). Tolerance: the
+    # four rgba16f images each round by half an ulp (2^-11 relative), 0.05 at
+    # the brightest pixel (72); the measured worst is 0.047.
+    view = View(
+        path=path,
+        aovs=("hdr",),
+        tiles=Tiles(capacity=4096),
+        clusters=Clusters(capacity=1024),
+    )
+    r = Renderer(64, 36, view)
+    frames = [
+        r.render(_demo_with_lights(keep))
+        for keep in (
+            lambda k: False,
+            lambda k: k < 2048,
+            lambda k: k >= 2048,
+            lambda k: True,
+        )
+    ]
+    for f in frames:
+        assert f.stats.get("light_list_overflow", 0) == 0
+    none, first, last, both = (f.hdr[..., :3].astype(np.float64) for f in frames)
+    assert np.isfinite(both).all()
+    assert float(np.mean(last - none)) > 0.1  # the last half lights the frame
+    np.testing.assert_allclose(both, first + last - none, rtol=3e-3, atol=1e-3)
 
 
 @pytest.mark.parametrize("path", PATHS)

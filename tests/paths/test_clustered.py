@@ -301,9 +301,10 @@ def test_grid_beyond_device_limits_names_the_setting(gpu):
 def test_demo_256_lights_matches_forward(gpu):
     fwd, clu = _render_pair(ember.demo_scene(point_lights=256), 160, 90)
     assert clu.stats["light_list_overflow"] == 0
-    db = psnr(clu.hdr, fwd.hdr, peak=1.0)
-    print(f"clustered vs forward, demo 256 lights 160x90: PSNR {db:.1f} dB")
-    assert db >= 40.0
+    # The cluster lists are in ascending light order and a culled light adds an
+    # exact zero in forward's loop: the same image bit for bit. A list that
+    # loses any light reaching a pixel (a cull radius too small, say) breaks it.
+    np.testing.assert_array_equal(clu.hdr, fwd.hdr)
     # The point lights are really there: they change the image.
     dark = Renderer(160, 90, View(path="clustered")).render(ember.demo_scene())
     assert psnr(clu.hdr, dark.hdr, peak=1.0) < 40.0
@@ -418,7 +419,7 @@ def test_4096_lights_render(gpu):
     fwd, clu = _render_pair(scene, 48, 27, clusters=Clusters(capacity=1024))
     assert clu.stats["light_list_overflow"] == 0
     assert np.isfinite(clu.hdr).all()
-    assert psnr(clu.hdr, fwd.hdr, peak=1.0) >= 40.0
+    np.testing.assert_array_equal(clu.hdr, fwd.hdr)
     # The default capacity (128) cannot hold this many: it still renders, and
     # reports the references that did not fit.
     r = Renderer(48, 27, View(path="clustered", aovs=("hdr",)))

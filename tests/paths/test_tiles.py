@@ -331,8 +331,15 @@ def test_path_matches_forward(gpu, path):
     ref = Renderer(160, 90, View(path="forward")).render(scene, "main")
     f = Renderer(160, 90, View(path=path)).render(scene, "main")
     assert f.stats["light_list_overflow"] == 0
-    db = psnr(f.hdr, ref.hdr, peak=1.0)
-    assert db >= PSNR_MIN, f"{path} vs forward: {db:.1f} dB"
+    if path == "forward_plus":
+        # Ascending lists, and a culled light adds an exact zero in forward's
+        # loop: the same image bit for bit.
+        np.testing.assert_array_equal(f.hdr, ref.hdr)
+    else:
+        # The G-buffer quantizes normals and emission: 50.0 dB measured here,
+        # the floor 1 dB under it (adapters round the encodings differently).
+        db = psnr(f.hdr, ref.hdr, peak=1.0)
+        assert db >= 49.0, f"{path} vs forward: {db:.1f} dB"
     # Same surfaces: depth from the prepass or the G-buffer agrees.
     np.testing.assert_array_equal(np.isinf(f.depth), np.isinf(ref.depth))
 

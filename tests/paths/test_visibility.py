@@ -18,7 +18,12 @@ from tests.conftest import asset
 from .helpers import QUAD, dark_scene, psnr
 
 SIZE = (160, 90)
-MIN_PSNR_DB = 40.0
+#: HDR PSNR floors (peak 1.0) against forward at SIZE, dB: 1 dB under what
+#: lavapipe measures (demo with 256 lights 41.2, DamagedHelmet 63.7,
+#: AlphaBlendModeTest 65.3); the uv derivatives are analytic here and quad
+#: differences in forward, which shows most on the demo's grazing paving at
+#: this size. test_agreement.py holds the 320x180 bounds of every path.
+MIN_PSNR_DB = {"demo": 40.2, "damaged_helmet": 62.7, "alpha_blend": 64.3}
 
 
 def _frames(scene, camera=None, size=SIZE, **view):
@@ -30,7 +35,7 @@ def _frames(scene, camera=None, size=SIZE, **view):
 
 def _agreement(scene, camera=None, **view) -> tuple[float, object]:
     ref, frame = _frames(scene, camera, **view)
-    db = psnr(frame.hdr, ref.hdr)
+    db = psnr(frame.hdr, ref.hdr, peak=1.0)
     return db, frame
 
 
@@ -163,7 +168,7 @@ def test_visibility_targets_are_the_bytes_reported(gpu):
 def test_demo_256_lights_matches_forward(gpu):
     db, frame = _agreement(ember.demo_scene(point_lights=256))
     print(f"visibility vs forward, demo 256 lights {SIZE}: {db:.2f} dB")
-    assert db >= MIN_PSNR_DB
+    assert db >= MIN_PSNR_DB["demo"]
     assert frame.stats["light_list_overflow"] == 0
     names = [p["name"] for p in frame.passes]
     for name in ("visibility", "visibility_classify", "visibility_resolve"):
@@ -175,14 +180,14 @@ def test_damaged_helmet_matches_forward(gpu):
     scene = ember.load(asset("DamagedHelmet/glTF-Binary/DamagedHelmet.glb"))
     db, _ = _agreement(scene)
     print(f"visibility vs forward, DamagedHelmet {SIZE}: {db:.2f} dB")
-    assert db >= MIN_PSNR_DB
+    assert db >= MIN_PSNR_DB["damaged_helmet"]
 
 
 def test_alpha_mask_matches_forward(gpu):
     scene = ember.load(asset("AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb"))
     db, _ = _agreement(scene)
     print(f"visibility vs forward, AlphaBlendModeTest {SIZE}: {db:.2f} dB")
-    assert db >= MIN_PSNR_DB
+    assert db >= MIN_PSNR_DB["alpha_blend"]
 
 
 def _facing_camera(distance=1.0, yfov=0.5, eye_z=1.0):

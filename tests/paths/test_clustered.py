@@ -1,5 +1,5 @@
 """The clustered path: cluster lists against their CPU reference, overflow and
-limits, agreement with the forward path (PSNR of linear HDR), a golden."""
+limits, agreement with the forward path (bit for bit)."""
 
 from __future__ import annotations
 
@@ -426,10 +426,3 @@ def test_4096_lights_render(gpu):
     frame = r.render(scene)
     assert np.isfinite(frame.hdr).all()
     assert frame.stats["light_list_overflow"] > 0
-
-
-def test_clustered_demo_golden(assert_golden):
-    f = Renderer(320, 180, View(path="clustered")).render(
-        ember.demo_scene(point_lights=128)
-    )
-    assert_golden("clustered_demo_128_lights_320x180", f.image)

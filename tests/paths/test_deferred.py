@@ -1,4 +1,4 @@
-"""The deferred path: G-buffer layout and packing, agreement with forward, goldens."""
+"""The deferred path: G-buffer layout and packing, agreement with forward."""
 
 from __future__ import annotations
 
@@ -407,12 +407,3 @@ def test_emissive_fallback_format_matches_forward(gpu):
     scene = ember.load(asset("DamagedHelmet/glTF-Binary/DamagedHelmet.glb"))
     fwd, dfr = _render_both(scene, 96, 54, ctx=ctx)
     assert psnr(dfr.hdr, fwd.hdr) >= PSNR_MIN_DB
-
-
-def test_deferred_demo_golden(assert_golden):
-    import ember
-
-    f = Renderer(320, 180, View(path="deferred")).render(
-        ember.demo_scene(point_lights=64)
-    )
-    assert_golden("deferred_demo_320x180", f.image)

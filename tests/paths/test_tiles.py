@@ -9,9 +9,11 @@ by more than that) and +1e-4 (every light that is not outside by more than
 that): outside that band the sets must be equal, and the band is checked to be
 small so that the bracket cannot hide a real disagreement.
 
-The paths are compared with the forward path by the PSNR of the linear HDR
-image, with a peak of 1.0 (display white): stricter than the image maximum,
-which the emissive panels and the sun disc push well above 1.
+Forward+ is compared with the forward path bit for bit, tiled by the PSNR of
+the linear HDR image with a peak of 1.0 (display white): stricter than the
+image maximum, which the emissive panels and the sun disc push well above 1.
+Neither has a golden image of its own: test_agreement.py holds their display
+images to forward's, whose golden anchors them all on lavapipe.
 """
 
 from __future__ import annotations
@@ -351,13 +353,6 @@ def test_forward_plus_is_bit_identical_to_forward(gpu):
     ref = Renderer(160, 90, View(path="forward")).render(scene, cam)
     f = Renderer(160, 90, View(path="forward_plus")).render(scene, cam)
     np.testing.assert_array_equal(f.hdr, ref.hdr)
-
-
-@pytest.mark.parametrize("path", ["forward_plus", "tiled"])
-def test_path_golden(assert_golden, path):
-    scene = ember.demo_scene(point_lights=64)
-    f = Renderer(320, 180, View(path=path)).render(scene)
-    assert_golden(f"{path}_320x180", f.image)
 
 
 def test_grid_beyond_device_limits_names_the_setting(gpu):

@@ -1,5 +1,6 @@
 """The visibility-buffer path: ID packing, agreement with the forward path on
-the linear HDR image, alpha masks, back faces, fallbacks, memory and a golden."""
+the linear HDR image, alpha masks, back faces, fallbacks and memory (its
+display image is held to forward's in test_agreement.py, not to a golden)."""
 
 from __future__ import annotations
 
@@ -328,13 +329,3 @@ def test_cpu_culled_direct_draws_agree(gpu):
     r.indirect_draws = r.gpu_culling = False
     f = r.render(scene)
     np.testing.assert_array_equal(f.hdr, base.hdr)
-
-
-# -- resources and golden ------------------------------------------------------------
-
-
-def test_visibility_demo_golden(assert_golden):
-    f = Renderer(320, 180, View(path="visibility")).render(
-        ember.demo_scene(point_lights=64)
-    )
-    assert_golden("visibility_demo_64_lights_320x180", f.image)

@@ -33,13 +33,15 @@ def dark_scene(material, lights=()) -> Scene:
 
 
 def psnr(
-    image: np.ndarray, reference: np.ndarray, *, peak: float | None = None
+    image: np.ndarray, reference: np.ndarray, *, peak: float | None = 1.0
 ) -> float:
     """PSNR in dB of ``image`` against ``reference`` over the RGB channels.
 
     Only pixels where the reference is finite count; a non-finite value in
     ``image`` there gives ``-inf`` (the worst disagreement, not one to leave
-    out). ``peak`` defaults to the reference's maximum.
+    out). ``peak`` is display white, 1.0, by default: the images are HDR, and
+    their maximum (the sun disc, the emissive panels, ~40) would make any bound
+    lenient; None takes the reference's maximum.
     """
     a = np.asarray(image, np.float64)[..., :3]
     b = np.asarray(reference, np.float64)[..., :3]

@@ -120,7 +120,8 @@ def test_psnr_of_a_known_error():
     # error 0.02 everywhere: 10 log10(1 / 4e-4) = 33.98 dB at peak 1, and with
     # the reference's maximum (2) as the peak 40 dB
     assert psnr(test, ref, peak=1.0) == pytest.approx(33.9794, abs=1e-4)
-    assert psnr(test, ref) == pytest.approx(40.0, abs=1e-9)
+    assert psnr(test, ref) == psnr(test, ref, peak=1.0)
+    assert psnr(test, ref, peak=None) == pytest.approx(40.0, abs=1e-9)
     assert psnr(ref, ref) == float("inf")
     test[1, 1, 2] = np.inf
     assert psnr(test, ref) == float("-inf")

@@ -23,7 +23,11 @@ from ember.view import View
 from ..conftest import asset
 from .helpers import QUAD, dark_scene, facing_camera, psnr
 
-PSNR_MIN_DB = 40.0
+#: HDR PSNR floors against forward (peak 1.0), dB: 1 dB under lavapipe's
+#: measurements (room for another adapter's rounding of the G-buffer
+#: encodings): the demo with 64 lights 54.7, DamagedHelmet 61.0, and 58.9
+#: with the rgba16float emissive fallback.
+PSNR_MIN_DB = {"demo": 53.7, "helmet": 60.0, "fallback": 57.9}
 
 
 def relative_error_p99(reference: np.ndarray, image: np.ndarray) -> float:
@@ -347,10 +351,8 @@ def test_demo_matches_forward(demo_pair, record_property):
     fwd, dfr = demo_pair
     db = psnr(dfr.hdr, fwd.hdr)
     record_property("psnr_db", db)
-    assert db >= PSNR_MIN_DB, f"deferred vs forward: {db:.1f} dB"
-    # With the sun disc as the peak (40 here), PSNR alone is lenient: forward
-    # without its 64 point lights still scores 46 dB against forward with them
-    # (and 77 % relative error), so also bound the error pixel by pixel.
+    assert db >= PSNR_MIN_DB["demo"], f"deferred vs forward: {db:.1f} dB"
+    # The PSNR is a mean; also bound the error pixel by pixel.
     rel = relative_error_p99(fwd.hdr, dfr.hdr)
     record_property("relative_error_p99", rel)
     assert rel <= 0.03, rel
@@ -378,7 +380,7 @@ def test_helmet_matches_forward(gpu, record_property):
     fwd, dfr = _render_both(scene)
     db = psnr(dfr.hdr, fwd.hdr)
     record_property("psnr_db", db)
-    assert db >= PSNR_MIN_DB, f"deferred vs forward: {db:.1f} dB"
+    assert db >= PSNR_MIN_DB["helmet"], f"deferred vs forward: {db:.1f} dB"
     assert relative_error_p99(fwd.hdr, dfr.hdr) <= 0.03
     covered = np.isfinite(fwd.depth)
     err = np.abs(dfr.normal[covered] - fwd.normal[covered]).max()
@@ -406,4 +408,4 @@ def test_emissive_fallback_format_matches_forward(gpu):
     assert gbuffer_bytes_per_pixel(ctx) == 24
     scene = ember.load(asset("DamagedHelmet/glTF-Binary/DamagedHelmet.glb"))
     fwd, dfr = _render_both(scene, 96, 54, ctx=ctx)
-    assert psnr(dfr.hdr, fwd.hdr) >= PSNR_MIN_DB
+    assert psnr(dfr.hdr, fwd.hdr) >= PSNR_MIN_DB["fallback"]

@@ -246,7 +246,7 @@ def test_back_faces_of_double_sided_materials(gpu):
     cam = _facing_camera(1.5, yfov=1.2, eye_z=-1.0)
     ref, frame = _frames(scene, cam, size=(32, 32), shadows=None, default_lights=False)
     assert ref.hdr[16, 16, :3].max() > 0.05  # lit from this side
-    assert psnr(frame.hdr, ref.hdr) >= 60.0
+    assert psnr(frame.hdr, ref.hdr) >= 100.0  # measured 107 dB: rounding only
     np.testing.assert_allclose(frame.normal[16, 16], [0, 0, -1], atol=1e-3)
 
 

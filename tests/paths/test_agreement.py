@@ -165,8 +165,10 @@ def test_depth_and_normals_agree_with_forward(path, frames):
 
 
 def test_motion_agrees_between_paths(gpu):
-    # A moving camera and a moving object: every path writes the same motion
-    # vectors (one motion shader over the same depth).
+    # A moving camera and a moving object (the sphere grid, 1108 of the
+    # 14400 pixels at 160x90 move differently from the camera's motion alone):
+    # every path writes the same motion vectors, from one motion shader over
+    # the same depth.
     c0 = CameraSpec(look_at((0.5, 3.2, 14), (0, 1.4, -20)), Camera(yfov=0.8), "a")
     c1 = CameraSpec(look_at((0.8, 3.0, 13.5), (0.2, 1.4, -20)), Camera(yfov=0.8), "b")
     out = {}
@@ -174,8 +176,8 @@ def test_motion_agrees_between_paths(gpu):
         scene = ember.demo_scene(point_lights=16)
         r = Renderer(160, 90, View(path=path, aovs=("depth", "motion")))
         r.render(scene, c0)
-        grille = next(n for n in scene.nodes if n.name == "grille")
-        grille.translation = tuple(np.add(grille.translation, (0.3, 0.1, 0.0)))
+        grid = next(n for n in scene.nodes if n.name == "sphere_grid")
+        grid.translation = tuple(np.add(grid.translation, (0.3, 0.1, 0.0)))
         out[path] = r.render(scene, c1)
     ref = out["forward"].motion
     assert np.nanmax(np.abs(ref)) > 0.01  # it moved

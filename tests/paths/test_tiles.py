@@ -9,9 +9,11 @@ by more than that) and +1e-4 (every light that is not outside by more than
 that): outside that band the sets must be equal, and the band is checked to be
 small so that the bracket cannot hide a real disagreement.
 
-The paths are compared with the forward path by the PSNR of the linear HDR
-image, with a peak of 1.0 (display white): stricter than the image maximum,
-which the emissive panels and the sun disc push well above 1.
+Forward+ is compared with the forward path bit for bit, tiled by the PSNR of
+the linear HDR image with a peak of 1.0 (display white): stricter than the
+image maximum, which the emissive panels and the sun disc push well above 1.
+Neither has a golden image of its own: test_agreement.py holds their display
+images to forward's, whose golden anchors them all on lavapipe.
 """
 
 from __future__ import annotations
@@ -331,8 +333,15 @@ def test_path_matches_forward(gpu, path):
     ref = Renderer(160, 90, View(path="forward")).render(scene, "main")
     f = Renderer(160, 90, View(path=path)).render(scene, "main")
     assert f.stats["light_list_overflow"] == 0
-    db = psnr(f.hdr, ref.hdr, peak=1.0)
-    assert db >= PSNR_MIN, f"{path} vs forward: {db:.1f} dB"
+    if path == "forward_plus":
+        # Ascending lists, and a culled light adds an exact zero in forward's
+        # loop: the same image bit for bit.
+        np.testing.assert_array_equal(f.hdr, ref.hdr)
+    else:
+        # The G-buffer quantizes normals and emission: 50.0 dB measured here,
+        # the floor 1 dB under it (adapters round the encodings differently).
+        db = psnr(f.hdr, ref.hdr, peak=1.0)
+        assert db >= 49.0, f"{path} vs forward: {db:.1f} dB"
     # Same surfaces: depth from the prepass or the G-buffer agrees.
     np.testing.assert_array_equal(np.isinf(f.depth), np.isinf(ref.depth))
 
@@ -344,13 +353,6 @@ def test_forward_plus_is_bit_identical_to_forward(gpu):
     ref = Renderer(160, 90, View(path="forward")).render(scene, cam)
     f = Renderer(160, 90, View(path="forward_plus")).render(scene, cam)
     np.testing.assert_array_equal(f.hdr, ref.hdr)
-
-
-@pytest.mark.parametrize("path", ["forward_plus", "tiled"])
-def test_path_golden(assert_golden, path):
-    scene = ember.demo_scene(point_lights=64)
-    f = Renderer(320, 180, View(path=path)).render(scene)
-    assert_golden(f"{path}_320x180", f.image)
 
 
 def test_grid_beyond_device_limits_names_the_setting(gpu):

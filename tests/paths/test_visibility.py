@@ -1,5 +1,6 @@
 """The visibility-buffer path: ID packing, agreement with the forward path on
-the linear HDR image, alpha masks, back faces, fallbacks, memory and a golden."""
+the linear HDR image, alpha masks, back faces, fallbacks and memory (its
+display image is held to forward's in test_agreement.py, not to a golden)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,12 @@ from tests.conftest import asset
 from .helpers import QUAD, dark_scene, psnr
 
 SIZE = (160, 90)
-MIN_PSNR_DB = 40.0
+#: HDR PSNR floors (peak 1.0) against forward at SIZE, dB: 1 dB under what
+#: lavapipe measures (demo with 256 lights 41.2, DamagedHelmet 63.7,
+#: AlphaBlendModeTest 65.3); the uv derivatives are analytic here and quad
+#: differences in forward, which shows most on the demo's grazing paving at
+#: this size. test_agreement.py holds the 320x180 bounds of every path.
+MIN_PSNR_DB = {"demo": 40.2, "damaged_helmet": 62.7, "alpha_blend": 64.3}
 
 
 def _frames(scene, camera=None, size=SIZE, **view):
@@ -30,7 +36,7 @@ def _frames(scene, camera=None, size=SIZE, **view):
 
 def _agreement(scene, camera=None, **view) -> tuple[float, object]:
     ref, frame = _frames(scene, camera, **view)
-    db = psnr(frame.hdr, ref.hdr)
+    db = psnr(frame.hdr, ref.hdr, peak=1.0)
     return db, frame
 
 
@@ -163,7 +169,7 @@ def test_visibility_targets_are_the_bytes_reported(gpu):
 def test_demo_256_lights_matches_forward(gpu):
     db, frame = _agreement(ember.demo_scene(point_lights=256))
     print(f"visibility vs forward, demo 256 lights {SIZE}: {db:.2f} dB")
-    assert db >= MIN_PSNR_DB
+    assert db >= MIN_PSNR_DB["demo"]
     assert frame.stats["light_list_overflow"] == 0
     names = [p["name"] for p in frame.passes]
     for name in ("visibility", "visibility_classify", "visibility_resolve"):
@@ -175,14 +181,14 @@ def test_damaged_helmet_matches_forward(gpu):
     scene = ember.load(asset("DamagedHelmet/glTF-Binary/DamagedHelmet.glb"))
     db, _ = _agreement(scene)
     print(f"visibility vs forward, DamagedHelmet {SIZE}: {db:.2f} dB")
-    assert db >= MIN_PSNR_DB
+    assert db >= MIN_PSNR_DB["damaged_helmet"]
 
 
 def test_alpha_mask_matches_forward(gpu):
     scene = ember.load(asset("AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb"))
     db, _ = _agreement(scene)
     print(f"visibility vs forward, AlphaBlendModeTest {SIZE}: {db:.2f} dB")
-    assert db >= MIN_PSNR_DB
+    assert db >= MIN_PSNR_DB["alpha_blend"]
 
 
 def _facing_camera(distance=1.0, yfov=0.5, eye_z=1.0):
@@ -240,7 +246,7 @@ def test_back_faces_of_double_sided_materials(gpu):
     cam = _facing_camera(1.5, yfov=1.2, eye_z=-1.0)
     ref, frame = _frames(scene, cam, size=(32, 32), shadows=None, default_lights=False)
     assert ref.hdr[16, 16, :3].max() > 0.05  # lit from this side
-    assert psnr(frame.hdr, ref.hdr) >= 60.0
+    assert psnr(frame.hdr, ref.hdr) >= 100.0  # measured 107 dB: rounding only
     np.testing.assert_allclose(frame.normal[16, 16], [0, 0, -1], atol=1e-3)
 
 
@@ -323,13 +329,3 @@ def test_cpu_culled_direct_draws_agree(gpu):
     r.indirect_draws = r.gpu_culling = False
     f = r.render(scene)
     np.testing.assert_array_equal(f.hdr, base.hdr)
-
-
-# -- resources and golden ------------------------------------------------------------
-
-
-def test_visibility_demo_golden(assert_golden):
-    f = Renderer(320, 180, View(path="visibility")).render(
-        ember.demo_scene(point_lights=64)
-    )
-    assert_golden("visibility_demo_64_lights_320x180", f.image)

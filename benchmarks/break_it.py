@@ -155,7 +155,8 @@ BREAKS: tuple[Break, ...] = (
         (
             (
                 FRAME_POST,
-                "        grading=view.grading,\n",
+                "        grading=view.grading if lut is None"
+                " else view.grading.for_lut(lut),\n",
                 '        grading=dataclasses.replace(view.grading, space="acescct"),\n',
             ),
         ),

@@ -162,7 +162,10 @@ def _pass_from_table(t, i: int, origin: str, base_dir: Path | None):
             label=t.get("name"),
         )
     except InputError as exc:
-        raise InputError(f"{origin}: {where}: {exc}") from None
+        msg = str(exc)
+        raise InputError(
+            msg if msg.startswith(f"{origin}: ") else f"{origin}: {where}: {msg}"
+        ) from None
     except (TypeError, ValueError) as exc:
         raise InputError(f"{origin}: {where}: {exc}") from None
 

@@ -352,6 +352,8 @@ params = { strength = 0.9, radius = 0 }
 def test_bad_toml_passes_name_the_key(tmp_path, toml, message):
     cfg = tmp_path / "bad.toml"
     cfg.write_text(toml)
+    # The shader exists, so each case reaches the error it names.
+    (tmp_path / "x.wgsl").write_text("// a pass\n")
     with pytest.raises(InputError, match=message) as err:
         v = load_view(cfg)
         for p in v.passes:

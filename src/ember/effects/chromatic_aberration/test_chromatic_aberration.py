@@ -117,7 +117,10 @@ def test_runs_on_linear_light_before_bloom(gpu):
     view = ember.View(aovs=(), bloom=Bloom(), passes=[ca])
     names = [p["name"] for p in ember.Renderer(64, 36, view).render(scene).passes]
     i = names.index("chromatic_aberration")
-    assert names[i - 1] == "forward_transparent"
+    # After the transparent draws (and the frame's own count of non-finite
+    # lit pixels, which only reads the HDR image).
+    assert names[i - 1] in ("forward_transparent", "count_nonfinite_lit")
+    assert names.index("forward_transparent") < i
     assert names[i + 1].startswith("bloom")
     frame = ember.Renderer(64, 36, ember.View(aovs=(), passes=[ca])).render(scene)
     names = [p["name"] for p in frame.passes]

@@ -168,8 +168,8 @@ BREAKS: tuple[Break, ...] = (
         (
             (
                 "src/ember/cli/main.py",
-                '        overrides["exposure"] = args.exposure\n',
-                "        pass\n",
+                '    for key in ("path", "exposure", "tonemap", "lut"):\n',
+                '    for key in ("path", "tonemap", "lut"):\n',
             ),
         ),
         ("tests/test_flags.py",),
@@ -265,6 +265,35 @@ BREAKS: tuple[Break, ...] = (
             ),
         ),
         ("tests/paths/test_all_paths.py", "tests/paths/test_clustered.py"),
+    ),
+    Break(
+        "png16-read-at-8-bits",
+        "16-bit PNG samples rounded to 8 bits (50/65535 reads as 0)",
+        (
+            (
+                "src/ember/imageio.py",
+                "    out = px.astype(np.float32)\n",
+                "    out = (px // 257 * 257 if px.dtype == np.uint16 else px)"
+                ".astype(np.float32)\n",
+            ),
+        ),
+        ("tests/test_imageio.py",),
+    ),
+    Break(
+        "bloom-branch-on-uniform",
+        "bloom's composite branches on its energy flag, a uniform, at run time "
+        "(lavapipe then compiles a shader copy at every bind: 1 MB a frame)",
+        (
+            (
+                "src/ember/effects/bloom/bloom.wgsl",
+                "    let rgb = c.rgb + k * (bloom - params.mix.y"
+                " * bright_pass(c.rgb));\n",
+                "    var rgb = c.rgb + k * bloom;\n"
+                "    if (params.mix.y > 0.5) {"
+                " rgb = c.rgb + k * (bloom - bright_pass(c.rgb)); }\n",
+            ),
+        ),
+        ("tests/test_soak.py",),
     ),
 )
 

@@ -193,8 +193,10 @@ def run_cli(argv: list[str]) -> int:
     p.add_argument("--json", metavar="PATH", help="write the result as JSON")
     p.add_argument("--force", action="store_true", help="overwrite the JSON file")
     args = p.parse_args(argv)
-    if args.frames < 1 or args.warmup < 0:
-        raise InputError("bench frame: --frames must be >= 1 and --warmup >= 0")
+    if args.frames < 1:
+        raise InputError(f"--frames must be >= 1, got {args.frames}")
+    if args.warmup < 0:
+        raise InputError(f"--warmup must be >= 0, got {args.warmup}")
     if args.json:
         from ..io import check_writable
 

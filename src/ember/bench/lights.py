@@ -214,9 +214,9 @@ def bench_lights(
         and the light count).
     """
     if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
-        raise InputError(f"--frames must be an integer >= 1, got {frames!r}")
+        raise InputError(f"--frames must be >= 1, got {frames!r}")
     if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
-        raise InputError(f"--warmup must be an integer >= 0, got {warmup!r}")
+        raise InputError(f"--warmup must be >= 0, got {warmup!r}")
     if isinstance(paths, str):
         paths = parse_paths(paths)
     if not paths:

@@ -573,6 +573,27 @@ class TestValues:
         assert light.intensity == pytest.approx(1e10)
         assert any("light 'L'" in m for m in _messages(caplog))
 
+    def test_values_assigned_later_meet_the_same_rules(self, caplog):
+        light = Light(kind="directional", intensity=3.0, name="sun")
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            light.intensity = 1e38
+        assert light.intensity == 1e30
+        assert any("light 'sun'" in m and "clamped" in m for m in _messages(caplog))
+        with pytest.raises(InputError, match=r"light 'sun': intensity must be finite"):
+            light.intensity = math.inf
+        assert light.intensity == 1e30  # the refused value is not kept
+        with pytest.raises(InputError, match=r"light 'sun': color must be finite"):
+            light.color = (1.0, math.nan, 1.0)
+        assert light.color == (1.0, 1.0, 1.0)
+        mat = Material(name="Glow", emissive_factor=(1.0, 1.0, 1.0))
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            mat.emissive_strength = 1e38
+        assert mat.emissive_strength == 1e30
+        assert any("material 'Glow'" in m for m in _messages(caplog))
+        with pytest.raises(InputError, match=r"material 'Glow': metallic_factor"):
+            mat.metallic_factor = 2.0
+        assert mat.metallic_factor == 1.0
+
     def test_lights_within_the_range_are_kept_without_a_warning(self, caplog):
         with caplog.at_level(logging.WARNING, logger="ember"):
             light = Light(kind="directional", intensity=1e5, name="sun")
@@ -663,7 +684,9 @@ class TestFrameStats:
             ]
         )
 
-    def test_nonfinite_pixels_after_lighting_are_counted_and_logged(self, gpu, caplog):
+    def test_nonfinite_pixels_after_lighting_are_counted_and_logged(
+        self, gpu, caplog, monkeypatch
+    ):
         import ember
         from ember.view import View
 
@@ -672,8 +695,9 @@ class TestFrameStats:
         renderer = ember.Renderer(64, 36, View(aovs=("hdr",)))
         frame = renderer.render(scene)
         assert frame.stats["nonfinite_lit_pixels"] == 0
-        # Assigned after construction, so nothing clamps it: the frame stats
-        # are what shows the problem.
+        # A value the model would clamp, forced past its checks: the frame
+        # stats are the last line that shows the problem.
+        monkeypatch.setattr(Light, "_CHECKED", frozenset())
         light.intensity = 1e38
         with caplog.at_level(logging.WARNING, logger="ember"):
             frame = renderer.render(scene)

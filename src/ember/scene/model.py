@@ -104,16 +104,43 @@ class _Tracked:
 
     _TRACK: ClassVar[dict[str, int]] = {}
 
+    # Fields whose values ``_check`` validates (and may clamp): checked when
+    # constructed and again at every later assignment, so a value set on a
+    # live scene meets the same rules as one given to the constructor.
+    _CHECKED: ClassVar[frozenset[str]] = frozenset()
+
     def __setattr__(self, name: str, value) -> None:
         kind = self._TRACK.get(name)
         if kind is not None and isinstance(value, list) and name in self._LISTS:
             value = _TrackedList(value)
+        d = self.__dict__
+        recheck = name in self._CHECKED and d.get("_checked") and not d.get("_checking")
+        old = d.get(name)
         object.__setattr__(self, name, value)
+        if recheck:
+            d["_checking"] = True
+            try:
+                self._check()
+            except InputError:
+                object.__setattr__(self, name, old)  # the scene stays valid
+                raise
+            finally:
+                d["_checking"] = False
         if kind is not None:
             key = f"_rev_{CHANGE_KINDS[kind]}"
-            d = self.__dict__
             d[key] = d.get(key, 0) + 1
             _counts[kind] += 1
+
+    def __post_init__(self) -> None:
+        self.__dict__["_checking"] = True
+        try:
+            self._check()
+        finally:
+            self.__dict__["_checking"] = False
+        self.__dict__["_checked"] = True
+
+    def _check(self) -> None:
+        """Validate the ``_CHECKED`` fields; raise InputError or clamp."""
 
     _LISTS: ClassVar[frozenset[str]] = frozenset()
 
@@ -315,7 +342,19 @@ class Material(_Tracked):
         },
     }
 
-    def __post_init__(self) -> None:
+    _CHECKED: ClassVar[frozenset[str]] = frozenset(
+        {
+            "base_color_factor",
+            "metallic_factor",
+            "roughness_factor",
+            "emissive_factor",
+            "emissive_strength",
+            "alpha_cutoff",
+            "alpha_mode",
+        }
+    )
+
+    def _check(self) -> None:
         if self.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
             raise InputError(
                 f"material {self.name!r}: alpha_mode must be OPAQUE, MASK or BLEND, "
@@ -486,7 +525,8 @@ class Light(_Tracked):
     intensity
         Candela for point and spot, lux for directional; finite and >= 0. When
         constructed, an intensity whose product with the brightest colour
-        channel passes :data:`MAX_INTENSITY` is clamped with a warning.
+        channel passes :data:`MAX_INTENSITY` is clamped with a warning, when
+        constructed and when assigned later.
     range
         Distance in metres where a point/spot light's influence reaches zero
         (smoothly); None for unbounded (inverse-square only).
@@ -518,7 +558,11 @@ class Light(_Tracked):
         )
     }
 
-    def __post_init__(self) -> None:
+    _CHECKED: ClassVar[frozenset[str]] = frozenset(
+        {"kind", "color", "intensity", "range", "inner_cone_angle", "outer_cone_angle"}
+    )
+
+    def _check(self) -> None:
         if self.kind not in ("directional", "point", "spot"):
             raise InputError(
                 f"light {self.name!r}: kind must be directional, point or spot, "

@@ -41,11 +41,22 @@ __all__ = [
 ]
 
 
-def load(path, *, strict: bool = False, allow_external: bool = False):
+def load(
+    path,
+    *,
+    strict: bool = False,
+    allow_external: bool = False,
+    max_texture_size: int | None = None,
+):
     """Load a .gltf or .glb file (see :func:`ember.scene.gltf.load_gltf`)."""
     from .scene.gltf import load_gltf
 
-    return load_gltf(path, strict=strict, allow_external=allow_external)
+    return load_gltf(
+        path,
+        strict=strict,
+        allow_external=allow_external,
+        max_texture_size=max_texture_size,
+    )
 
 
 def demo_scene(

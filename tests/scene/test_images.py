@@ -166,3 +166,25 @@ def test_embedded_texture_is_named_by_index(tmp_path, caplog):
         load_gltf(path)
     (msg,) = [m for m in _messages(caplog) if "placeholder" in m]
     assert "'image 0 (bufferView 3)' (image 0: 100000x100000 is" in msg
+
+
+def test_texture_beyond_the_device_limit_is_decoded_smaller_where_jpeg_allows(
+    tmp_path, caplog
+):
+    # Within the pixel budget but wider than the device's textures: a JPEG is
+    # decoded at the DCT scale that fits, never whole; a PNG cannot be, so it
+    # is decoded whole and the upload halves it (as before).
+    path = _gltf_with_image(tmp_path, _jpeg(64, 48), {"uri": "wide.jpg"})
+    with caplog.at_level(logging.WARNING, logger="ember"):
+        scene = load_gltf(path, max_texture_size=20)
+    tex = scene.nodes[0].mesh.primitives[0].material.base_color_texture.texture
+    assert tex.image.shape == (12, 16, 4)  # 1/4: 32 wide at 1/2 would not fit
+    (msg,) = [m for m in _messages(caplog) if "texture limit" in m]
+    assert "64x48 is beyond the device's 20 texture limit; decoded at 16x12" in msg
+    full = load_gltf(path, max_texture_size=64).nodes[0].mesh.primitives[0]
+    assert full.material.base_color_texture.texture.image.shape == (48, 64, 4)
+    png = io.BytesIO()
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(png, format="PNG")
+    path = _gltf_with_image(tmp_path, png.getvalue(), {"uri": "wide.png"})
+    prim = load_gltf(path, max_texture_size=20).nodes[0].mesh.primitives[0]
+    assert prim.material.base_color_texture.texture.image.shape == (48, 64, 4)

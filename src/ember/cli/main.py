@@ -90,8 +90,15 @@ def _load_scene(args):
         return ember.demo_scene(point_lights=args.demo_lights)
     if args.demo_lights:
         raise InputError("--demo-lights applies to the built-in demo scene only")
+    from ..gpu.context import get_context
+
+    # The device's texture limit, so that a JPEG beyond it is decoded smaller
+    # instead of decoded whole and halved.
     return ember.load(
-        args.scene, strict=args.strict, allow_external=args.allow_external
+        args.scene,
+        strict=args.strict,
+        allow_external=args.allow_external,
+        max_texture_size=get_context().max_texture_2d,
     )
 
 

@@ -140,6 +140,7 @@ def load_gltf(
     strict: bool = False,
     allow_external: bool = False,
     budget_bytes: int = GEOMETRY_BUDGET,
+    max_texture_size: int | None = None,
 ) -> Scene:
     """Load a glTF 2.0 asset (``.gltf`` or ``.glb``) into a :class:`Scene`.
 
@@ -161,6 +162,10 @@ def load_gltf(
         Memory the loader may use for geometry, worked out from the accessors'
         declared counts before any array is allocated (see
         :data:`GEOMETRY_BUDGET`). A primitive that would pass it is refused.
+    max_texture_size
+        The device's largest texture side (``GpuContext.max_texture_2d``), or
+        None. A JPEG texture beyond it is decoded at a reduced size rather than
+        decoded whole and halved at upload.
 
     Returns
     -------
@@ -203,6 +208,7 @@ def load_gltf(
         doc, bin_chunk = _parse_json(data, label, "file"), None
 
     loader = _Loader(p, label, doc, bin_chunk, strict, allow_external, budget_bytes)
+    loader.max_texture_size = max_texture_size
     try:
         return loader.load()
     except InputError:
@@ -447,6 +453,7 @@ class _Loader:
         self.strict = strict
         self.allow_external = allow_external
         self.budget = budget_bytes
+        self.max_texture_size: int | None = None
         # Bytes of geometry the primitives built so far keep (see _charge).
         self._kept = 0
 
@@ -852,7 +859,9 @@ class _Loader:
             reason = "it has neither a uri nor a bufferView"
         if data is not None:
             try:
-                pixels = decode_image(data, f"{self.label}: {what} '{name}'")
+                pixels = decode_image(
+                    data, f"{self.label}: {what} '{name}'", self.max_texture_size
+                )
             except ImageDecodeError as e:
                 reason = f"{what}: {e}"
         result = (pixels, name, reason)

@@ -42,7 +42,9 @@ class ImageDecodeError(Exception):
     """The bytes are not an image Pillow can decode; the message says why."""
 
 
-def decode_image(data: bytes, what: str = "image") -> np.ndarray:
+def decode_image(
+    data: bytes, what: str = "image", max_side: int | None = None
+) -> np.ndarray:
     """Decode PNG, JPEG (or any format Pillow reads) into RGBA8.
 
     Parameters
@@ -51,6 +53,11 @@ def decode_image(data: bytes, what: str = "image") -> np.ndarray:
         The encoded file contents.
     what
         The image's name for the warning when it is decoded at a reduced size.
+    max_side
+        The largest width or height wanted (a device's texture limit), or None.
+        A JPEG beyond it is decoded at 1/2, 1/4 or 1/8 size, by the decoder's
+        own DCT scaling, so its full size is never held; other formats are
+        decoded whole (the upload then halves them).
 
     Returns
     -------
@@ -78,6 +85,8 @@ def decode_image(data: bytes, what: str = "image") -> np.ndarray:
                 raise ImageDecodeError(f"empty image ({w}x{h})")
             if w * h > budget:
                 _reduce(img, budget, what)
+            if max_side is not None and max(img.size) > max_side:
+                _reduce_to_side(img, max_side, what)
             img.load()
             return _to_rgba8(img)
     except UnidentifiedImageError:
@@ -134,6 +143,31 @@ def _reduce(img: Image.Image, budget: int, what: str) -> None:
                 )
                 return
     raise ImageDecodeError(over_budget(w, h, budget))
+
+
+def _reduce_to_side(img: Image.Image, max_side: int, what: str) -> None:
+    """Decode a JPEG wider or taller than ``max_side`` at the largest DCT scale
+    (1/2, 1/4, 1/8) that fits; other formats are left to the upload's halving."""
+    if img.format != "JPEG":
+        return
+    w, h = img.size
+    for scale in (2, 4, 8):
+        rw, rh = -(-w // scale), -(-h // scale)
+        if max(rw, rh) <= max_side:
+            img.draft(img.mode, (rw, rh))
+            break
+    else:
+        img.draft(img.mode, (-(-w // 8), -(-h // 8)))
+    if img.size != (w, h):
+        log.warning(
+            "%s: %dx%d is beyond the device's %d texture limit; decoded at %dx%d",
+            what,
+            w,
+            h,
+            max_side,
+            img.size[0],
+            img.size[1],
+        )
 
 
 def _one_line(exc: BaseException) -> str:

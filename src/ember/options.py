@@ -28,7 +28,8 @@ class ArgumentParser(argparse.ArgumentParser):
         self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message: str):
-        raise InputError(f"{self.prog}: {message}")
+        # The CLI prefixes "ember: error:"; the bare top-level prog would repeat it.
+        raise InputError(message if self.prog == "ember" else f"{self.prog}: {message}")
 
 
 def parse_size(text: str) -> tuple[int, int]:

@@ -40,6 +40,7 @@ REPRODUCERS = [
     ("png", 1, 143),  # a chunk length of 0 in an 8-bit PNG: SyntaxError
     ("png", 2, 362),  # an IHDR chunk length of 0: ValueError
     ("strip", 1, 267),  # a byte inserted before IEND in a strip: SyntaxError
+    ("gltf", 3, 1818),  # an image's name is a JSON object: AttributeError
 ]
 
 

@@ -366,6 +366,13 @@ def _objects(value: Any, where: str, label: str) -> list[_Obj]:
                 f"{label}: {where}[{i}] must be a JSON object, got "
                 f"{type(item).__name__}"
             )
+        # Names become labels and messages: glTF 2.0 makes them strings.
+        name = item.get("name")
+        if name is not None and not isinstance(name, str):
+            raise InputError(
+                f"{label}: {where}[{i}].name must be a string, got "
+                f"{type(name).__name__}"
+            )
     return [_Obj(item) for item in value]
 
 

@@ -458,6 +458,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=cmd_bench)
     for command in (r, g, i, d, po, ln, li, lm, b):
         _add_verbose(command)
+    from ..reference.shadows import add_compare_command
+
+    add_compare_command(sub, _add_scene_args, _add_verbose)
     return p
 
 

@@ -491,6 +491,8 @@ def cmd_compare_shadows(args) -> int:
     view = _view(args)
     scene = _load_scene(args)
     results = compare_shadows(scene, w, h, view, camera=args.camera)
+    if not results:
+        print("no shadow-casting sun or spot light in the scene: nothing compared")
     for r in results:
         if r.available:
             print(

@@ -173,3 +173,8 @@ def test_cutout_shadow_follows_alpha(gpu):
     r = _sun(compare_shadows(_cutout_scene(), W, H))
     assert r.compared > 0.3 * W * H
     assert r.mismatch <= BOUND
+
+
+def test_cli_compare_needs_what(capsys):
+    assert main(["compare"]) == 2
+    assert "WHAT" in capsys.readouterr().err

@@ -330,7 +330,8 @@ def compare_shadows(
         Frame size in pixels.
     view
         The :class:`~ember.View` whose shadow settings are tested (default
-        ``View()``); the forward path and HDR and depth outputs are used.
+        ``View()``), on its rendering path; its outputs are set to HDR and
+        depth and its bloom is left out.
     camera
         As for :meth:`~ember.Renderer.render`: None for the scene's first
         camera or an automatic framing.
@@ -458,7 +459,10 @@ def add_compare_command(sub, add_scene_args, add_verbose) -> None:
 
     c = sub.add_parser("compare", help="compare the renderer with a CPU ground truth")
     csub = c.add_subparsers(
-        dest="compare_command", required=True, parser_class=ArgumentParser
+        dest="compare_command",
+        required=True,
+        metavar="WHAT",
+        parser_class=ArgumentParser,
     )
     s = csub.add_parser(
         "shadows",

@@ -58,6 +58,19 @@ class Shadows:
         Offset along the surface normal, in shadow-map texels, 0-10. Default 1.5.
     depth_bias
         Constant depth bias, in shadow-map texels of depth, 0-20. Default 1.0.
+    cascades
+        Shadow maps (cascades) splitting the view depth up to ``distance``,
+        1-4, each ``resolution`` texels square. Default 1: one map over the
+        whole distance.
+    split_lambda
+        Blend of the practical split scheme, 0-1: 0 splits the depth range
+        uniformly, 1 logarithmically. Default 0.75.
+    blend
+        Fraction of each cascade's depth range, at its far end, over which it
+        fades into the next one, 0-0.5. Default 0.1.
+    debug_cascades
+        Tint each surface by the cascade that shades it (red, green, blue,
+        yellow). Default False.
     """
 
     resolution: int = 2048
@@ -65,6 +78,10 @@ class Shadows:
     pcf_radius: float = 1.0
     normal_bias: float = 1.5
     depth_bias: float = 1.0
+    cascades: int = 1
+    split_lambda: float = 0.75
+    blend: float = 0.1
+    debug_cascades: bool = False
 
     def __post_init__(self) -> None:
         check_number("Shadows", "resolution", self.resolution, 256, 8192, integer=True)
@@ -72,6 +89,14 @@ class Shadows:
         check_number("Shadows", "pcf_radius", self.pcf_radius, 0.0, 8.0)
         check_number("Shadows", "normal_bias", self.normal_bias, 0.0, 10.0)
         check_number("Shadows", "depth_bias", self.depth_bias, 0.0, 20.0)
+        check_number("Shadows", "cascades", self.cascades, 1, 4, integer=True)
+        check_number("Shadows", "split_lambda", self.split_lambda, 0.0, 1.0)
+        check_number("Shadows", "blend", self.blend, 0.0, 0.5)
+        if not isinstance(self.debug_cascades, bool):
+            raise InputError(
+                f"Shadows.debug_cascades: expected true or false, "
+                f"got {self.debug_cascades!r}"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -53,7 +53,10 @@ class Shadows:
         fitted to the view frustum up to this distance (or to the scene, when
         that is smaller). Default 60.
     pcf_radius
-        Filter radius in texels, 0-8. Default 1.0.
+        Spacing of the filter's taps in texels, 0-8. Default 1.0.
+    pcf_kernel
+        Taps along each side of the filter's square grid, an odd number 1-9
+        (each tap a bilinear comparison of 2 x 2 texels). Default 3.
     normal_bias
         Offset along the surface normal, in shadow-map texels, 0-10. Default 1.5.
     depth_bias
@@ -78,6 +81,7 @@ class Shadows:
     pcf_radius: float = 1.0
     normal_bias: float = 1.5
     depth_bias: float = 1.0
+    pcf_kernel: int = 3
     cascades: int = 1
     split_lambda: float = 0.75
     blend: float = 0.1
@@ -89,6 +93,12 @@ class Shadows:
         check_number("Shadows", "pcf_radius", self.pcf_radius, 0.0, 8.0)
         check_number("Shadows", "normal_bias", self.normal_bias, 0.0, 10.0)
         check_number("Shadows", "depth_bias", self.depth_bias, 0.0, 20.0)
+        check_number("Shadows", "pcf_kernel", self.pcf_kernel, 1, 9, integer=True)
+        if self.pcf_kernel % 2 == 0:
+            raise InputError(
+                f"Shadows.pcf_kernel must be odd (taps centred on the texel), "
+                f"got {self.pcf_kernel}"
+            )
         check_number("Shadows", "cascades", self.cascades, 1, 4, integer=True)
         check_number("Shadows", "split_lambda", self.split_lambda, 0.0, 1.0)
         check_number("Shadows", "blend", self.blend, 0.0, 0.5)

@@ -202,3 +202,37 @@ def test_debug_view_tints_each_cascade(gpu):
         # Measured: the ratio is the tint to float16 precision.
         np.testing.assert_allclose(np.median(ratio[px], axis=0), tints[c], atol=0.01)
     assert len(found) >= 3, found  # the view spans at least three cascades
+
+
+@pytest.mark.parametrize("bad", [0, 2, 11, 1.5])
+def test_bad_pcf_kernel_names_the_setting(bad):
+    with pytest.raises(InputError, match=r"Shadows\.pcf_kernel"):
+        Shadows(pcf_kernel=bad)
+
+
+def _penumbra_width(path: str, shadows: Shadows) -> float:
+    """Distance across the shadow's far edge over which t goes 0.9 to 0.1."""
+    cam = CameraSpec(look_at(EYE, TARGET), Camera(yfov=YFOV, znear=0.05), "above")
+    t, f = _shadow_factor(path, shadows, _scene, cam)
+    x, y, z = np.moveaxis(_world_positions(f.depth), -1, 0)
+    d = x - EDGE_X
+    edge = np.isfinite(t) & (np.abs(y) < 0.01) & (np.abs(z) < 0.3) & (np.abs(d) < 0.6)
+    order = np.argsort(d[edge])
+    dd, tt = d[edge][order], t[edge][order]
+    return float(
+        np.interp(0.1, tt[::-1], dd[::-1]) - np.interp(0.9, tt[::-1], dd[::-1])
+    )
+
+
+def test_pcf_kernel_widens_the_penumbra(gpu):
+    widths = [
+        _penumbra_width("forward", Shadows(resolution=256, pcf_kernel=k))
+        for k in (1, 3, 7)
+    ]
+    print(f"\npenumbra 0.9-0.1 for kernels 1, 3, 7: {widths}")
+    # A texel is 4.5 cm, 6.3 cm on the plane at 45 degrees. Each tap more on
+    # each side widens the filter's support by 2 texels (0.127 m): 1 -> 3
+    # adds that, 3 -> 7 twice that; the 0.9-0.1 part of the ramp grows by a
+    # bit less. Measured: 0.051, 0.152, 0.356 m.
+    assert 0.07 < widths[1] - widths[0] < 0.13
+    assert 0.15 < widths[2] - widths[1] < 0.26

@@ -142,7 +142,8 @@ def frame_uniforms(
             w["shadow_normal_bias"][0],
             sh.pcf_radius,
         )
-        w["shadow_cascade"] = (n, sh.blend, float(sh.debug_cascades), 0.0)
+        half = (sh.pcf_kernel - 1) // 2
+        w["shadow_cascade"] = (n, sh.blend, float(sh.debug_cascades), half)
     w["viewport"] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
     w["jitter"] = jitter
     w["counts"] = (sg.light_count, sg.global_light_count, frame_index, 0)

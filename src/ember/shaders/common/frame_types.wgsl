@@ -23,7 +23,7 @@ struct FrameUniforms {
     shadow_splits: vec4f,      // far view depth of each cascade (m)
     shadow_depth_bias: vec4f,  // each cascade's depth bias, in its map's depth units
     shadow_normal_bias: vec4f, // each cascade's normal offset (m)
-    shadow_cascade: vec4f,     // x: cascade count, y: blend fraction, z: 1 to tint by cascade
+    shadow_cascade: vec4f,     // x: cascade count, y: blend fraction, z: 1 to tint by cascade, w: PCF taps each side of the centre
 };
 
 // A punctual light. 64 bytes.

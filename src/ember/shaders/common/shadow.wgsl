@@ -21,14 +21,16 @@ fn cascade_shadow(c: u32, world_pos: vec3f, normal: vec3f, nol: f32) -> f32 {
     let depth = ndc.z - frame.shadow_depth_bias[c];
     let texel = frame.shadow_params.x;
     let radius = frame.shadow_params.w;
+    let h = i32(frame.shadow_cascade.w);
     var sum = 0.0;
-    for (var y = -1; y <= 1; y++) {
-        for (var x = -1; x <= 1; x++) {
+    for (var y = -h; y <= h; y++) {
+        for (var x = -h; x <= h; x++) {
             let o = vec2f(f32(x), f32(y)) * texel * radius;
             sum += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + o, c, depth);
         }
     }
-    return sum / 9.0;
+    let k = f32(2 * h + 1);
+    return sum / (k * k);
 }
 
 // The cascade that shades a point at `world_pos` (the first whose far split

@@ -71,6 +71,14 @@ class Shadows:
     blend
         Fraction of each cascade's depth range, at its far end, over which it
         fades into the next one, 0-0.5. Default 0.1.
+    pcss
+        Contact-hardening soft shadows (percentage-closer soft shadows): the
+        filter widens with the distance from the receiver to the blockers
+        found in the map, as the sun's disc of ``sun_angle`` would. Default
+        False.
+    sun_angle
+        Apparent diameter of the sun for ``pcss``, degrees, 0.05-10. Default
+        0.53 (the real sun).
     debug_cascades
         Tint each surface by the cascade that shades it (red, green, blue,
         yellow). Default False.
@@ -85,6 +93,8 @@ class Shadows:
     cascades: int = 1
     split_lambda: float = 0.75
     blend: float = 0.1
+    pcss: bool = False
+    sun_angle: float = 0.53
     debug_cascades: bool = False
 
     def __post_init__(self) -> None:
@@ -102,11 +112,13 @@ class Shadows:
         check_number("Shadows", "cascades", self.cascades, 1, 4, integer=True)
         check_number("Shadows", "split_lambda", self.split_lambda, 0.0, 1.0)
         check_number("Shadows", "blend", self.blend, 0.0, 0.5)
-        if not isinstance(self.debug_cascades, bool):
-            raise InputError(
-                f"Shadows.debug_cascades: expected true or false, "
-                f"got {self.debug_cascades!r}"
-            )
+        check_number("Shadows", "sun_angle", self.sun_angle, 0.05, 10.0)
+        for name in ("pcss", "debug_cascades"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(
+                    f"Shadows.{name}: expected true or false, "
+                    f"got {getattr(self, name)!r}"
+                )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -21,7 +21,16 @@ from ember.scene.model import Camera, Light, Material, Scene, Node
 from ember.scene.shapes import look_at_rotation
 from ember.view import PATHS, Shadows, View
 
-from .test_shadows import EDGE_X, EYE, TARGET, YFOV, _quad, _scene, _world_positions
+from .test_shadows import (
+    EDGE_X,
+    EYE,
+    HEIGHT,
+    TARGET,
+    YFOV,
+    _quad,
+    _scene,
+    _world_positions,
+)
 
 SIZE = (160, 90)
 
@@ -236,3 +245,48 @@ def test_pcf_kernel_widens_the_penumbra(gpu):
     # bit less. Measured: 0.051, 0.152, 0.356 m.
     assert 0.07 < widths[1] - widths[0] < 0.13
     assert 0.15 < widths[2] - widths[1] < 0.26
+
+
+def _height_scene(height: float):
+    def make(sun: bool) -> Scene:
+        s = _scene(sun)
+        (occluder,) = [n for n in s.nodes if n.name == "occluder"]
+        occluder.translation = (0.0, height - HEIGHT, 0.0)
+        return s
+
+    return make
+
+
+@pytest.mark.parametrize("bad", [0.0, 20.0])
+def test_bad_sun_angle_names_the_setting(bad):
+    with pytest.raises(InputError, match=r"Shadows\.sun_angle"):
+        Shadows(sun_angle=bad)
+
+
+def test_pcss_penumbra_grows_with_the_blocker_distance(gpu):
+    """Contact hardening: the occluder at 0.5 m and 2 m above the plane, a
+    10-degree sun. The penumbra on the plane is about d * 2 tan(5 deg) /
+    cos(45 deg) for a blocker d = h * sqrt(2) away along the light: 0.18 m
+    at 0.5 m, 0.7 m at 2 m (11 texels of 4.5 cm across the light)."""
+    widths = {}
+    for h in (0.5, 2.0):
+        cam = CameraSpec(look_at(EYE, TARGET), Camera(yfov=YFOV, znear=0.05), "above")
+        sh = Shadows(
+            resolution=256, pcf_kernel=5, pcf_radius=0.5, pcss=True, sun_angle=10.0
+        )
+        t, f = _shadow_factor("forward", sh, _height_scene(h), cam)
+        x, y, z = np.moveaxis(_world_positions(f.depth), -1, 0)
+        d = x - (-0.5 - h)
+        edge = np.isfinite(t) & (np.abs(y) < 0.01) & (np.abs(z) < 0.2)
+        edge &= np.abs(d) < 0.6
+        order = np.argsort(d[edge])
+        dd, tt = d[edge][order], t[edge][order]
+        lo, hi = np.interp(0.9, tt[::-1], dd[::-1]), np.interp(0.1, tt[::-1], dd[::-1])
+        widths[h] = float(hi - lo)
+    print(f"\nPCSS penumbra 0.9-0.1 by occluder height: {widths}")
+    for h, got in widths.items():
+        # The filter's ramp is close to linear, so its 0.9-0.1 part is 80%
+        # of the full width. Measured: 0.140 and 0.554 m, within 2%; 20%
+        # leaves room for the 5 x 5 blocker search's sampling.
+        want = 0.8 * 4 * h * math.tan(math.radians(5.0))
+        assert abs(got - want) < 0.2 * want, (h, got, want)

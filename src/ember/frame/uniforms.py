@@ -40,6 +40,9 @@ FRAME_UNIFORMS = Struct(
         ("shadow_depth_bias", "vec4f"),
         ("shadow_normal_bias", "vec4f"),
         ("shadow_cascade", "vec4f"),
+        ("shadow_texel", "vec4f"),
+        ("shadow_depth_range", "vec4f"),
+        ("shadow_pcss", "vec4f"),
     ],
     wgsl=_FRAME_WGSL,
 )
@@ -134,6 +137,8 @@ def frame_uniforms(
             texel_world = 2.0 * radius / res
             w["shadow_depth_bias"][i] = sh.depth_bias * texel_world / depth_range
             w["shadow_normal_bias"][i] = sh.normal_bias * texel_world
+            w["shadow_texel"][i] = texel_world
+            w["shadow_depth_range"][i] = depth_range
         n = len(prep.shadow_cascades)
         w["shadow_splits"][:n] = prep.shadow_splits
         w["shadow_params"] = (
@@ -144,6 +149,9 @@ def frame_uniforms(
         )
         half = (sh.pcf_kernel - 1) // 2
         w["shadow_cascade"] = (n, sh.blend, float(sh.debug_cascades), half)
+        # The sun's disc spreads a penumbra this wide a metre behind a blocker.
+        spread = 2.0 * np.tan(np.radians(sh.sun_angle) / 2.0)
+        w["shadow_pcss"] = (float(sh.pcss), spread, 0.0, 0.0)
     w["viewport"] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
     w["jitter"] = jitter
     w["counts"] = (sg.light_count, sg.global_light_count, frame_index, 0)

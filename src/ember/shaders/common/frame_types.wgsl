@@ -24,6 +24,9 @@ struct FrameUniforms {
     shadow_depth_bias: vec4f,  // each cascade's depth bias, in its map's depth units
     shadow_normal_bias: vec4f, // each cascade's normal offset (m)
     shadow_cascade: vec4f,     // x: cascade count, y: blend fraction, z: 1 to tint by cascade, w: PCF taps each side of the centre
+    shadow_texel: vec4f,       // each cascade's texel side (m)
+    shadow_depth_range: vec4f, // each cascade's metres per unit of map depth
+    shadow_pcss: vec4f,        // x: 1 for contact-hardening shadows, y: penumbra width (m) a metre behind a blocker
 };
 
 // A punctual light. 64 bytes.

@@ -20,8 +20,15 @@ fn cascade_shadow(c: u32, world_pos: vec3f, normal: vec3f, nol: f32) -> f32 {
     }
     let depth = ndc.z - frame.shadow_depth_bias[c];
     let texel = frame.shadow_params.x;
-    let radius = frame.shadow_params.w;
     let h = i32(frame.shadow_cascade.w);
+    var radius = frame.shadow_params.w;
+    if (frame.shadow_pcss.x > 0.5) {
+        let soft = pcss_spacing(c, uv, depth, h);
+        if (soft < 0.0) {
+            return 1.0;  // no blocker near: fully lit
+        }
+        radius = max(radius, soft);
+    }
     var sum = 0.0;
     for (var y = -h; y <= h; y++) {
         for (var x = -h; x <= h; x++) {
@@ -31,6 +38,38 @@ fn cascade_shadow(c: u32, world_pos: vec3f, normal: vec3f, nol: f32) -> f32 {
     }
     let k = f32(2 * h + 1);
     return sum / (k * k);
+}
+
+// Percentage-closer soft shadows (Fernando, "Percentage-Closer Soft
+// Shadows", SIGGRAPH 2005 sketch), for the sun's disc: search the map around
+// `uv` for blockers nearer the sun than the receiver, over the region the
+// farthest possible blocker's penumbra would cover; the average blocker's
+// distance then sets the penumbra's width, w = d * spread (d metres from
+// receiver to blocker along the light). Returns the filter's tap spacing in
+// texels that spreads the (2h+1)^2 taps over that width, or -1 without blockers.
+fn pcss_spacing(c: u32, uv: vec2f, depth: f32, h: i32) -> f32 {
+    let to_texels = frame.shadow_depth_range[c] * frame.shadow_pcss.y / frame.shadow_texel[c];
+    let dims = vec2i(textureDimensions(shadow_map));
+    let centre = uv * vec2f(dims);
+    // A 5 x 5 search grid, at most 16 texels either side.
+    let step = clamp(depth * to_texels, 1.0, 32.0) / 4.0;
+    var sum = 0.0;
+    var count = 0.0;
+    for (var y = -2; y <= 2; y++) {
+        for (var x = -2; x <= 2; x++) {
+            let q = vec2i(floor(centre + vec2f(f32(x), f32(y)) * step));
+            let z = textureLoad(shadow_map, clamp(q, vec2i(0), dims - 1), c, 0);
+            if (z < depth) {
+                sum += z;
+                count += 1.0;
+            }
+        }
+    }
+    if (count == 0.0) {
+        return -1.0;
+    }
+    let penumbra = (depth - sum / count) * to_texels;  // texels across
+    return min(penumbra / f32(2 * h + 1), 8.0);
 }
 
 // The cascade that shades a point at `world_pos` (the first whose far split

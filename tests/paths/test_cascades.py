@@ -290,3 +290,14 @@ def test_pcss_penumbra_grows_with_the_blocker_distance(gpu):
         # leaves room for the 5 x 5 blocker search's sampling.
         want = 0.8 * 4 * h * math.tan(math.radians(5.0))
         assert abs(got - want) < 0.2 * want, (h, got, want)
+
+
+def test_toml_cascades_are_checked(tmp_path):
+    from ember.config import load_view
+
+    cfg = tmp_path / "view.toml"
+    cfg.write_text("[shadows]\ncascades = 3\npcss = true\n")
+    assert load_view(cfg).shadows == Shadows(cascades=3, pcss=True)
+    cfg.write_text("[shadows]\ncascades = 7\n")
+    with pytest.raises(InputError, match=r"view\.toml.*Shadows\.cascades"):
+        load_view(cfg)

@@ -301,3 +301,28 @@ def test_toml_cascades_are_checked(tmp_path):
     cfg.write_text("[shadows]\ncascades = 7\n")
     with pytest.raises(InputError, match=r"view\.toml.*Shadows\.cascades"):
         load_view(cfg)
+
+
+def test_cascades_blend_only_within_the_band(gpu):
+    """Two cascades split at 5.275 m (uniform splits to 10.5 m) with the
+    shadow's far edge seen at about 4.7 m. With ``blend = 0.5`` the first
+    cascade fades into the second from 2.66 m on, so the edge's penumbra
+    (where the two maps' texel grids differ) changes against ``blend = 0``;
+    beyond the split, where only the second cascade shades, nothing does."""
+    cam = CameraSpec(look_at(EYE, TARGET), Camera(yfov=YFOV, znear=0.05), "above")
+    base = Shadows(resolution=256, cascades=2, split_lambda=0.0, distance=10.5)
+    t0, f = _shadow_factor("forward", replace(base, blend=0.0), _scene, cam)
+    t1, _ = _shadow_factor("forward", replace(base, blend=0.5), _scene, cam)
+    split = cascade_splits(0.05, 10.5, 2, 0.0)[0]
+    diff = np.abs(t1 - t0)
+    both = np.isfinite(diff)
+    band = both & (f.depth > split - 0.5 * (split - 0.05)) & (f.depth < split - 0.05)
+    beyond = both & (f.depth > split + 0.05)
+    print(
+        f"\nblend: max |dt| in the band {diff[band].max():.4f}, "
+        f"beyond the split {diff[beyond].max():.4f}"
+    )
+    assert beyond.sum() > 1000 and band.sum() > 1000
+    # Measured: 0 beyond the split, 0.118 in the band (0 without blending).
+    assert diff[beyond].max() < 1e-3
+    assert diff[band].max() > 0.05

@@ -90,7 +90,7 @@ class RenderServices:
             size=(1, 1, 1),
             format="depth32float",
             usage=wgpu.TextureUsage.TEXTURE_BINDING,
-        ).create_view(dimension="2d-array")
+        ).create_view()
         # Ambient occlusion of 1 everywhere, for frames without an AO method.
         self.no_ao = dev.create_texture(
             label="no-ao",
@@ -396,7 +396,7 @@ class FrameContext:
         sg = self.scene
         svc = self.services
         shadow = (
-            ctx.view(r.shadow_map.texture, dimension="2d-array")
+            ctx.view(r.shadow_map.texture)
             if r.shadow_map is not None
             else svc.no_shadow
         )

@@ -246,7 +246,7 @@ class Layouts:
                 {
                     "binding": 2,
                     "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "texture": {"sample_type": "depth", "view_dimension": "2d-array"},
+                    "texture": {"sample_type": "depth", "view_dimension": "2d"},
                 },
                 {
                     "binding": 3,

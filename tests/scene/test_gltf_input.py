@@ -466,13 +466,15 @@ def test_samplers(tmp_path, sampler, expected):
     assert (s.wrap_s, s.wrap_t, s.mag_filter, s.min_filter, s.mipmap_filter) == expected
 
 
-def test_texcoord_1_falls_back_with_warning(tmp_path, caplog):
+def test_texcoord_1_without_the_attribute_falls_back_with_warning(tmp_path, caplog):
     doc, blob = _base()
     doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["texCoord"] = 1
     with caplog.at_level(logging.WARNING, logger="ember"):
         prim = load_gltf(_write_gltf(tmp_path, doc, blob)).nodes[0].mesh.primitives[0]
-    assert prim.material.base_color_texture.texcoord == 0
-    assert any("TEXCOORD_1" in m and "Paint" in m for m in _messages(caplog))
+    # The material keeps set 1; the primitive has none, so set 0 is drawn.
+    assert prim.material.base_color_texture.texcoord == 1
+    assert prim.uvs1 is None
+    assert any("has no TEXCOORD_1" in m and "Quad" in m for m in _messages(caplog))
 
 
 # --------------------------------------------------------------------------- #
@@ -490,11 +492,15 @@ def test_required_unknown_extension(tmp_path):
     )
 
 
-def test_required_texture_transform_is_an_error(tmp_path):
+def test_required_texture_transform_loads(tmp_path):
     doc, blob = _base()
     doc["extensionsUsed"] = doc["extensionsRequired"] = ["KHR_texture_transform"]
-    with pytest.raises(InputError, match="'KHR_texture_transform'"):
-        load_gltf(_write_gltf(tmp_path, doc, blob))
+    doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] = {
+        "KHR_texture_transform": {"scale": [2, 3]}
+    }
+    scene = load_gltf(_write_gltf(tmp_path, doc, blob))
+    ref = scene.nodes[0].mesh.primitives[0].material.base_color_texture
+    assert ref.uv_scale == (2.0, 3.0)
 
 
 def test_optional_unknown_extension_warns_once(tmp_path, caplog):
@@ -512,7 +518,7 @@ def test_optional_unknown_extension_warns_once(tmp_path, caplog):
         scene = load_gltf(_write_gltf(tmp_path, doc, blob))
     assert scene.nodes[0].mesh is not None
     msgs = _messages(caplog)
-    assert sum("'KHR_texture_transform'" in m for m in msgs) == 1
+    assert not any("KHR_texture_transform" in m for m in msgs)
     assert sum("'KHR_materials_clearcoat'" in m for m in msgs) == 1
     assert not any("emissive_strength" in m or "quantization" in m for m in msgs)
 

@@ -29,7 +29,9 @@ from .culling import PLANE_COMBOS
 
 log = logging.getLogger("ember")
 
-VERTEX_STRIDE = 48  # position 12 + normal 12 + tangent 16 + uv 8
+#: position 12 + normal 12 + tangent 16 + uv 16 (TEXCOORD_0 in xy, TEXCOORD_1
+#: in zw).
+VERTEX_STRIDE = 56
 
 #: One drawn instance (``Instance`` in ``common/mesh.wgsl``).
 INSTANCE = Struct(
@@ -65,6 +67,7 @@ MATERIAL = Struct(
         ("emissive", "vec4f"),
         ("params", "vec4f"),
         ("alpha", "vec4f"),
+        ("uv_transform", "array<vec4f, 10>"),
     ],
     wgsl=("ember.shaders", "common/mesh.wgsl"),
 )
@@ -77,7 +80,7 @@ VERTEX_BUFFERS = [
             {"format": "float32x3", "offset": 0, "shader_location": 0},
             {"format": "float32x3", "offset": 12, "shader_location": 1},
             {"format": "float32x4", "offset": 24, "shader_location": 2},
-            {"format": "float32x2", "offset": 40, "shader_location": 3},
+            {"format": "float32x4", "offset": 40, "shader_location": 3},
         ],
     }
 ]
@@ -351,6 +354,14 @@ def material_uniforms(m: Material) -> np.ndarray:
         for i, ref in enumerate(slots)
         if ref is not None and shader_anisotropic(ref.texture.sampler.key())
     )
+    # Two rows per slot: the KHR_texture_transform affine map (rows of
+    # TextureRef.uv_matrix), and in the first row's w the UV set (0 or 1).
+    for i, ref in enumerate(slots):
+        rows = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+        if ref is not None:
+            rows[:, :3] = ref.uv_matrix()
+            rows[0, 3] = float(ref.texcoord)
+        u["uv_transform"][0, 2 * i : 2 * i + 2] = rows
     return u
 
 
@@ -519,7 +530,7 @@ class SceneGpu:
         prims = list({p.id: p for p, _ in keys}.values())
         vcount = sum(len(p.positions) for p in prims)
         icount = sum(len(p.indices) for p, _ in keys)
-        verts = np.zeros((max(vcount, 1), 12), np.float32)
+        verts = np.zeros((max(vcount, 1), VERTEX_STRIDE // 4), np.float32)
         idx = np.zeros(max(icount, 3), np.uint32)
         self.batches: list[Batch] = []
         materials: dict[int, int] = {}
@@ -532,6 +543,7 @@ class SceneGpu:
             verts[vo : vo + n, 3:6] = p.normals
             verts[vo : vo + n, 6:10] = p.tangents
             verts[vo : vo + n, 10:12] = p.uvs
+            verts[vo : vo + n, 12:14] = p.uvs if p.uvs1 is None else p.uvs1
             base_vertex[p.id] = vo
             vo += n
         io = 0

@@ -75,8 +75,7 @@ def write_glb(
     -----
     glTF has no place for a few model fields, so they do not survive a round
     trip: ``Texture.srgb`` (a reader infers it from the material slot),
-    ``TextureRef.texcoord`` (always UV set 0), ``Light.cast_shadows``, and the
-    scene's sky and ground colours.
+    ``Light.cast_shadows``, and the scene's sky and ground colours.
     """
     from ..io import check_writable, write_atomic
 
@@ -282,6 +281,10 @@ class _GlbWriter:
                 prim.uvs.astype(f32, copy=False), "VEC2", _FLOAT, _ARRAY_BUFFER
             ),
         }
+        if prim.uvs1 is not None:
+            attrs["TEXCOORD_1"] = self._accessor(
+                prim.uvs1.astype(f32, copy=False), "VEC2", _FLOAT, _ARRAY_BUFFER
+            )
         indices = self._accessor(
             prim.indices.astype(np.uint32, copy=False).reshape(-1, 1),
             "SCALAR",
@@ -342,8 +345,20 @@ class _GlbWriter:
         return self._material_ids[id(mat)]
 
     def _texture_info(self, ref: TextureRef) -> dict[str, Any]:
-        # Only UV set 0 is written, so the reference always points at it.
-        return {"index": self._texture(ref.texture)}
+        info: dict[str, Any] = {"index": self._texture(ref.texture)}
+        if ref.texcoord:
+            info["texCoord"] = int(ref.texcoord)
+        xf: dict[str, Any] = {}
+        if tuple(ref.uv_offset) != (0.0, 0.0):
+            xf["offset"] = _floats(ref.uv_offset)
+        if ref.uv_rotation != 0.0:
+            xf["rotation"] = float(ref.uv_rotation)
+        if tuple(ref.uv_scale) != (1.0, 1.0):
+            xf["scale"] = _floats(ref.uv_scale)
+        if xf:
+            info["extensions"] = {"KHR_texture_transform": xf}
+            self.extensions_used.add("KHR_texture_transform")
+        return info
 
     def _texture(self, tex: Texture) -> int:
         if id(tex) in self._texture_ids:

@@ -60,6 +60,7 @@ SUPPORTED_EXTENSIONS = frozenset(
         "KHR_lights_punctual",
         "KHR_materials_emissive_strength",
         "KHR_mesh_quantization",
+        "KHR_texture_transform",
     }
 )
 
@@ -71,8 +72,8 @@ SUPPORTED_EXTENSIONS = frozenset(
 #: primitive would take the total past the budget is refused.
 GEOMETRY_BUDGET = 4 << 30
 
-# Kept per vertex: float32 position, normal, tangent and UV (12 + 12 + 16 + 8);
-# per index: one uint32.
+# Kept per vertex: float32 position, normal, tangent and UV (12 + 12 + 16 + 8),
+# and 8 more for a second UV set; per index: one uint32.
 _KEPT_PER_VERTEX = 48
 _KEPT_PER_INDEX = 4
 # Peak while loading one primitive whose normals and tangents are generated
@@ -117,6 +118,7 @@ _ATTR_TYPES = {
     "NORMAL": ("VEC3",),
     "TANGENT": ("VEC4",),
     "TEXCOORD_0": ("VEC2",),
+    "TEXCOORD_1": ("VEC2",),
 }
 _INDEX_TYPES = (5121, 5123, 5125)
 
@@ -958,17 +960,38 @@ class _Loader:
             return None
         index = _get(info, "index")
         texcoord = _get(info, "texCoord", 0)
-        if texcoord != 0:
+        xf = (_get(info, "extensions") or {}).get("KHR_texture_transform") or {}
+        if not isinstance(xf, dict):
+            xf = {}
+        # The extension's texCoord overrides the textureInfo's.
+        texcoord = xf.get("texCoord", texcoord)
+        if texcoord not in (0, 1) or isinstance(texcoord, bool):
             self._warn_once(
                 ("texcoord", mat, slot),
-                "%s: %s: %s uses TEXCOORD_%s; ember reads only TEXCOORD_0 and uses "
-                "that instead",
+                "%s: %s: %s uses TEXCOORD_%s; ember reads TEXCOORD_0 and "
+                "TEXCOORD_1 and uses TEXCOORD_0 instead",
                 self.label,
                 mat,
                 slot,
                 texcoord,
             )
-        return TextureRef(self._texture(index, srgb, mat), texcoord=0, scale=scale)
+            texcoord = 0
+        where = f"{slot}.extensions.KHR_texture_transform"
+        offset = self._vector(
+            xf.get("offset"), (0.0, 0.0), f"{where}.offset", mat, None, None
+        )
+        scale_uv = self._vector(
+            xf.get("scale"), (1.0, 1.0), f"{where}.scale", mat, None, None
+        )
+        rotation = self._number(xf.get("rotation"), 0.0, f"{where}.rotation", mat)
+        return TextureRef(
+            self._texture(index, srgb, mat),
+            texcoord=texcoord,
+            scale=scale,
+            uv_offset=offset,  # type: ignore[arg-type]
+            uv_rotation=rotation,
+            uv_scale=scale_uv,  # type: ignore[arg-type]
+        )
 
     # -- materials ---------------------------------------------------------- #
 
@@ -1017,7 +1040,13 @@ class _Loader:
         return clamped
 
     def _vector(
-        self, value: Any, default: tuple[float, ...], field: str, mat: str
+        self,
+        value: Any,
+        default: tuple[float, ...],
+        field: str,
+        mat: str,
+        lo: float | None = 0.0,
+        hi: float | None = 1.0,
     ) -> tuple[float, ...]:
         if value is None:
             return default
@@ -1034,7 +1063,7 @@ class _Loader:
             )
             return default
         return tuple(
-            self._number(v, d, f"{field}[{i}]", mat, 0.0, 1.0)
+            self._number(v, d, f"{field}[{i}]", mat, lo, hi)
             for i, (v, d) in enumerate(zip(value, default, strict=True))
         )
 
@@ -1187,13 +1216,27 @@ class _Loader:
             if prim.material is None
             else self._material(prim.material, owner)
         )
+        if "TEXCOORD_1" not in attrs:
+            for t in material.textures():
+                if t.texcoord == 1:
+                    self._warn_once(
+                        ("no-texcoord1", owner),
+                        "%s: %s has no TEXCOORD_1 but its material reads it; "
+                        "TEXCOORD_0 is used instead",
+                        self.label,
+                        owner,
+                    )
+                    break
         # Meshes that differ only in material often share every accessor
         # (MetalRoughSpheres has 98); reuse the arrays and generated normals
         # and tangents instead of recomputing them per primitive.
         key = (
             mode,
             prim.indices,
-            *(attrs.get(a) for a in ("POSITION", "NORMAL", "TANGENT", "TEXCOORD_0")),
+            *(
+                attrs.get(a)
+                for a in ("POSITION", "NORMAL", "TANGENT", "TEXCOORD_0", "TEXCOORD_1")
+            ),
         )
         shared = self._geometry.get(key)
         if shared is not None:
@@ -1203,6 +1246,7 @@ class _Loader:
                 normals=shared.normals,
                 tangents=shared.tangents,
                 uvs=shared.uvs,
+                uvs1=shared.uvs1,
                 material=material,
             )
 
@@ -1216,6 +1260,7 @@ class _Loader:
             "NORMAL": None,
             "TANGENT": None,
             "TEXCOORD_0": None,
+            "TEXCOORD_1": None,
         }
         for attr in arrays:
             if attr in attrs:
@@ -1258,6 +1303,7 @@ class _Loader:
                 normals=arrays["NORMAL"],
                 tangents=arrays["TANGENT"],
                 uvs=arrays["TEXCOORD_0"],
+                uvs1=arrays["TEXCOORD_1"],
                 material=material,
             )
         except ValueError as e:
@@ -1279,7 +1325,7 @@ class _Loader:
         """Check a primitive's declared sizes against the budget before any of
         its arrays is allocated, and count what it will keep."""
         _, n = self._declared(attrs["POSITION"], "POSITION", owner)
-        for attr in ("NORMAL", "TANGENT", "TEXCOORD_0"):
+        for attr in ("NORMAL", "TANGENT", "TEXCOORD_0", "TEXCOORD_1"):
             if attr in attrs:
                 _, count = self._declared(attrs[attr], attr, owner)
                 if count != n:
@@ -1309,7 +1355,8 @@ class _Loader:
                 f"load{before}, over the {_size(self.budget)} budget for geometry; "
                 "refusing it before reading (load_gltf's budget_bytes sets another)"
             )
-        self._kept += n * _KEPT_PER_VERTEX + tri * _KEPT_PER_INDEX
+        uv1 = 8 if "TEXCOORD_1" in attrs else 0
+        self._kept += n * (_KEPT_PER_VERTEX + uv1) + tri * _KEPT_PER_INDEX
 
     def _triangulate(self, idx: np.ndarray, mode: int, owner: str) -> np.ndarray:
         if mode == 4:

@@ -255,14 +255,47 @@ class TextureRef:
     texture
         The texture.
     texcoord
-        Which UV set (only 0 is read by the shaders; the loader warns otherwise).
+        Which UV set: 0 (``Primitive.uvs``) or 1 (``Primitive.uvs1``).
     scale
         Normal-map scale or occlusion strength; unused for other slots.
+    uv_offset, uv_rotation, uv_scale
+        ``KHR_texture_transform``: the UVs are scaled, then rotated by
+        ``uv_rotation`` radians, then offset, before the texture is read.
     """
 
     texture: Texture
     texcoord: int = 0
     scale: float = 1.0
+    uv_offset: tuple[float, float] = (0.0, 0.0)
+    uv_rotation: float = 0.0
+    uv_scale: tuple[float, float] = (1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if self.texcoord not in (0, 1):
+            raise InputError(
+                f"texture {self.texture.name!r}: texcoord must be 0 or 1, "
+                f"got {self.texcoord!r}"
+            )
+        vals = (*self.uv_offset, self.uv_rotation, *self.uv_scale)
+        if len(vals) != 5 or not all(math.isfinite(float(v)) for v in vals):
+            raise InputError(
+                f"texture {self.texture.name!r}: uv_offset and uv_scale need 2 "
+                "finite numbers each and uv_rotation 1"
+            )
+
+    def uv_matrix(self) -> np.ndarray:
+        """The ``(2, 3)`` affine map from mesh UVs to texture UVs: translation
+        * rotation * scale, as the KHR_texture_transform specification writes it
+        (github.com/KhronosGroup/glTF, extensions/2.0/Khronos/
+        KHR_texture_transform)."""
+        c, s = math.cos(self.uv_rotation), math.sin(self.uv_rotation)
+        sx, sy = self.uv_scale
+        ox, oy = self.uv_offset
+        # Rows (cos, sin) and (-sin, cos): the rotation the Khronos sample
+        # model TextureTransformTest checks (its arrow meets the green marker;
+        # the opposite sign meets the red one) and the Khronos sample viewer
+        # applies.
+        return np.array([[c * sx, s * sy, ox], [-s * sx, c * sy, oy]], np.float64)
 
 
 @dataclass(eq=False)
@@ -423,6 +456,9 @@ class Primitive(_Tracked):
         ``(N, 4)`` float32 with handedness in w, computed from UVs when None.
     uvs
         ``(N, 2)`` float32 UV set 0; zeros when None.
+    uvs1
+        ``(N, 2)`` float32 UV set 1 (``TEXCOORD_1``), read by textures whose
+        ``texcoord`` is 1; when None those read set 0.
     material
         The material; a default grey one when None.
     """
@@ -433,11 +469,20 @@ class Primitive(_Tracked):
     tangents: np.ndarray | None = None
     uvs: np.ndarray | None = None
     material: Material | None = None
+    uvs1: np.ndarray | None = None
     id: int = field(default_factory=lambda: next(_ids), init=False)
 
     _TRACK: ClassVar[dict[str, int]] = {
         f: _STRUCTURE
-        for f in ("positions", "indices", "normals", "tangents", "uvs", "material")
+        for f in (
+            "positions",
+            "indices",
+            "normals",
+            "tangents",
+            "uvs",
+            "uvs1",
+            "material",
+        )
     }
 
     def __post_init__(self) -> None:
@@ -460,6 +505,8 @@ class Primitive(_Tracked):
         if self.uvs is None:
             self.uvs = np.zeros((n, 2), np.float32)
         self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(n, 2)
+        if self.uvs1 is not None:
+            self.uvs1 = np.ascontiguousarray(self.uvs1, dtype=np.float32).reshape(n, 2)
         supplied = self.normals is not None
         if not supplied:
             self.normals = compute_normals(p, idx)

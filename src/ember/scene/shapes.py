@@ -557,6 +557,7 @@ def with_material(primitive: Primitive, material: Material | None) -> Primitive:
         normals=primitive.normals,
         tangents=primitive.tangents,
         uvs=primitive.uvs,
+        uvs1=primitive.uvs1,
         material=material,
     )
 
@@ -604,6 +605,7 @@ def transformed(
         indices=idx.copy(),
         normals=n.astype(np.float32),
         uvs=primitive.uvs.copy(),
+        uvs1=None if primitive.uvs1 is None else primitive.uvs1.copy(),
         material=material if material is not None else primitive.material,
     )
 

@@ -44,18 +44,19 @@ struct PoolVertex {
     position: vec3f,
     normal: vec3f,
     tangent: vec4f,
-    uv: vec2f,
+    uv: vec4f,
 };
 
-// Vertex i of the pool: 12 floats, position, normal, tangent, uv.
+// Vertex i of the pool: 14 floats, position, normal, tangent, uv (both sets).
 fn pool_vertex(i: u32) -> PoolVertex {
-    let o = 12u * i;
+    let o = 14u * i;
     var v: PoolVertex;
     v.position = vec3f(vertex_pool[o], vertex_pool[o + 1u], vertex_pool[o + 2u]);
     v.normal = vec3f(vertex_pool[o + 3u], vertex_pool[o + 4u], vertex_pool[o + 5u]);
     v.tangent = vec4f(vertex_pool[o + 6u], vertex_pool[o + 7u], vertex_pool[o + 8u],
                       vertex_pool[o + 9u]);
-    v.uv = vec2f(vertex_pool[o + 10u], vertex_pool[o + 11u]);
+    v.uv = vec4f(vertex_pool[o + 10u], vertex_pool[o + 11u], vertex_pool[o + 12u],
+                 vertex_pool[o + 13u]);
     return v;
 }
 

@@ -49,8 +49,8 @@ fn vs_tile(@builtin(vertex_index) vi: u32) -> TileOut {
 struct Rebuilt {
     v: VertexOut,
     front: bool,
-    duv_dx: vec2f,
-    duv_dy: vec2f,
+    duv_dx: vec4f,  // both UV sets, as VertexOut.uv
+    duv_dy: vec4f,
 };
 
 fn rebuild(frag_xy: vec2f, item: u32, info: vec4u, triangle: u32) -> Rebuilt {
@@ -61,7 +61,7 @@ fn rebuild(frag_xy: vec2f, item: u32, info: vec4u, triangle: u32) -> Rebuilt {
     var world: array<vec3f, 3>;
     var nrm: array<vec3f, 3>;
     var tan: array<vec4f, 3>;
-    var uv: array<vec2f, 3>;
+    var uv: array<vec4f, 3>;
     for (var k = 0u; k < 3u; k++) {
         let pv = pool_vertex(vi[k]);
         let w = inst.model * vec4f(pv.position, 1.0);

@@ -15,7 +15,7 @@ enable primitive_index;
 
 struct VisOut {
     @builtin(position) @invariant clip: vec4f,
-    @location(0) uv: vec2f,
+    @location(0) uv: vec4f,
     @location(1) @interpolate(flat) slot: u32,
     @location(2) @interpolate(flat) triangle: u32,
 };

@@ -25,6 +25,9 @@ struct MaterialUniforms {
     alpha: vec4f,           // x: cutoff, y: 1 for BLEND, z: 1 when double-sided,
                             // w: bit mask of the texture slots (bit i: binding i + 1)
                             //    that the *_grad functions filter anisotropically
+    // Per texture slot i, rows 2i and 2i + 1 of the KHR_texture_transform
+    // affine map (xyz); row 2i's w picks the UV set (0: TEXCOORD_0, 1: _1).
+    uv_transform: array<vec4f, 10>,
 };
 
 @group(1) @binding(0) var<uniform> material: MaterialUniforms;
@@ -43,7 +46,7 @@ struct VertexIn {
     @location(0) position: vec3f,
     @location(1) normal: vec3f,
     @location(2) tangent: vec4f,
-    @location(3) uv: vec2f,
+    @location(3) uv: vec4f,  // xy: TEXCOORD_0, zw: TEXCOORD_1
 };
 
 struct VertexOut {
@@ -51,7 +54,7 @@ struct VertexOut {
     @location(0) world_pos: vec3f,
     @location(1) normal: vec3f,
     @location(2) tangent: vec4f,
-    @location(3) uv: vec2f,
+    @location(3) uv: vec4f,
 };
 
 fn transform_vertex(v: VertexIn, instance_index: u32, view_proj: mat4x4f) -> VertexOut {
@@ -93,8 +96,23 @@ fn vs_shadow(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
 // explicit gradients on anisotropic samplers, which the resolve needs.
 const MAX_ANISOTROPY = 8.0;
 
-fn texture_grad(t: texture_2d<f32>, s: sampler, uv: vec2f, dx: vec2f, dy: vec2f,
+// The slot's texture coordinate from both UV sets (uv4.xy, uv4.zw): its set,
+// then its KHR_texture_transform map. `affine` is 0 for derivatives, which
+// take the linear part only. Chosen by select, so every slot runs the same code.
+fn slot_uv(uv4: vec4f, slot: u32, affine: f32) -> vec2f {
+    let r0 = material.uv_transform[2u * slot];
+    let r1 = material.uv_transform[2u * slot + 1u];
+    let p = vec3f(select(uv4.xy, uv4.zw, r0.w > 0.5), affine);
+    return vec2f(dot(r0.xyz, p), dot(r1.xyz, p));
+}
+
+// A material texture at mesh UVs uv4 (both sets) with their derivatives per
+// pixel dx4, dy4.
+fn texture_grad(t: texture_2d<f32>, s: sampler, uv4: vec4f, dx4: vec4f, dy4: vec4f,
                 slot: u32) -> vec4f {
+    let uv = slot_uv(uv4, slot, 1.0);
+    let dx = slot_uv(dx4, slot, 0.0);
+    let dy = slot_uv(dy4, slot, 0.0);
     if ((u32(material.alpha.w) & (1u << slot)) == 0u) {
         return textureSampleGrad(t, s, uv, dx, dy);
     }
@@ -113,13 +131,13 @@ fn texture_grad(t: texture_2d<f32>, s: sampler, uv: vec2f, dx: vec2f, dy: vec2f,
     return sum / n;
 }
 
-fn material_alpha(uv: vec2f) -> f32 {
+fn material_alpha(uv: vec4f) -> f32 {
     return material.base_color.a
         * texture_grad(base_color_tex, base_color_smp, uv, dpdxFine(uv), dpdyFine(uv), 0u).a;
 }
 
 // Discards fragments below the cut-off in the MASK variant.
-fn alpha_test(uv: vec2f) {
+fn alpha_test(uv: vec4f) {
 #if ALPHA_MASK
     if (material_alpha(uv) < material.alpha.x) {
         discard;
@@ -149,12 +167,12 @@ struct MaterialSample {
 };
 
 // sample_material_grad with the quad's uv derivatives.
-fn sample_material(uv: vec2f) -> MaterialSample {
+fn sample_material(uv: vec4f) -> MaterialSample {
     return sample_material_grad(uv, dpdxFine(uv), dpdyFine(uv));
 }
 
 // The material at uv with explicit derivatives duv_dx, duv_dy per pixel.
-fn sample_material_grad(uv: vec2f, duv_dx: vec2f, duv_dy: vec2f) -> MaterialSample {
+fn sample_material_grad(uv: vec4f, duv_dx: vec4f, duv_dy: vec4f) -> MaterialSample {
     var m: MaterialSample;
     let bc = material.base_color
         * texture_grad(base_color_tex, base_color_smp, uv, duv_dx, duv_dy, 0u);
@@ -174,8 +192,8 @@ fn sample_material_grad(uv: vec2f, duv_dx: vec2f, duv_dy: vec2f) -> MaterialSamp
 // Shading normal with the tangent-space normal map applied. On back faces of
 // double-sided materials the whole tangent frame is reversed, as the Khronos
 // sample viewer does, so the map tilts the reversed normal the mirrored way.
-fn material_normal_grad(in: VertexOut, front: bool, duv_dx: vec2f,
-                        duv_dy: vec2f) -> vec3f {
+fn material_normal_grad(in: VertexOut, front: bool, duv_dx: vec4f,
+                        duv_dy: vec4f) -> vec3f {
     var n = normalize(in.normal);
     var t = in.tangent.xyz - n * dot(n, in.tangent.xyz);
     let tl = length(t);

@@ -11,7 +11,7 @@ struct MotionOut {
     @builtin(position) @invariant clip: vec4f,
     @location(0) current: vec3f,   // clip xyw, unjittered
     @location(1) previous: vec3f,  // clip xyw of the previous frame
-    @location(2) uv: vec2f,
+    @location(2) uv: vec4f,
 };
 
 // NDC -> uv (y down).

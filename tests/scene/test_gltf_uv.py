@@ -341,3 +341,15 @@ def test_export_keeps_uv_set_and_transform(tmp_path):
     assert ref.texcoord == 1
     assert ref.uv_offset == (0.5, 0.0) and ref.uv_rotation == 1.0
     assert np.array_equal(back.nodes[0].mesh.primitives[0].uvs1, UV * 3)
+
+
+def test_multi_uv_test_golden(lavapipe, assert_golden):
+    # The glTF logo is an emissive texture on TEXCOORD_1, one whole logo to a
+    # face; read through TEXCOORD_0 it would be cut and placed otherwise.
+    scene = ember.load(asset("MultiUVTest/glTF-Binary/MultiUVTest.glb"))
+    image = Renderer(320, 180).render(scene).image
+    assert_golden("multi_uv_test", image)
+    vis = Renderer(320, 180, View(path="visibility")).render(scene).image
+    diff = np.abs(vis[..., :3].astype(int) - image[..., :3].astype(int)).max(-1)
+    # As in TextureTransformTest: rebuilt attributes round a few levels apart.
+    assert (diff > 8).mean() < 0.001

@@ -99,7 +99,7 @@ fn vs(@builtin(vertex_index) i: u32) -> @builtin(position) vec4f {
 @fragment
 fn fs(@builtin(position) pos: vec4f) -> GBufferOut {
     let d = dirs[u32(pos.y) * {{WIDTH}}u + u32(pos.x)];
-    return gbuffer_encode(vec3f(0.5), 0.25, d.w, 1.0, vec3f(0.0), d.xyz, d.xyz);
+    return gbuffer_encode(vec3f(0.5), 0.25, d.w, 1.0, vec3f(0.0), d.xyz, d.xyz, 0.04);
 }
 """
 

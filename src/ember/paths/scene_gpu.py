@@ -328,6 +328,9 @@ def material_uniforms(m: Material) -> np.ndarray:
     u = MATERIAL.array(1)
     u["base_color"] = m.base_color_factor
     u["emissive"][0, :3] = np.asarray(m.emissive_factor) * m.emissive_strength
+    # A dielectric's reflectance at normal incidence from its index of
+    # refraction (KHR_materials_ior: ((ior - 1) / (ior + 1))^2).
+    u["emissive"][0, 3] = ((m.ior - 1.0) / (m.ior + 1.0)) ** 2
     # Without a normal map the scale is 0, so the flat default texel (128/255)
     # cannot tilt the normal.
     u["params"] = (

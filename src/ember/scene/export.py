@@ -334,6 +334,11 @@ class _GlbWriter:
                 }
             }
             self.extensions_used.add("KHR_materials_emissive_strength")
+        if mat.ior != 1.5:
+            out.setdefault("extensions", {})["KHR_materials_ior"] = {
+                "ior": float(mat.ior)
+            }
+            self.extensions_used.add("KHR_materials_ior")
         if mat.alpha_mode != "OPAQUE":
             out["alphaMode"] = mat.alpha_mode
         if mat.alpha_mode == "MASK":

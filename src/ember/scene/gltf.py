@@ -59,6 +59,7 @@ SUPPORTED_EXTENSIONS = frozenset(
     {
         "KHR_lights_punctual",
         "KHR_materials_emissive_strength",
+        "KHR_materials_ior",
         "KHR_mesh_quantization",
         "KHR_texture_transform",
     }
@@ -1095,6 +1096,10 @@ class _Loader:
             0.0,
             MAX_INTENSITY,
         )
+        ior_ext = (m.extensions or {}).get("KHR_materials_ior") or {}
+        ior = self._number(
+            _get(ior_ext, "ior"), 1.5, "KHR_materials_ior.ior", mat, 1.0, None
+        )
         alpha_mode = m.alphaMode or "OPAQUE"
         if alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
             self._warn_once(
@@ -1149,6 +1154,7 @@ class _Loader:
                 m.emissiveTexture, True, "emissiveTexture", mat
             ),
             emissive_strength=strength,
+            ior=ior,
             alpha_mode=alpha_mode,
             alpha_cutoff=cutoff,
             double_sided=bool(m.doubleSided),

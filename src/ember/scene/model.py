@@ -325,6 +325,10 @@ class Material(_Tracked):
     emissive_strength
         ``KHR_materials_emissive_strength`` multiplier, finite and >= 0; clamped
         to :data:`MAX_INTENSITY` with a warning when constructed. Default 1.
+    ior
+        ``KHR_materials_ior`` index of refraction, finite and >= 1. Default
+        1.5. A dielectric reflects ((ior - 1) / (ior + 1))^2 of the light at
+        normal incidence (0.04 at 1.5).
     alpha_mode
         ``"OPAQUE"``, ``"MASK"`` (cut out below ``alpha_cutoff``) or ``"BLEND"``.
     alpha_cutoff
@@ -345,6 +349,7 @@ class Material(_Tracked):
     emissive_texture: TextureRef | None = None
     emissive_strength: float = 1.0
     alpha_mode: AlphaMode = "OPAQUE"
+    ior: float = 1.5
     alpha_cutoff: float = 0.5
     double_sided: bool = False
     id: int = field(default_factory=lambda: next(_ids), init=False)
@@ -359,6 +364,7 @@ class Material(_Tracked):
                 "emissive_factor",
                 "emissive_strength",
                 "alpha_cutoff",
+                "ior",
             )
         },
         **{
@@ -384,6 +390,7 @@ class Material(_Tracked):
             "emissive_strength",
             "alpha_cutoff",
             "alpha_mode",
+            "ior",
         }
     )
 
@@ -403,6 +410,10 @@ class Material(_Tracked):
             raise InputError(
                 f"material {self.name!r}: emissive_strength must be finite and "
                 f">= 0, got {self.emissive_strength}"
+            )
+        if not 1.0 <= self.ior < math.inf:
+            raise InputError(
+                f"material {self.name!r}: ior must be finite and >= 1, got {self.ior}"
             )
         if self.emissive_strength > MAX_INTENSITY:
             log.warning(

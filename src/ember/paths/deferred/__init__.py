@@ -15,7 +15,8 @@ gb0     rgba8unorm-srgb  base colour rgb (sRGB-encoded by the        8/8/8/8    
 gb1     rgb10a2unorm     shading normal (octahedral) rg, perceptual  10/10/10/2  4
                          roughness b, coverage flag a (1 if drawn)
 gb2     rgba8unorm       metallic r, geometric normal (octahedral)   8/8/8/8     4
-                         gb for the shadow offset, a spare (0)
+                         gb for the shadow offset, a sqrt of the
+                         dielectric F0 (from the ior)
 gb3     rg11b10ufloat    emissive radiance rgb (HDR, >= 0)           11/11/10    4
 depth   depth32float     reversed Z (1 near, 0 far), written by the  32          4
                          pass: world position and the sky mask
@@ -41,8 +42,11 @@ Why these:
   normal, not the normal-mapped one; the 8:8 octahedral geometric normal (0.95
   degree error) reproduces that offset to hundredths of a shadow texel, which
   keeps shadow edges where forward draws them.
-* glTF's dielectric specular reflectance is fixed at 0.04, so it needs no
-  channel; gb2's alpha is spare (written 0).
+* A dielectric's reflectance at normal incidence F0 follows from its index of
+  refraction (``KHR_materials_ior``; 0.04 at the default 1.5). gb2's alpha
+  holds its square root: 0.2 is a code of its own (51/255), so default
+  materials shade exactly as forward, and other values are within 2 % where
+  F0 is 0.04 or more.
 * Emissive is HDR, so it is stored as floats: rg11b10ufloat has 6 (5 for
   blue) mantissa bits, a relative error of at most 2^-6 (1.6 %) when rounded
   to nearest, on emissive pixels only.
@@ -111,7 +115,7 @@ GBUFFER_LAYOUT: tuple[tuple[str, str, str, int], ...] = (
     (
         "gb2",
         "rgba8unorm",
-        "metallic r, octahedral geometric normal gb (8:8), spare a",
+        "metallic r, octahedral geometric normal gb (8:8), sqrt dielectric F0 a",
         4,
     ),
     ("gb3", "rg11b10ufloat", "emissive radiance rgb (HDR)", 4),

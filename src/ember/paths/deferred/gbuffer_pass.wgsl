@@ -10,5 +10,5 @@ fn fs_gbuffer(in: VertexOut, @builtin(front_facing) front: bool) -> GBufferOut {
     let m = sample_material(in.uv);
     let n = material_normal(in, front);
     return gbuffer_encode(m.base_color, m.metallic, m.roughness, m.occlusion,
-                          m.emissive, n, geometric_normal(in, front));
+                          m.emissive, n, geometric_normal(in, front), m.dielectric_f0);
 }

@@ -122,7 +122,7 @@ fn fs_resolve(in: TileOut) -> @location(0) vec4f {
     let n = material_normal_grad(r.v, r.front, r.duv_dx, r.duv_dy);
     let v = normalize(frame.camera_pos.xyz - r.v.world_pos);
     let s = make_surface(r.v.world_pos, n, v, m.base_color, m.metallic, m.roughness,
-                         m.occlusion, m.emissive, m.alpha);
+                         m.occlusion, m.emissive, m.alpha, m.dielectric_f0);
     let c = shade_surface(s, geometric_normal(r.v, r.front), in.position.xy, false);
     return vec4f(c, 1.0);
 }

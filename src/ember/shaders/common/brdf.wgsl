@@ -40,13 +40,15 @@ struct Surface {
 
 fn make_surface(position: vec3f, normal: vec3f, view: vec3f, base_color: vec3f,
                 metallic: f32, roughness: f32, occlusion: f32, emissive: vec3f,
-                alpha: f32) -> Surface {
+                alpha: f32, dielectric_f0: f32) -> Surface {
     var s: Surface;
     s.position = position;
     s.normal = normal;
     s.view = view;
     s.diffuse_color = base_color * (1.0 - metallic);
-    s.f0 = mix(vec3f(0.04), base_color, metallic);
+    // The dielectric's F0 comes from its ior (KHR_materials_ior; 0.04 at the
+    // default 1.5); metals reflect their base colour.
+    s.f0 = mix(vec3f(dielectric_f0), base_color, metallic);
     s.roughness = clamp(roughness, MIN_ROUGHNESS, 1.0);
     s.occlusion = occlusion;
     s.emissive = emissive;

@@ -6,7 +6,8 @@
 //   gb1 rgb10a2unorm     rg octahedral shading normal (10:10), b perceptual
 //                        roughness, a coverage flag (1 where a surface was written)
 //   gb2 rgba8unorm       r metallic, gb octahedral geometric normal (8:8, for the
-//                        shadow lookup's normal offset), a spare (written 0)
+//                        shadow lookup's normal offset), a sqrt of the
+//                        dielectric F0 (0.2 for the default ior 1.5, exact)
 //   gb3 rg11b10ufloat    rgb emissive radiance (rgba16float where the format is
 //                        not renderable)
 //   depth32float         reversed Z (1 near, 0 far): world position
@@ -64,12 +65,13 @@ fn unorm_quantize(x: vec4f, steps: f32) -> vec4f {
 // (normal map applied), `geometric_normal` the interpolated vertex normal
 // (mesh.wgsl geometric_normal) the forward path offsets shadow lookups along.
 fn gbuffer_encode(base_color: vec3f, metallic: f32, roughness: f32, occlusion: f32,
-                  emissive: vec3f, normal: vec3f, geometric_normal: vec3f) -> GBufferOut {
+                  emissive: vec3f, normal: vec3f, geometric_normal: vec3f,
+                  dielectric_f0: f32) -> GBufferOut {
     var out: GBufferOut;
     out.t0 = vec4f(clamp(base_color, vec3f(0.0), vec3f(1.0)), clamp(occlusion, 0.0, 1.0));
     out.t1 = unorm_quantize(vec4f(oct_encode(normal) * 0.5 + 0.5, roughness, 1.0), 1023.0);
-    out.t2 = unorm_quantize(vec4f(metallic, oct_encode(geometric_normal) * 0.5 + 0.5, 0.0),
-                            255.0);
+    out.t2 = unorm_quantize(vec4f(metallic, oct_encode(geometric_normal) * 0.5 + 0.5,
+                                  sqrt(clamp(dielectric_f0, 0.0, 1.0))), 255.0);
     out.t3 = vec4f(max(emissive, vec3f(0.0)), 1.0);
     return out;
 }
@@ -108,5 +110,5 @@ fn gbuffer_decode(t0: vec4f, t1: vec4f, t2: vec4f, t3: vec4f, depth: f32,
     let position = gbuffer_position(depth, frag_xy);
     let view = normalize(frame.camera_pos.xyz - position);
     return make_surface(position, gbuffer_normal(t1), view, t0.rgb, t2.r,
-                        gbuffer_roughness(t1), t0.a, t3.rgb, 1.0);
+                        gbuffer_roughness(t1), t0.a, t3.rgb, 1.0, t2.a * t2.a);
 }

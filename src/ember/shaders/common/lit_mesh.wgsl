@@ -21,7 +21,7 @@ fn shade_fragment(in: VertexOut, front: bool, transparent: bool) -> vec4f {
     let n = material_normal(in, front);
     let v = normalize(frame.camera_pos.xyz - in.world_pos);
     let s = make_surface(in.world_pos, n, v, m.base_color, m.metallic, m.roughness,
-                         m.occlusion, m.emissive, m.alpha);
+                         m.occlusion, m.emissive, m.alpha, m.dielectric_f0);
     let c = shade_surface(s, geometric_normal(in, front), in.clip.xy, transparent);
     return vec4f(c, m.alpha);
 }

@@ -20,7 +20,8 @@ struct Instance {
 
 struct MaterialUniforms {
     base_color: vec4f,
-    emissive: vec4f,        // rgb: factor * strength
+    emissive: vec4f,        // rgb: factor * strength; w: dielectric F0 from the
+                            // ior (KHR_materials_ior)
     params: vec4f,          // metallic, roughness, normal scale, occlusion strength
     alpha: vec4f,           // x: cutoff, y: 1 for BLEND, z: 1 when double-sided,
                             // w: bit mask of the texture slots (bit i: binding i + 1)
@@ -164,6 +165,7 @@ struct MaterialSample {
     roughness: f32,
     occlusion: f32,
     emissive: vec3f,
+    dielectric_f0: f32,  // reflectance at normal incidence of the dielectric
 };
 
 // sample_material_grad with the quad's uv derivatives.
@@ -186,6 +188,7 @@ fn sample_material_grad(uv: vec4f, duv_dx: vec4f, duv_dy: vec4f) -> MaterialSamp
     m.metallic = material.params.x * mr.b;
     m.occlusion = 1.0 + material.params.w * (ao - 1.0);
     m.emissive = material.emissive.rgb * em;
+    m.dielectric_f0 = material.emissive.w;
     return m;
 }
 

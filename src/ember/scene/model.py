@@ -255,14 +255,47 @@ class TextureRef:
     texture
         The texture.
     texcoord
-        Which UV set (only 0 is read by the shaders; the loader warns otherwise).
+        Which UV set: 0 (``Primitive.uvs``) or 1 (``Primitive.uvs1``).
     scale
         Normal-map scale or occlusion strength; unused for other slots.
+    uv_offset, uv_rotation, uv_scale
+        ``KHR_texture_transform``: the UVs are scaled, then rotated by
+        ``uv_rotation`` radians, then offset, before the texture is read.
     """
 
     texture: Texture
     texcoord: int = 0
     scale: float = 1.0
+    uv_offset: tuple[float, float] = (0.0, 0.0)
+    uv_rotation: float = 0.0
+    uv_scale: tuple[float, float] = (1.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if self.texcoord not in (0, 1):
+            raise InputError(
+                f"texture {self.texture.name!r}: texcoord must be 0 or 1, "
+                f"got {self.texcoord!r}"
+            )
+        vals = (*self.uv_offset, self.uv_rotation, *self.uv_scale)
+        if len(vals) != 5 or not all(math.isfinite(float(v)) for v in vals):
+            raise InputError(
+                f"texture {self.texture.name!r}: uv_offset and uv_scale need 2 "
+                "finite numbers each and uv_rotation 1"
+            )
+
+    def uv_matrix(self) -> np.ndarray:
+        """The ``(2, 3)`` affine map from mesh UVs to texture UVs: translation
+        * rotation * scale, as the KHR_texture_transform specification writes it
+        (github.com/KhronosGroup/glTF, extensions/2.0/Khronos/
+        KHR_texture_transform)."""
+        c, s = math.cos(self.uv_rotation), math.sin(self.uv_rotation)
+        sx, sy = self.uv_scale
+        ox, oy = self.uv_offset
+        # Rows (cos, sin) and (-sin, cos): the rotation the Khronos sample
+        # model TextureTransformTest checks (its arrow meets the green marker;
+        # the opposite sign meets the red one) and the Khronos sample viewer
+        # applies.
+        return np.array([[c * sx, s * sy, ox], [-s * sx, c * sy, oy]], np.float64)
 
 
 @dataclass(eq=False)
@@ -292,6 +325,10 @@ class Material(_Tracked):
     emissive_strength
         ``KHR_materials_emissive_strength`` multiplier, finite and >= 0; clamped
         to :data:`MAX_INTENSITY` with a warning when constructed. Default 1.
+    ior
+        ``KHR_materials_ior`` index of refraction, finite and >= 1. Default
+        1.5. A dielectric reflects ((ior - 1) / (ior + 1))^2 of the light at
+        normal incidence (0.04 at 1.5).
     alpha_mode
         ``"OPAQUE"``, ``"MASK"`` (cut out below ``alpha_cutoff``) or ``"BLEND"``.
     alpha_cutoff
@@ -312,6 +349,7 @@ class Material(_Tracked):
     emissive_texture: TextureRef | None = None
     emissive_strength: float = 1.0
     alpha_mode: AlphaMode = "OPAQUE"
+    ior: float = 1.5
     alpha_cutoff: float = 0.5
     double_sided: bool = False
     id: int = field(default_factory=lambda: next(_ids), init=False)
@@ -326,6 +364,7 @@ class Material(_Tracked):
                 "emissive_factor",
                 "emissive_strength",
                 "alpha_cutoff",
+                "ior",
             )
         },
         **{
@@ -351,6 +390,7 @@ class Material(_Tracked):
             "emissive_strength",
             "alpha_cutoff",
             "alpha_mode",
+            "ior",
         }
     )
 
@@ -370,6 +410,10 @@ class Material(_Tracked):
             raise InputError(
                 f"material {self.name!r}: emissive_strength must be finite and "
                 f">= 0, got {self.emissive_strength}"
+            )
+        if not 1.0 <= self.ior < math.inf:
+            raise InputError(
+                f"material {self.name!r}: ior must be finite and >= 1, got {self.ior}"
             )
         if self.emissive_strength > MAX_INTENSITY:
             log.warning(
@@ -423,6 +467,9 @@ class Primitive(_Tracked):
         ``(N, 4)`` float32 with handedness in w, computed from UVs when None.
     uvs
         ``(N, 2)`` float32 UV set 0; zeros when None.
+    uvs1
+        ``(N, 2)`` float32 UV set 1 (``TEXCOORD_1``), read by textures whose
+        ``texcoord`` is 1; when None those read set 0.
     material
         The material; a default grey one when None.
     """
@@ -433,11 +480,20 @@ class Primitive(_Tracked):
     tangents: np.ndarray | None = None
     uvs: np.ndarray | None = None
     material: Material | None = None
+    uvs1: np.ndarray | None = None
     id: int = field(default_factory=lambda: next(_ids), init=False)
 
     _TRACK: ClassVar[dict[str, int]] = {
         f: _STRUCTURE
-        for f in ("positions", "indices", "normals", "tangents", "uvs", "material")
+        for f in (
+            "positions",
+            "indices",
+            "normals",
+            "tangents",
+            "uvs",
+            "uvs1",
+            "material",
+        )
     }
 
     def __post_init__(self) -> None:
@@ -460,6 +516,8 @@ class Primitive(_Tracked):
         if self.uvs is None:
             self.uvs = np.zeros((n, 2), np.float32)
         self.uvs = np.ascontiguousarray(self.uvs, dtype=np.float32).reshape(n, 2)
+        if self.uvs1 is not None:
+            self.uvs1 = np.ascontiguousarray(self.uvs1, dtype=np.float32).reshape(n, 2)
         supplied = self.normals is not None
         if not supplied:
             self.normals = compute_normals(p, idx)

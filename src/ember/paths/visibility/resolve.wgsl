@@ -49,8 +49,8 @@ fn vs_tile(@builtin(vertex_index) vi: u32) -> TileOut {
 struct Rebuilt {
     v: VertexOut,
     front: bool,
-    duv_dx: vec2f,
-    duv_dy: vec2f,
+    duv_dx: vec4f,  // both UV sets, as VertexOut.uv
+    duv_dy: vec4f,
 };
 
 fn rebuild(frag_xy: vec2f, item: u32, info: vec4u, triangle: u32) -> Rebuilt {
@@ -61,7 +61,7 @@ fn rebuild(frag_xy: vec2f, item: u32, info: vec4u, triangle: u32) -> Rebuilt {
     var world: array<vec3f, 3>;
     var nrm: array<vec3f, 3>;
     var tan: array<vec4f, 3>;
-    var uv: array<vec2f, 3>;
+    var uv: array<vec4f, 3>;
     for (var k = 0u; k < 3u; k++) {
         let pv = pool_vertex(vi[k]);
         let w = inst.model * vec4f(pv.position, 1.0);
@@ -122,7 +122,7 @@ fn fs_resolve(in: TileOut) -> @location(0) vec4f {
     let n = material_normal_grad(r.v, r.front, r.duv_dx, r.duv_dy);
     let v = normalize(frame.camera_pos.xyz - r.v.world_pos);
     let s = make_surface(r.v.world_pos, n, v, m.base_color, m.metallic, m.roughness,
-                         m.occlusion, m.emissive, m.alpha);
+                         m.occlusion, m.emissive, m.alpha, m.dielectric_f0);
     let c = shade_surface(s, geometric_normal(r.v, r.front), in.position.xy, false);
     return vec4f(c, 1.0);
 }

@@ -41,6 +41,7 @@ REPRODUCERS = [
     ("png", 2, 362),  # an IHDR chunk length of 0: ValueError
     ("strip", 1, 267),  # a byte inserted before IEND in a strip: SyntaxError
     ("gltf", 3, 1818),  # an image's name is a JSON object: AttributeError
+    ("glb", 5, 183),  # a rotation component of 1e308: NaN in the shadow fit
 ]
 
 

@@ -543,6 +543,21 @@ class TestValues:
         assert np.isfinite(prim.normals).all()
         np.testing.assert_allclose(prim.normals[:, 2], 1.0)
 
+    def test_node_rotations_are_normalised_and_scales_bounded(self, tmp_path, caplog):
+        doc, blob = _mesh_doc()
+        doc["nodes"][0]["rotation"] = [0, 0, 1e308, 1]
+        with caplog.at_level(logging.WARNING, logger="ember"):
+            node = load_gltf(_write(tmp_path, doc, blob)).nodes[0]
+        np.testing.assert_allclose(node.rotation, (0.0, 0.0, 1.0, 0.0), atol=1e-12)
+        assert any("is not a unit quaternion" in m for m in _messages(caplog))
+        doc["nodes"][0]["rotation"] = [0, 0, 0, 0]
+        with pytest.raises(InputError, match=r"node 0 rotation must be a unit"):
+            load_gltf(_write(tmp_path, doc, blob))
+        doc["nodes"][0]["rotation"] = [0, 0, 0, 1]
+        doc["nodes"][0]["scale"] = [1, 1e20, 1]
+        with pytest.raises(InputError, match=r"node 0 scale must stay within"):
+            load_gltf(_write(tmp_path, doc, blob))
+
     def test_node_translations_beyond_the_gpu_range_are_refused(self, tmp_path):
         doc, blob = _mesh_doc()
         doc["nodes"][0]["translation"] = [0, 1e20, 0]

@@ -1475,8 +1475,27 @@ class _Loader:
                     f"{self.label}: {what} {field} must be {n} finite numbers, "
                     f"got {value!r}"
                 )
+            if field == "rotation":
+                # A unit quaternion (glTF 2.0, 5.25): normalised here, scaled
+                # first so that huge components do not overflow to inf / inf.
+                big = float(np.abs(arr).max())
+                unit = arr / big if big > 0 else arr
+                length = float(np.linalg.norm(unit)) * big
+                if not big > 0:
+                    raise InputError(
+                        f"{self.label}: {what} rotation must be a unit quaternion, "
+                        f"got {value!r}"
+                    )
+                if abs(length - 1.0) > 1e-3:
+                    log.warning(
+                        "%s: %s rotation %r is not a unit quaternion; normalised",
+                        self.label,
+                        what,
+                        value,
+                    )
+                arr = unit / np.linalg.norm(unit)
             if (
-                field in ("matrix", "translation")
+                field in ("matrix", "translation", "scale")
                 and np.abs(arr).max() > MAX_COORDINATE
             ):
                 raise InputError(

@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import logging
 
-import numpy as np
 import wgpu
 
 from ..errors import InputError
 from ..graph import TextureDesc
+from .context import read_u32
 from .post import POST_STAGES, Post
 
 log = logging.getLogger("ember")
@@ -278,12 +278,8 @@ def add_visible_count_readback(f) -> None:
         ctx.encoder.copy_buffer_to_buffer(ctx.buffer(args), 0, staging, 0, size)
 
     def after():
-        staging.map_sync(wgpu.MapMode.READ, 0, size)
-        try:
-            a = np.frombuffer(staging.read_mapped(0, size), np.uint32)
-            return {"_visible_opaque": int(a[1::5].sum())}
-        finally:
-            staging.unmap()
+        a = read_u32(staging, size // 4)
+        return {"_visible_opaque": int(a[1::5].sum())}
 
     f.add_pass("readback_visible_counts", setup, execute, kind="transfer")
     f.after_frame(after)
@@ -346,11 +342,7 @@ def add_nonfinite_count(f, color) -> None:
         ctx.encoder.copy_buffer_to_buffer(counter, 0, staging, 0, 4)
 
     def after():
-        staging.map_sync(wgpu.MapMode.READ, 0, 4)
-        try:
-            n = int(np.frombuffer(staging.read_mapped(0, 4), np.uint32)[0])
-        finally:
-            staging.unmap()
+        n = int(read_u32(staging)[0])
         if n:
             log.warning(
                 "%d of %d pixels are NaN or infinite after lighting; the scene "

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("ember")
 
-__all__ = ["FrameContext", "RenderServices"]
+__all__ = ["FrameContext", "RenderServices", "read_u32"]
 
 #: Most bind groups (and render bundles) kept; the oldest go first.
 _BIND_GROUP_CAPACITY = 256
@@ -202,6 +202,18 @@ class RenderServices:
             )
             self._uniforms[key] = buf
         return buf
+
+
+def read_u32(staging, count: int = 1) -> np.ndarray:
+    """The first ``count`` uint32 values of a staging buffer (see
+    :meth:`FrameContext.staging_buffer`), once the frame's copy into it is done;
+    the buffer is unmapped again."""
+    size = 4 * count
+    staging.map_sync(wgpu.MapMode.READ, 0, size)
+    try:
+        return np.frombuffer(staging.read_mapped(0, size), np.uint32).copy()
+    finally:
+        staging.unmap()
 
 
 class _Stage:

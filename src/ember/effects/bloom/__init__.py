@@ -39,6 +39,7 @@ from ...frame.passes import (
     compute_pipeline,
     fullscreen_pipeline,
 )
+from ...frame.context import read_u32
 from ...gpu.layout import Struct
 from ...graph import BufferDesc, TextureDesc
 from .kernels import airy_kernel, load_kernel_image
@@ -457,11 +458,7 @@ def _add_sanitize(f, hdr, name: str, stats: BloomStats | None, fmt: str):
     out = f.add_pass(f"{name}_sanitize", setup, execute, kind="compute")
 
     def read() -> int:
-        staging.map_sync(wgpu.MapMode.READ, 0, 4)
-        try:
-            return int(np.frombuffer(staging.read_mapped(0, 4), np.uint32)[0])
-        finally:
-            staging.unmap()
+        return int(read_u32(staging)[0])
 
     holder = stats if stats is not None else BloomStats()
     holder._reader = read

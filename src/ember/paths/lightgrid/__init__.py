@@ -25,6 +25,7 @@ import numpy as np
 import wgpu
 
 from ...errors import InputError
+from ...frame.context import read_u32
 from ...gpu.layout import Struct
 from ...graph import BufferDesc
 
@@ -219,11 +220,7 @@ def add_overflow_readback(f, grid: LightGridHandles, what: str) -> None:
         ctx.encoder.copy_buffer_to_buffer(ctx.buffer(grid.overflow), 0, staging, 0, 4)
 
     def after():
-        staging.map_sync(wgpu.MapMode.READ, 0, 4)
-        try:
-            n = int(np.frombuffer(staging.read_mapped(0, 4), np.uint32)[0])
-        finally:
-            staging.unmap()
+        n = int(read_u32(staging)[0])
         if n:
             log.warning(
                 "%s: %d light references did not fit their cells (capacity %d); "

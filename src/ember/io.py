@@ -39,6 +39,8 @@ __all__ = [
 
 #: How an error tells a Python caller to replace a file.
 OVERWRITE_HINT = "pass overwrite=True to replace it"
+#: The same hint on the command line.
+FORCE_HINT = "use --force to replace it"
 
 
 def _cannot_write(p: Path, exc: OSError, at: str | None = None) -> InputError:
@@ -59,6 +61,19 @@ def check_readable(path, what: str = "") -> Path:
     if not p.exists():
         raise InputError(f"{lead}{p}: no such file")
     return p
+
+
+def read_input(path) -> bytes:
+    """The bytes of an input file, every failure an ``InputError`` naming it."""
+    p = Path(path)
+    try:
+        return p.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{p}: is a folder, not a file") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
 
 
 def check_writable(
@@ -144,6 +159,28 @@ def check_distinct(outputs: dict[str, object]) -> None:
                     "give each output its own file"
                 )
         seen[key] = (name, p)
+
+
+def check_outputs(
+    outputs: dict[str, tuple[object, str, tuple[str, ...]]],
+    *,
+    overwrite: bool,
+    hint: str = FORCE_HINT,
+) -> None:
+    """The output policy for every output of one command, before any work:
+    ``outputs`` maps a flag to ``(path, what, extensions)`` (a None path is
+    not given); no two may name one file, and each must be writable."""
+    given = {flag: spec for flag, spec in outputs.items() if spec[0] is not None}
+    check_distinct({flag: spec[0] for flag, spec in given.items()})
+    for flag, (path, what, suffixes) in given.items():
+        check_writable(
+            path,
+            overwrite=overwrite,
+            what=what,
+            suffixes=suffixes,
+            hint=hint,
+            flag=flag,
+        )
 
 
 def _umask_mode() -> int:

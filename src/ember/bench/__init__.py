@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["BENCHMARKS", "results_dir", "run_cli"]
+__all__ = ["BENCHMARKS", "pyplot", "results_dir", "run_cli"]
 
 #: ``ember bench`` names and their modules.
 BENCHMARKS = {
@@ -23,6 +23,27 @@ BENCHMARKS = {
     "soak": "ember.bench.soak",
     "tonemap-sheet": "ember.bench.tonemap_sheet",
 }
+
+
+def pyplot(path):
+    """``matplotlib.pyplot`` on the file-only Agg backend, or None, after a
+    logged note naming the chart ``path``, when matplotlib (the ``bench``
+    extra) is not installed."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        import logging
+
+        logging.getLogger("ember").warning(
+            "matplotlib is not installed (pip install 'ember[bench]'): "
+            "no chart written to %s",
+            path,
+        )
+        return None
+    return plt
 
 
 def results_dir() -> Path:

@@ -197,17 +197,11 @@ def run_cli(argv: list[str]) -> int:
         raise InputError(f"--frames must be >= 1, got {args.frames}")
     if args.warmup < 0:
         raise InputError(f"--warmup must be >= 0, got {args.warmup}")
-    if args.json:
-        from ..io import check_writable
+    from ..io import check_outputs
 
-        check_writable(
-            args.json,
-            flag="--json",
-            overwrite=args.force,
-            what="benchmark JSON",
-            suffixes=(".json",),
-            hint="use --force to replace it",
-        )
+    check_outputs(
+        {"--json": (args.json, "benchmark JSON", (".json",))}, overwrite=args.force
+    )
     import ember
 
     from ..view import View

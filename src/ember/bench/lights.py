@@ -441,19 +441,13 @@ def write_chart(res: dict, path) -> bool:
         False, after logging a note, when matplotlib (the ``bench`` extra) is
         not installed; True when the chart was written.
     """
-    try:
-        import matplotlib
+    from . import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        from matplotlib.ticker import FuncFormatter
-    except ImportError:
-        log.warning(
-            "matplotlib is not installed (pip install 'ember[bench]'): "
-            "no chart written to %s",
-            path,
-        )
+    plt = pyplot(path)
+    if plt is None:
         return False
+    from matplotlib.ticker import FuncFormatter
+
     w, h = res["size"]
     fig, ax = plt.subplots(figsize=(7.0, 4.5), dpi=120)
     try:
@@ -542,7 +536,7 @@ def run_cli(argv: list[str]) -> int:
     """``ember bench lights [--paths P,..] [--lights N,..] [--size WxH]
     [--frames N] [--warmup N] [--json PATH] [--chart PATH] [--force]``."""
     from ..options import parse_size
-    from ..io import check_distinct, check_writable
+    from ..io import check_outputs
 
     args = _parser().parse_args(argv)
     paths = parse_paths(args.paths)
@@ -554,25 +548,13 @@ def run_cli(argv: list[str]) -> int:
         raise InputError(f"--warmup must be >= 0, got {args.warmup}")
     if not args.light_range > 0 or not math.isfinite(args.light_range):
         raise InputError(f"--light-range must be > 0 metres, got {args.light_range}")
-    check_distinct({"--json": args.json, "--chart": args.chart})
-    if args.json:
-        check_writable(
-            args.json,
-            flag="--json",
-            overwrite=args.force,
-            what="benchmark JSON",
-            suffixes=(".json",),
-            hint="use --force to replace it",
-        )
-    if args.chart:
-        check_writable(
-            args.chart,
-            flag="--chart",
-            overwrite=args.force,
-            what="chart",
-            suffixes=(".png",),
-            hint="use --force to replace it",
-        )
+    check_outputs(
+        {
+            "--json": (args.json, "benchmark JSON", (".json",)),
+            "--chart": (args.chart, "chart", (".png",)),
+        },
+        overwrite=args.force,
+    )
     res = bench_lights(
         paths=paths,
         lights=lights,

@@ -329,17 +329,10 @@ def write_chart(res: SoakResult, path) -> bool:
     Returns False, after logging a note, when matplotlib (the ``bench`` extra)
     is not installed; True when the chart was written.
     """
-    try:
-        import matplotlib
+    from . import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        log.warning(
-            "matplotlib is not installed (pip install 'ember[bench]'): "
-            "no chart written to %s",
-            path,
-        )
+    plt = pyplot(path)
+    if plt is None:
         return False
     x = np.arange(len(res.resident_mb))
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(8.0, 5.5), dpi=120, sharex=True)
@@ -386,7 +379,7 @@ def run_cli(argv: list[str]) -> int:
     p.add_argument("--chart", metavar="PATH", default=str(out / "soak.png"))
     p.add_argument("--force", action="store_true", help="overwrite the outputs")
     args = p.parse_args(argv)
-    from ..io import check_writable
+    from ..io import check_outputs
 
     for default in (
         args.json == p.get_default("json"),
@@ -394,8 +387,13 @@ def run_cli(argv: list[str]) -> int:
     ):
         if default:
             out.mkdir(parents=True, exist_ok=True)
-    for path, what in ((args.json, "soak JSON"), (args.chart, "soak chart")):
-        check_writable(path, overwrite=args.force, what=what)
+    check_outputs(
+        {
+            "--json": (args.json, "soak JSON", (".json",)),
+            "--chart": (args.chart, "soak chart", (".png",)),
+        },
+        overwrite=args.force,
+    )
     w, h = parse_size(args.size)
     from tqdm import tqdm
 

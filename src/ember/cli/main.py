@@ -28,25 +28,12 @@ BLOOM_CHOICES = ("none", "natural", "old_school", "soft_gaussian", "airy")
 #: (maxStorageBufferBindingSize); the demo scene's sun takes one record.
 MAX_DEMO_LIGHTS = (128 << 20) // 64 - 1
 
-_FORCE_HINT = "use --force to replace it"
-
 
 def _check_outputs(args, outputs: dict[str, tuple[object, str, tuple[str, ...]]]):
-    """Apply the output policy (:mod:`ember.io`) to every output of a command,
-    before any work: ``outputs`` maps a flag to (path, what, extensions)."""
-    from ..io import check_distinct, check_writable
+    """:func:`ember.io.check_outputs` with the command's ``--force``."""
+    from ..io import check_outputs
 
-    given = {flag: spec for flag, spec in outputs.items() if spec[0] is not None}
-    check_distinct({flag: spec[0] for flag, spec in given.items()})
-    for flag, (path, what, suffixes) in given.items():
-        check_writable(
-            path,
-            overwrite=args.force,
-            what=what,
-            suffixes=suffixes,
-            hint=_FORCE_HINT,
-            flag=flag,
-        )
+    check_outputs(outputs, overwrite=args.force)
 
 
 def _bloom_preset(name: str):

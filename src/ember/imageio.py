@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .io import check_writable
+from .io import check_writable, read_input, write_atomic
 
 __all__ = [
     "CICP_PQ_REC2020",
@@ -137,7 +137,7 @@ _RGBE_ERRORS = {
 def read_hdr(path) -> np.ndarray:
     """Read a Radiance RGBE file (flat or new-style run-length encoded)."""
     p = Path(path)
-    data = _read_bytes(p)
+    data = read_input(p)
     if not (data.startswith(b"#?RADIANCE") or data.startswith(b"#?RGBE")):
         raise InputError(f"{p}: not a Radiance .hdr file (no #?RADIANCE header)")
     end = data.find(b"\n\n")
@@ -194,7 +194,7 @@ def write_hdr(path, image: np.ndarray, *, overwrite: bool = False) -> None:
     out[..., :3] = np.clip(rgb * scale[..., None], 0, 255).astype(np.uint8)
     out[..., 3] = np.where(ok, exp + 128, 0).astype(np.uint8)
     head = f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n".encode()
-    _atomic_write(p, head + out.tobytes())
+    write_atomic(p, head + out.tobytes())
 
 
 # -- PNG, 16 bits per channel ---------------------------------------------------
@@ -245,7 +245,7 @@ def write_png16(
     if cicp is not None:
         parts.append(_chunk(b"cICP", bytes(cicp)))
     parts += [_chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)), _chunk(b"IEND", b"")]
-    _atomic_write(p, b"".join(parts))
+    write_atomic(p, b"".join(parts))
 
 
 def read_png16(path) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
@@ -257,7 +257,7 @@ def read_png16(path) -> tuple[np.ndarray, tuple[int, int, int, int] | None]:
     refuses a corrupt file (bad CRC, bad zlib data, an unknown row filter).
     """
     p = Path(path)
-    data = _read_bytes(p)
+    data = read_input(p)
     (w, h), cicp = _png_header(p, data)
     check_image_size(p, w, h)
     import imagecodecs
@@ -397,22 +397,5 @@ def read_image(path) -> np.ndarray:
     raise InputError(f"{p}: unsupported image type {suffix!r} (use .exr, .hdr or .png)")
 
 
-def _read_bytes(p: Path) -> bytes:
-    try:
-        return p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{p}: is a directory") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
-
-
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
-
-
-def _atomic_write(p: Path, data: bytes) -> None:
-    from .io import write_atomic
-
-    write_atomic(p, data)

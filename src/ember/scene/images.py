@@ -105,15 +105,10 @@ def read_image_file(path) -> np.ndarray:
 
     from ..errors import InputError
 
+    from ..io import read_input
+
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{p}: is a folder, not a file") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    data = read_input(p)
     try:
         return decode_image(data, str(p))
     except ImageDecodeError as exc:

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import InputError
-from ...io import check_writable
+from ...io import check_writable, write_atomic
 
 __all__ = [
     "LUT_SIZE_MAX",
@@ -279,7 +279,7 @@ class Lut3D:
             The written path.
         """
         p = check_writable(path, overwrite=overwrite, what="LUT", suffixes=(".cube",))
-        _atomic_write(p, format_cube(self))
+        write_atomic(p, format_cube(self))
         return p
 
 
@@ -511,12 +511,6 @@ def _fmt(v: float) -> str:
     return repr(float(v))
 
 
-def _atomic_write(p: Path, text: str) -> None:
-    from ...io import write_atomic
-
-    write_atomic(p, text)
-
-
 def format_cube(lut: Lut3D) -> str:
     """``.cube`` text for ``lut``: TITLE, the space line, DOMAIN and the table,
     red fastest."""
@@ -664,7 +658,7 @@ def write_3dl(
         lines += ["3DMESH", f"Mesh {k} {bits}"]
     lines.append(" ".join(str(v) for v in mesh))
     lines.extend(f"{int(r)} {int(g)} {int(b)}" for r, g, b in q.reshape(-1, 3))
-    _atomic_write(p, "\n".join(lines) + "\n")
+    write_atomic(p, "\n".join(lines) + "\n")
     return p
 
 

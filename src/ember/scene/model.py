@@ -115,7 +115,8 @@ class _Tracked:
             value = _TrackedList(value)
         d = self.__dict__
         recheck = name in self._CHECKED and d.get("_checked") and not d.get("_checking")
-        old = d.get(name)
+        if recheck:
+            old = d.get(name)
         object.__setattr__(self, name, value)
         if recheck:
             d["_checking"] = True
@@ -381,18 +382,11 @@ class Material(_Tracked):
         },
     }
 
+    # Every value field is checked again when assigned (the texture slots are
+    # checked by their own types).
     _CHECKED: ClassVar[frozenset[str]] = frozenset(
-        {
-            "base_color_factor",
-            "metallic_factor",
-            "roughness_factor",
-            "emissive_factor",
-            "emissive_strength",
-            "alpha_cutoff",
-            "alpha_mode",
-            "ior",
-        }
-    )
+        k for k, kind in _TRACK.items() if kind == _MATERIAL
+    ) | {"alpha_mode"}
 
     def _check(self) -> None:
         if self.alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
@@ -616,9 +610,7 @@ class Light(_Tracked):
         )
     }
 
-    _CHECKED: ClassVar[frozenset[str]] = frozenset(
-        {"kind", "color", "intensity", "range", "inner_cone_angle", "outer_cone_angle"}
-    )
+    _CHECKED: ClassVar[frozenset[str]] = frozenset(_TRACK) - {"cast_shadows"}
 
     def _check(self) -> None:
         if self.kind not in ("directional", "point", "spot"):

@@ -121,6 +121,7 @@ def test_cli_json(gpu, tmp_path, capsys):
         (["missing.glb", "--size", "64x36"], "missing.glb"),
         (["--size", "64"], "--size"),
         (["--size", "0x36"], "--size"),
+        (["--size", "4096x2048"], "at most 4,194,304 pixels"),
     ],
 )
 def test_cli_bad_input(gpu, tmp_path, capsys, args, needle):

@@ -49,6 +49,11 @@ MIN_CONTRIBUTION = 0.1
 #: The most cut-out (MASK) surfaces one ray passes through.
 _MAX_MASK_LAYERS = 16
 
+#: The largest frame ``ember compare shadows`` checks: the CPU side's rays,
+#: hits and masks peak at about 430 bytes a pixel (traced at 320x180 and
+#: 640x360), so 2048 x 2048 stays under 2 GiB; a reference needs no more.
+MAX_COMPARE_PIXELS = 2048 * 2048
+
 
 def have_ray_caster() -> bool:
     """Whether the ray caster of the ``reference`` extra (embreex) imports."""
@@ -489,6 +494,11 @@ def cmd_compare_shadows(args) -> int:
 
     _check_outputs(args, {"--json": (args.json, "comparison", (".json",))})
     w, h = parse_size(args.size)
+    if w * h > MAX_COMPARE_PIXELS:
+        raise InputError(
+            f"--size {args.size}: the CPU reference checks at most "
+            f"{MAX_COMPARE_PIXELS:,} pixels (2048x2048)"
+        )
     _check_demo_lights(args)
     if not have_ray_caster():
         _embree()  # raises the one-line error naming the extra

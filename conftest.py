@@ -45,6 +45,20 @@ def asset(rel: str) -> Path:
     return p
 
 
+@pytest.fixture(autouse=True)
+def _restore_ember_logger():
+    """``ember.cli.main.main`` configures the "ember" logger (level, handler,
+    propagation); every test gets it back as it was."""
+    import logging
+
+    log = logging.getLogger("ember")
+    saved = (log.propagate, log.level, list(log.handlers))
+    yield
+    log.propagate, level, handlers = saved
+    log.setLevel(level)
+    log.handlers[:] = handlers
+
+
 @pytest.fixture(scope="session")
 def gpu():
     """The GPU context; fails (not skips) when CI expects an adapter."""
@@ -104,3 +118,16 @@ def assert_golden(request, lavapipe):
             )
 
     return check
+
+
+def one_error(code: int, err: str, *needles: str) -> str:
+    """The single ``ember: error:`` line a bad input gives (exit 2), holding
+    each of ``needles`` and naming the user's path, never a temporary file."""
+    lines = err.splitlines()
+    assert len(lines) == 1, f"expected one line on stderr, got {err!r}"
+    assert lines[0].startswith("ember: error: "), lines[0]
+    assert code == 2, f"exit {code}: {lines[0]}"
+    for needle in needles:
+        assert needle in lines[0], f"{needle!r} not in {lines[0]!r}"
+    assert ".tmp" not in lines[0], lines[0]
+    return lines[0]

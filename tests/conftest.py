@@ -2,6 +2,24 @@
 effects' own folders can hold their tests too); this re-exports what test
 modules import from here."""
 
-from conftest import ASSETS, FAILURES, GOLDENS, MAX_DIFF, MAX_FRACTION, ROOT, asset
+from conftest import (
+    ASSETS,
+    FAILURES,
+    GOLDENS,
+    MAX_DIFF,
+    MAX_FRACTION,
+    ROOT,
+    asset,
+    one_error,
+)
 
-__all__ = ["ASSETS", "FAILURES", "GOLDENS", "MAX_DIFF", "MAX_FRACTION", "ROOT", "asset"]
+__all__ = [
+    "ASSETS",
+    "FAILURES",
+    "GOLDENS",
+    "MAX_DIFF",
+    "MAX_FRACTION",
+    "ROOT",
+    "asset",
+    "one_error",
+]

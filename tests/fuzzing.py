@@ -172,6 +172,33 @@ def pack_glb(json_bytes: bytes, bin_bytes: bytes | None) -> bytes:
     return struct.pack("<III", 0x46546C67, 2, 12 + len(out)) + out
 
 
+def rle_rgbe_bytes(rgbe) -> bytes:
+    """New-style run-length RGBE (Radiance's format, as in Ward's rgbe.c).
+
+    Each scanline: 2, 2, width (16-bit), then each of the 4 channels as runs
+    (count | 128, value) of repeats and literal dumps (count, values...).
+    """
+    h, w, _ = rgbe.shape
+    out = [f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n".encode()]
+    for y in range(h):
+        out.append(bytes([2, 2, w >> 8, w & 0xFF]))
+        for c in range(4):
+            row = rgbe[y, :, c].tobytes()
+            x = 0
+            while x < w:
+                run = 1
+                while x + run < w and run < 127 and row[x + run] == row[x]:
+                    run += 1
+                if run >= 3:
+                    out.append(bytes([128 + run, row[x]]))
+                    x += run
+                else:
+                    n = min(128, w - x)
+                    out.append(bytes([n]) + row[x : x + n])
+                    x += n
+    return b"".join(out)
+
+
 def _hdr_rle(image) -> bytes:
     """A new-style run-length encoded Radiance file (flat files come from
     ``write_hdr``), so that the reader's run decoder is reached too. The
@@ -188,25 +215,7 @@ def _hdr_rle(image) -> bytes:
     rgbe = np.zeros((*m.shape, 4), np.uint8)
     rgbe[..., :3] = np.clip(rgb * scale[..., None], 0, 255).astype(np.uint8)
     rgbe[..., 3] = np.where(ok, exp + 128, 0).astype(np.uint8)
-    h, w = m.shape
-    out = bytearray(f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n".encode())
-    for y in range(h):
-        out += bytes((2, 2, w >> 8, w & 0xFF))
-        for c in range(4):
-            row = rgbe[y, :, c]
-            x = 0
-            while x < w:
-                run = 1
-                while x + run < w and run < 127 and row[x + run] == row[x]:
-                    run += 1
-                if run >= 3:
-                    out += bytes((128 + run, row[x]))
-                    x += run
-                else:
-                    n = min(128, w - x)
-                    out += bytes((n,)) + row[x : x + n].tobytes()
-                    x += n
-    return bytes(out)
+    return rle_rgbe_bytes(rgbe)
 
 
 @functools.cache

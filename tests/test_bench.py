@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import logging
 import sys
 import types
 
@@ -28,17 +27,6 @@ ONE = ["--paths", "forward", "--lights", "0", "--size", "32x18"]
 ONE += ["--frames", "1", "--warmup", "0"]
 RESULT_KEYS = {"path", "lights", "gpu_ms", "bytes"}
 HAVE_MATPLOTLIB = importlib.util.find_spec("matplotlib") is not None
-
-
-@pytest.fixture(autouse=True)
-def _restore_ember_logger():
-    """``main`` configures the "ember" logger; put it back for the other tests."""
-    log = logging.getLogger("ember")
-    saved = (log.propagate, log.level, list(log.handlers))
-    yield
-    log.propagate, level, handlers = saved
-    log.setLevel(level)
-    log.handlers[:] = handlers
 
 
 def run(capsys, *argv) -> tuple[int, str, str]:

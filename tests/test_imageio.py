@@ -24,6 +24,7 @@ from ember.imageio import (
     write_png16,
 )
 from tests.conftest import asset
+from tests.fuzzing import rle_rgbe_bytes
 
 
 def test_reads_the_shared_radiance_map():
@@ -264,33 +265,6 @@ def test_corrupt_pngs_are_input_errors(tmp_path):
 # -- Radiance .hdr: truncation and corruption -------------------------------------
 
 
-def _rle_hdr(rgbe: np.ndarray) -> bytes:
-    """New-style run-length RGBE (Radiance's format, as in Ward's rgbe.c).
-
-    Each scanline: 2, 2, width (16-bit), then each of the 4 channels as runs
-    (count | 128, value) of repeats and literal dumps (count, values...).
-    """
-    h, w, _ = rgbe.shape
-    out = [f"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n".encode()]
-    for y in range(h):
-        out.append(bytes([2, 2, w >> 8, w & 0xFF]))
-        for c in range(4):
-            row = rgbe[y, :, c].tobytes()
-            x = 0
-            while x < w:
-                run = 1
-                while x + run < w and run < 127 and row[x + run] == row[x]:
-                    run += 1
-                if run >= 3:
-                    out.append(bytes([128 + run, row[x]]))
-                    x += run
-                else:
-                    n = min(128, w - x)
-                    out.append(bytes([n]) + row[x : x + n])
-                    x += n
-    return b"".join(out)
-
-
 def _rgbe_values(h: int, w: int) -> np.ndarray:
     rng = np.random.default_rng(8)
     rgbe = rng.integers(0, 256, (h, w, 4)).astype(np.uint8)
@@ -307,7 +281,7 @@ def _rgbe_to_float(rgbe: np.ndarray) -> np.ndarray:
 
 def test_rle_hdr_decodes_exactly(tmp_path):
     rgbe = _rgbe_values(6, 300)
-    (tmp_path / "r.hdr").write_bytes(_rle_hdr(rgbe))
+    (tmp_path / "r.hdr").write_bytes(rle_rgbe_bytes(rgbe))
     np.testing.assert_array_equal(read_hdr(tmp_path / "r.hdr"), _rgbe_to_float(rgbe))
 
 
@@ -315,7 +289,7 @@ def test_rle_hdr_decodes_exactly(tmp_path):
 def test_hdr_cut_at_every_offset_is_one_input_error(tmp_path, kind):
     rgbe = _rgbe_values(4, 24)
     if kind == "rle":
-        data = _rle_hdr(rgbe)
+        data = rle_rgbe_bytes(rgbe)
     else:
         write_hdr(tmp_path / "full.hdr", _rgbe_to_float(rgbe))
         data = (tmp_path / "full.hdr").read_bytes()
@@ -332,7 +306,7 @@ def test_hdr_cut_at_every_offset_is_one_input_error(tmp_path, kind):
 
 def test_hdr_corrupt_runs_are_input_errors(tmp_path):
     rgbe = _rgbe_values(3, 40)
-    data = bytearray(_rle_hdr(rgbe))
+    data = bytearray(rle_rgbe_bytes(rgbe))
     start = data.index(b"+X 40\n") + 6
     cases = {
         "zero.hdr": (start + 4, 0),  # a run of length 0
@@ -351,7 +325,7 @@ def test_hdr_any_byte_changed_decodes_or_is_an_input_error(tmp_path):
     # RLE data has no checksum: a changed byte may still decode, to some image
     # of the declared size; it never escapes as another kind of error.
     rgbe = _rgbe_values(4, 40)
-    data = _rle_hdr(rgbe)
+    data = rle_rgbe_bytes(rgbe)
     start = data.index(b"+X 40\n") + 6
     path = tmp_path / "x.hdr"
     for at in range(start, len(data), 3):

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import logging
 import os
 import subprocess
 import sys
@@ -17,34 +16,15 @@ import pytest
 from PIL import Image
 
 import ember
+from tests.conftest import one_error
 from ember.cli.main import MAX_DEMO_LIGHTS, build_parser, main
 from ember.errors import InputError
-
-
-@pytest.fixture(autouse=True)
-def _restore_ember_logger():
-    log = logging.getLogger("ember")
-    saved = (log.propagate, log.level, list(log.handlers))
-    yield
-    log.propagate, level, handlers = saved
-    log.setLevel(level)
-    log.handlers[:] = handlers
 
 
 def run(capsys, *argv) -> tuple[int, str, str]:
     code = main([str(a) for a in argv])
     out, err = capsys.readouterr()
     return code, out, err
-
-
-def one_error(code: int, err: str, *needles: str) -> str:
-    lines = err.splitlines()
-    assert len(lines) == 1, f"expected one line on stderr, got {err!r}"
-    assert lines[0].startswith("ember: error: "), lines[0]
-    assert code == 2, f"exit {code}: {lines[0]}"
-    for needle in needles:
-        assert needle in lines[0], f"{needle!r} not in {lines[0]!r}"
-    return lines[0]
 
 
 # -- -v, negative numbers ---------------------------------------------------- #

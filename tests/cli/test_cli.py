@@ -47,17 +47,6 @@ def asset(rel: str) -> Path:
     return p
 
 
-@pytest.fixture(autouse=True)
-def _restore_ember_logger():
-    """``main`` configures the "ember" logger; put it back for the other tests."""
-    log = logging.getLogger("ember")
-    saved = (log.propagate, log.level, list(log.handlers))
-    yield
-    log.propagate, level, handlers = saved
-    log.setLevel(level)
-    log.handlers[:] = handlers
-
-
 def run(capsys, *argv: str | Path) -> tuple[int, str, str]:
     """``(exit status, stdout, stderr)`` of ``ember ARGV``."""
     code = main([str(a) for a in argv])

@@ -6,7 +6,6 @@ and no temporary file behind."""
 from __future__ import annotations
 
 import errno
-import logging
 import os
 import subprocess
 from pathlib import Path
@@ -14,35 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import one_error
 from ember.cli.main import main
 from ember.errors import InputError
-
-
-@pytest.fixture(autouse=True)
-def _restore_ember_logger():
-    log = logging.getLogger("ember")
-    saved = (log.propagate, log.level, list(log.handlers))
-    yield
-    log.propagate, level, handlers = saved
-    log.setLevel(level)
-    log.handlers[:] = handlers
 
 
 def run(capsys, *argv) -> tuple[int, str]:
     code = main([str(a) for a in argv])
     return code, capsys.readouterr().err
-
-
-def one_error(code: int, err: str, *needles: str) -> str:
-    lines = err.splitlines()
-    assert len(lines) == 1, f"expected one line on stderr, got {err!r}"
-    assert lines[0].startswith("ember: error: "), lines[0]
-    assert code == 2, f"exit {code}: {lines[0]}"
-    for needle in needles:
-        assert needle in lines[0], f"{needle!r} not in {lines[0]!r}"
-    # The user's path, never the temporary file's.
-    assert ".tmp" not in lines[0], lines[0]
-    return lines[0]
 
 
 @pytest.fixture

@@ -150,6 +150,8 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
                 add(f)
             r.hdr = _run_user(f, placed, "after", point, r.hdr)
 
+    # The count reads the finished lit colour, so it closes the last colour
+    # stage (there is no stage between transparent and post).
     with f.stage("transparent"):
         add_nonfinite_count(f, r.hdr)
 

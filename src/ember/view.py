@@ -53,11 +53,35 @@ class Shadows:
         fitted to the view frustum up to this distance (or to the scene, when
         that is smaller). Default 60.
     pcf_radius
-        Filter radius in texels, 0-8. Default 1.0.
+        Spacing of the filter's taps in texels, 0-8. Default 1.0.
+    pcf_kernel
+        Taps along each side of the filter's square grid, an odd number 1-9
+        (each tap a bilinear comparison of 2 x 2 texels). Default 3.
     normal_bias
         Offset along the surface normal, in shadow-map texels, 0-10. Default 1.5.
     depth_bias
         Constant depth bias, in shadow-map texels of depth, 0-20. Default 1.0.
+    cascades
+        Shadow maps (cascades) splitting the view depth up to ``distance``,
+        1-4, each ``resolution`` texels square. Default 1: one map over the
+        whole distance.
+    split_lambda
+        Blend of the practical split scheme, 0-1: 0 splits the depth range
+        uniformly, 1 logarithmically. Default 0.75.
+    blend
+        Fraction of each cascade's depth range, at its far end, over which it
+        fades into the next one, 0-0.5. Default 0.1.
+    pcss
+        Contact-hardening soft shadows (percentage-closer soft shadows): the
+        filter widens with the distance from the receiver to the blockers
+        found in the map, as the sun's disc of ``sun_angle`` would. Default
+        False.
+    sun_angle
+        Apparent diameter of the sun for ``pcss``, degrees, 0.05-10. Default
+        0.53 (the real sun).
+    debug_cascades
+        Tint each surface by the cascade that shades it (red, green, blue,
+        yellow). Default False.
     """
 
     resolution: int = 2048
@@ -65,6 +89,13 @@ class Shadows:
     pcf_radius: float = 1.0
     normal_bias: float = 1.5
     depth_bias: float = 1.0
+    pcf_kernel: int = 3
+    cascades: int = 1
+    split_lambda: float = 0.75
+    blend: float = 0.1
+    pcss: bool = False
+    sun_angle: float = 0.53
+    debug_cascades: bool = False
 
     def __post_init__(self) -> None:
         check_number("Shadows", "resolution", self.resolution, 256, 8192, integer=True)
@@ -72,6 +103,22 @@ class Shadows:
         check_number("Shadows", "pcf_radius", self.pcf_radius, 0.0, 8.0)
         check_number("Shadows", "normal_bias", self.normal_bias, 0.0, 10.0)
         check_number("Shadows", "depth_bias", self.depth_bias, 0.0, 20.0)
+        check_number("Shadows", "pcf_kernel", self.pcf_kernel, 1, 9, integer=True)
+        if self.pcf_kernel % 2 == 0:
+            raise InputError(
+                f"Shadows.pcf_kernel must be odd (taps centred on the texel), "
+                f"got {self.pcf_kernel}"
+            )
+        check_number("Shadows", "cascades", self.cascades, 1, 4, integer=True)
+        check_number("Shadows", "split_lambda", self.split_lambda, 0.0, 1.0)
+        check_number("Shadows", "blend", self.blend, 0.0, 0.5)
+        check_number("Shadows", "sun_angle", self.sun_angle, 0.05, 10.0)
+        for name in ("pcss", "debug_cascades"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(
+                    f"Shadows.{name}: expected true or false, "
+                    f"got {getattr(self, name)!r}"
+                )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -140,6 +140,14 @@ def test_frame_uniforms_round_trip_through_a_shader(gpu):
                 f"out[o + {k}u] = frame.{m.name}[{k // 4}][{k % 4}];" for k in range(16)
             ]
             n = 16
+        elif m.type.startswith("array<mat4x4f"):
+            count = rec[m.name].shape[1]  # records, elements, columns, rows
+            copies += [
+                f"out[o + {16 * i + k}u] = frame.{m.name}[{i}][{k // 4}][{k % 4}];"
+                for i in range(count)
+                for k in range(16)
+            ]
+            n = 16 * count
         elif m.type == "vec4u":
             copies += [
                 f"out[o + {k}u] = bitcast<f32>(frame.{m.name}[{k}]);" for k in range(4)

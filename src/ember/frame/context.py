@@ -90,7 +90,7 @@ class RenderServices:
             size=(1, 1, 1),
             format="depth32float",
             usage=wgpu.TextureUsage.TEXTURE_BINDING,
-        ).create_view()
+        ).create_view(dimension="2d-array")
         # Ambient occlusion of 1 everywhere, for frames without an AO method.
         self.no_ao = dev.create_texture(
             label="no-ao",
@@ -408,7 +408,7 @@ class FrameContext:
         sg = self.scene
         svc = self.services
         shadow = (
-            ctx.view(r.shadow_map.texture)
+            ctx.view(r.shadow_map.texture, dimension="2d-array")
             if r.shadow_map is not None
             else svc.no_shadow
         )

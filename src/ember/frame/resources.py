@@ -14,7 +14,7 @@ graph.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -49,16 +49,22 @@ class ShadowMap:
     Attributes
     ----------
     texture
-        ``depth32float`` handle, conventional depth (0 near the sun).
+        ``depth32float`` handle, conventional depth (0 near the sun), one
+        array layer a cascade.
     view_proj
-        World to the map's clip space (orthographic), float64 4x4.
+        World to the map's clip space (orthographic), float64 4x4: the first
+        cascade's with one cascade, otherwise a map around every cascade's
+        slice (the one the shadow casters are culled against).
     resolution
         Side in texels.
+    cascades
+        World to each layer's clip space, float64 4x4 each.
     """
 
     texture: Any
     view_proj: np.ndarray
     resolution: int
+    cascades: list = field(default_factory=list)
 
 
 class FrameResources:

@@ -35,6 +35,14 @@ FRAME_UNIFORMS = Struct(
         ("jitter", "vec4f"),
         ("counts", "vec4u"),
         ("time", "vec4f"),
+        ("shadow_cascades", "array<mat4x4f, 4>"),
+        ("shadow_splits", "vec4f"),
+        ("shadow_depth_bias", "vec4f"),
+        ("shadow_normal_bias", "vec4f"),
+        ("shadow_cascade", "vec4f"),
+        ("shadow_texel", "vec4f"),
+        ("shadow_depth_range", "vec4f"),
+        ("shadow_pcss", "vec4f"),
     ],
     wgsl=_FRAME_WGSL,
 )
@@ -119,18 +127,31 @@ def frame_uniforms(
     if settings.shadows is not None and prep.shadow_enabled:
         sh = settings.shadows
         res = sh.resolution
-        svp = prep.shadow_view_proj
-        # The orthographic scale is along the light's rows, so read it as the
-        # length of each row's 3x3 part, not one entry of the rotated matrix.
-        radius = 1.0 / max(float(np.linalg.norm(svp[0, :3])), 1e-12)
-        depth_range = 1.0 / max(float(np.linalg.norm(svp[2, :3])), 1e-12)
-        texel_world = 2.0 * radius / res
+        cascades = w["shadow_cascades"]
+        for i, svp in enumerate(prep.shadow_cascades):
+            cascades[i] = svp.T
+            # The orthographic scale is along the light's rows, so read it as the
+            # length of each row's 3x3 part, not one entry of the rotated matrix.
+            radius = 1.0 / max(float(np.linalg.norm(svp[0, :3])), 1e-12)
+            depth_range = 1.0 / max(float(np.linalg.norm(svp[2, :3])), 1e-12)
+            texel_world = 2.0 * radius / res
+            w["shadow_depth_bias"][i] = sh.depth_bias * texel_world / depth_range
+            w["shadow_normal_bias"][i] = sh.normal_bias * texel_world
+            w["shadow_texel"][i] = texel_world
+            w["shadow_depth_range"][i] = depth_range
+        n = len(prep.shadow_cascades)
+        w["shadow_splits"][:n] = prep.shadow_splits
         w["shadow_params"] = (
             1.0 / res,
-            sh.depth_bias * texel_world / depth_range,
-            sh.normal_bias * texel_world,
+            w["shadow_depth_bias"][0],
+            w["shadow_normal_bias"][0],
             sh.pcf_radius,
         )
+        half = (sh.pcf_kernel - 1) // 2
+        w["shadow_cascade"] = (n, sh.blend, float(sh.debug_cascades), half)
+        # The sun's disc spreads a penumbra this wide a metre behind a blocker.
+        spread = 2.0 * np.tan(np.radians(sh.sun_angle) / 2.0)
+        w["shadow_pcss"] = (float(sh.pcss), spread, 0.0, 0.0)
     w["viewport"] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
     w["jitter"] = jitter
     w["counts"] = (sg.light_count, sg.global_light_count, frame_index, 0)

@@ -53,6 +53,10 @@ class FramePrep:
     shadow: list[Draw] = field(default_factory=list)
     shadow_view_proj: np.ndarray = field(default_factory=lambda: _EYE4)
     shadow_enabled: bool = False
+    #: One orthographic view-projection per shadow cascade (the first is
+    #: ``shadow_view_proj`` with one cascade), and each cascade's far view depth.
+    shadow_cascades: list[np.ndarray] = field(default_factory=list)
+    shadow_splits: list[float] = field(default_factory=list)
     visible_objects: int = 0
     indirect: np.ndarray | None = None
     visible: np.ndarray | None = None
@@ -86,15 +90,42 @@ _CORNER_SIGNS = np.array(
 )
 
 
-def frustum_sphere(prep: FramePrep, distance: float) -> tuple[np.ndarray, float]:
+def shadow_far(prep: FramePrep, distance: float) -> float:
+    """The view depth shadows reach: ``distance``, or the far plane when nearer."""
+    return distance if prep.far is None else min(distance, prep.far)
+
+
+def cascade_splits(near: float, far: float, count: int, lam: float) -> list[float]:
+    """Far view depth of each of ``count`` cascades covering ``near``..``far``.
+
+    The practical split scheme of Zhang et al., "Parallel-Split Shadow Maps
+    for Large-scale Virtual Environments" (2006): split ``i`` of ``N`` is
+    ``lam * n * (f / n) ** (i / N) + (1 - lam) * (n + (f - n) * i / N)``, a
+    blend of the logarithmic split (even texel density in perspective) and
+    the uniform one. The last split is ``far`` exactly."""
+    out = []
+    for i in range(1, count + 1):
+        t = i / count
+        log = near * (far / near) ** t
+        uni = near + (far - near) * t
+        out.append(lam * log + (1.0 - lam) * uni)
+    out[-1] = far
+    return out
+
+
+def frustum_sphere(
+    prep: FramePrep, distance: float, near: float | None = None
+) -> tuple[np.ndarray, float]:
     """Centre and radius of the sphere around the camera's frustum from the
-    near plane to ``distance`` (or the far plane, when nearer), in world space."""
+    near plane (or view depth ``near``) to ``distance`` (or the far plane, when
+    nearer), in world space. Its radius depends only on the two depths and the
+    projection, not on the camera's position or orientation."""
     cam_world = prep.camera_world
-    far = distance if prep.far is None else min(distance, prep.far)
+    far = shadow_far(prep, distance)
     p = prep.proj
     txy = np.array([1.0 / p[0, 0], 1.0 / p[1, 1]])
     vs = np.empty((8, 3))
-    for k, z in enumerate((prep.near, far)):
+    for k, z in enumerate((prep.near if near is None else near, far)):
         vs[4 * k : 4 * k + 4, :2] = _CORNER_SIGNS * txy * z
         vs[4 * k : 4 * k + 4, 2] = -z
     wc = vs @ cam_world[:3, :3].T + cam_world[:3, 3]
@@ -144,6 +175,22 @@ def fit_shadow(
         ]
     )
     return ortho @ light_view
+
+
+def fit_cascades(
+    prep: FramePrep, sg: SceneGpu, sun_dir: np.ndarray, sh
+) -> tuple[list[float], list[np.ndarray]]:
+    """Split distances and one :func:`fit_shadow` projection per cascade of
+    ``sh`` (a :class:`~ember.view.Shadows`), each fitted to the bounding sphere
+    of its slice of the view frustum (so its size does not change as the camera
+    turns) and snapped to whole texels (so it does not shimmer as it moves)."""
+    far = shadow_far(prep, sh.distance)
+    splits = cascade_splits(prep.near, far, sh.cascades, sh.split_lambda)
+    mats = []
+    for lo, hi in zip([prep.near, *splits[:-1]], splits, strict=True):
+        sphere = frustum_sphere(prep, hi, near=lo)
+        mats.append(fit_shadow(prep, sg, sun_dir, sh.resolution, hi, sphere))
+    return splits, mats
 
 
 def draws_for(
@@ -228,6 +275,22 @@ def prepare_frame(
                 frustum,
             ),
         )
+        prep.shadow_cascades = [prep.shadow_view_proj]
+        prep.shadow_splits = [shadow_far(prep, sh.distance)]
+        if sh.cascades > 1:
+            sun_dir = sun_world[:3, 2] / np.linalg.norm(sun_world[:3, 2])
+            prep.shadow_splits, prep.shadow_cascades = sg.memo(
+                "shadow-cascades",
+                (
+                    *camera,
+                    sun_world,
+                    sh.resolution,
+                    sh.cascades,
+                    sh.split_lambda,
+                    sg.bounds_rev,
+                ),
+                lambda: fit_cascades(prep, sg, sun_dir, sh),
+            )
         prep.shadow_enabled = True
     culling = settings.frustum_culling
     if not gpu_culling:
@@ -302,10 +365,17 @@ def mesh_pipeline(
 
 
 def prepass_pipeline(
-    f, *, alpha_mask: bool, double_sided: bool, normals: bool, shadow: bool
+    f,
+    *,
+    alpha_mask: bool,
+    double_sided: bool,
+    normals: bool,
+    shadow: bool,
+    cascade: int = 0,
 ):
-    """Depth (+ normals) prepass, or the shadow-caster variant."""
-    key = ("prepass", alpha_mask, double_sided, normals, shadow)
+    """Depth (+ normals) prepass, or the shadow-caster variant (into shadow
+    cascade ``cascade``)."""
+    key = ("prepass", alpha_mask, double_sided, normals, shadow, cascade)
 
     def build():
         code = load_wgsl(
@@ -326,7 +396,7 @@ def prepass_pipeline(
             label="shadow-casters" if shadow else "depth-prepass",
             module=mod,
             layout=f.layouts.mesh_basic,
-            vertex="vs_shadow" if shadow else "vs_main",
+            vertex=(f"vs_shadow{cascade or ''}" if shadow else "vs_main"),
             fragment="fs_prepass",
             targets=[NORMAL_FORMAT] if (normals and not shadow) else [],
             double_sided=double_sided or shadow,

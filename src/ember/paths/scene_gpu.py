@@ -249,7 +249,7 @@ class Layouts:
                 {
                     "binding": 2,
                     "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "texture": {"sample_type": "depth", "view_dimension": "2d"},
+                    "texture": {"sample_type": "depth", "view_dimension": "2d-array"},
                 },
                 {
                     "binding": 3,

@@ -50,51 +50,67 @@ def add_gpu_culling_stage(f) -> None:
 
 
 def add_shadows(f) -> None:
-    """The sun's shadow map (conventional depth, slope-scaled bias), when the
-    scene has a shadowed sun and the view has shadows."""
+    """The sun's shadow map (conventional depth, slope-scaled bias), one layer
+    a cascade, when the scene has a shadowed sun and the view has shadows."""
     prep = f.prep
     if not prep.shadow_enabled:
         f.resources.shadow_map = None
         return
     res = f.view.shadows.resolution
+    layers = len(prep.shadow_cascades)
 
     def setup(b):
         t = b.create_texture(
-            "shadow_map", TextureDesc(width=res, height=res, format=SHADOW_FORMAT)
+            "shadow_map",
+            TextureDesc(
+                width=res,
+                height=res,
+                format=SHADOW_FORMAT,
+                depth_or_array_layers=layers,
+            ),
         )
         f.read_draw_lists(b)
         return b.write(t)
 
     def execute(ctx, shadow):
-        rp = ctx.begin_render_pass(
-            color_attachments=[],
-            depth_stencil_attachment={
-                "view": ctx.view(shadow),
-                "depth_clear_value": 1.0,
-                "depth_load_op": "clear",
-                "depth_store_op": "store",
-            },
-        )
-        draw_opaque(
-            rp,
-            f,
-            segment=1,
-            bind0=f.frame_bind_group(),
-            pipeline_for=lambda bt: prepass_pipeline(
+        for c in range(layers):
+            rp = ctx.begin_render_pass(
+                color_attachments=[],
+                depth_stencil_attachment={
+                    "view": ctx.view(
+                        shadow,
+                        dimension="2d",
+                        base_array_layer=c,
+                        array_layer_count=1,
+                    ),
+                    "depth_clear_value": 1.0,
+                    "depth_load_op": "clear",
+                    "depth_store_op": "store",
+                },
+            )
+            draw_opaque(
+                rp,
                 f,
-                alpha_mask=bt.alpha_mask,
-                double_sided=bt.double_sided,
-                normals=False,
-                shadow=True,
-            ),
-            key=("shadow",),
-            color_formats=[],
-            depth_format=SHADOW_FORMAT,
-        )
-        rp.end()
+                segment=1,
+                bind0=f.frame_bind_group(),
+                pipeline_for=lambda bt, c=c: prepass_pipeline(
+                    f,
+                    alpha_mask=bt.alpha_mask,
+                    double_sided=bt.double_sided,
+                    normals=False,
+                    shadow=True,
+                    cascade=c,
+                ),
+                key=("shadow", c),
+                color_formats=[],
+                depth_format=SHADOW_FORMAT,
+            )
+            rp.end()
 
     tex = f.add_pass("shadow_map", setup, execute)
-    f.resources.shadow_map = ShadowMap(tex, prep.shadow_view_proj, res)
+    f.resources.shadow_map = ShadowMap(
+        tex, prep.shadow_view_proj, res, list(prep.shadow_cascades)
+    )
 
 
 def add_neutral_ao(f) -> None:

@@ -19,6 +19,14 @@ struct FrameUniforms {
     jitter: vec4f,         // xy: this frame's projection offset in NDC, zw: the previous frame's
     counts: vec4u,         // x: light count, y: lights [0, y) are unbounded, z: frame index
     time: vec4f,           // x: seconds since the first frame, y: seconds since the previous
+    shadow_cascades: array<mat4x4f, 4>,  // world to each cascade's map (the first: shadow_view_proj with one)
+    shadow_splits: vec4f,      // far view depth of each cascade (m)
+    shadow_depth_bias: vec4f,  // each cascade's depth bias, in its map's depth units
+    shadow_normal_bias: vec4f, // each cascade's normal offset (m)
+    shadow_cascade: vec4f,     // x: cascade count, y: blend fraction, z: 1 to tint by cascade, w: PCF taps each side of the centre
+    shadow_texel: vec4f,       // each cascade's texel side (m)
+    shadow_depth_range: vec4f, // each cascade's metres per unit of map depth
+    shadow_pcss: vec4f,        // x: 1 for contact-hardening shadows, y: penumbra width (m) a metre behind a blocker
 };
 
 // A punctual light. 64 bytes.

@@ -79,9 +79,25 @@ fn vs_main(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
     return transform_vertex(v, ii, frame.view_proj);
 }
 
+// The shadow casters, one entry point a cascade (a layer of the shadow map).
 @vertex
 fn vs_shadow(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
-    return transform_vertex(v, ii, frame.shadow_view_proj);
+    return transform_vertex(v, ii, frame.shadow_cascades[0]);
+}
+
+@vertex
+fn vs_shadow1(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
+    return transform_vertex(v, ii, frame.shadow_cascades[1]);
+}
+
+@vertex
+fn vs_shadow2(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
+    return transform_vertex(v, ii, frame.shadow_cascades[2]);
+}
+
+@vertex
+fn vs_shadow3(v: VertexIn, @builtin(instance_index) ii: u32) -> VertexOut {
+    return transform_vertex(v, ii, frame.shadow_cascades[3]);
 }
 
 // Every material texture is read through texture_grad, with the uv derivatives

@@ -180,3 +180,14 @@ def test_cutout_shadow_follows_alpha(gpu):
 def test_cli_compare_needs_what(capsys):
     assert main(["compare"]) == 2
     assert "WHAT" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cascades", [2, 3, 4])
+def test_every_cascade_count_matches_rays(demo, cascades):
+    # Measured on lavapipe at 160x90: 0 disagreeing pixels for 1-4 cascades at
+    # the default 2048 texels (at 320x180 with 256 texels: 1.15%, 0.90%
+    # (3 cascades) and 0.46% (4), so cascades do sharpen the map).
+    view = View(shadows=Shadows(cascades=cascades))
+    sun = _sun(compare_shadows(demo, W, H, view=view))
+    assert sun.compared > 0.3 * W * H
+    assert sun.mismatch <= BOUND

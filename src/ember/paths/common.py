@@ -413,6 +413,32 @@ _PREMULTIPLIED = {
 }
 
 
+def shadow_variant(view) -> dict[str, object]:
+    """The shadow switches as template values of the shaders that shade
+    (``common/shadow.wgsl``): cascade count, PCF taps, PCSS and the cascade
+    tint are pipeline variants, never uniforms that branches test (lavapipe
+    compiles a fresh shader copy at every bind for such branches)."""
+    sh = view.shadows
+    if sh is None:  # no sun shadow: the smallest variant, never sampled
+        return {
+            "SHADOW_CASCADES": 1,
+            "SHADOW_TAPS": 0,
+            "SHADOW_PCSS": False,
+            "SHADOW_DEBUG": False,
+        }
+    return {
+        "SHADOW_CASCADES": int(sh.cascades),
+        "SHADOW_TAPS": (int(sh.pcf_kernel) - 1) // 2,
+        "SHADOW_PCSS": bool(sh.pcss),
+        "SHADOW_DEBUG": bool(sh.debug_cascades),
+    }
+
+
+def shadow_key(view) -> tuple:
+    """:func:`shadow_variant` as a pipeline-cache key."""
+    return tuple(sorted(shadow_variant(view).items()))
+
+
 def lit_mesh_pipeline(
     f, *, light_grid: bool, alpha_mask: bool, double_sided: bool, blend: bool
 ):
@@ -421,13 +447,17 @@ def lit_mesh_pipeline(
     in front of it). ``light_grid`` shades with a tile or cluster light grid
     bound in group 3; otherwise every light is looped over.
     """
-    key = ("lit-mesh", light_grid, alpha_mask, double_sided, blend)
+    key = ("lit-mesh", light_grid, alpha_mask, double_sided, blend, shadow_key(f.view))
 
     def build():
         code = load_wgsl(
             "ember.shaders",
             "common/lit_mesh.wgsl",
-            {"ALPHA_MASK": alpha_mask, "LIGHT_GRID": light_grid},
+            {
+                "ALPHA_MASK": alpha_mask,
+                "LIGHT_GRID": light_grid,
+                **shadow_variant(f.view),
+            },
         )
         mod = f.cache.module(code, "lit-mesh")
         target = {"format": HDR_FORMAT}

@@ -85,6 +85,8 @@ from ..common import (
     depth_test,
     draw_opaque,
     mesh_pipeline,
+    shadow_key,
+    shadow_variant,
 )
 
 __all__ = [
@@ -324,8 +326,8 @@ def add_deferred_lighting_pass(f) -> None:
     def pipeline():
         return fullscreen_pipeline(
             f,
-            (),
-            code=lambda: load_wgsl(_PACKAGE, "resolve.wgsl"),
+            shadow_key(f.view),
+            code=lambda: load_wgsl(_PACKAGE, "resolve.wgsl", shadow_variant(f.view)),
             label="deferred-resolve",
             entry="fs_resolve",
             targets=[HDR_FORMAT],

@@ -44,7 +44,15 @@ from ...graph.resources import FORMAT_BYTES
 from ...scene.model import Scene
 from .. import RenderPath
 from ...frame.passes import fullscreen_pipeline
-from ..common import DEPTH_FORMAT, HDR_FORMAT, depth_test, draw_opaque, mesh_pipeline
+from ..common import (
+    DEPTH_FORMAT,
+    HDR_FORMAT,
+    depth_test,
+    draw_opaque,
+    mesh_pipeline,
+    shadow_key,
+    shadow_variant,
+)
 from ..lightgrid import grid_bind_group, grid_layout
 from ..lightgrid.clusters import add_cluster_culling
 from ..scene_gpu import VERTEX_BUFFERS, SceneGpu
@@ -433,9 +441,11 @@ def _classify_pipelines(f, mask_words: int):
 def _resolve_pipeline(f):
     return fullscreen_pipeline(
         f,
-        (),
+        shadow_key(f.view),
         code=lambda: load_wgsl(
-            _PKG, "resolve.wgsl", {"ALPHA_MASK": False, "GEOMETRY_GROUP": 2}
+            _PKG,
+            "resolve.wgsl",
+            {"ALPHA_MASK": False, "GEOMETRY_GROUP": 2, **shadow_variant(f.view)},
         ),
         label="visibility-resolve",
         layout=[

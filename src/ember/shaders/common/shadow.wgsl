@@ -20,15 +20,17 @@ fn cascade_shadow(c: u32, world_pos: vec3f, normal: vec3f, nol: f32) -> f32 {
     }
     let depth = ndc.z - frame.shadow_depth_bias[c];
     let texel = frame.shadow_params.x;
-    let h = i32(frame.shadow_cascade.w);
+    // Pipeline variants, not uniforms: lavapipe compiles a copy of a shader
+    // at every bind when uniform values fold most of its code away.
+    let h = {{SHADOW_TAPS}};
     var radius = frame.shadow_params.w;
-    if (frame.shadow_pcss.x > 0.5) {
-        let soft = pcss_spacing(c, uv, depth, h);
-        if (soft < 0.0) {
-            return 1.0;  // no blocker near: fully lit
-        }
-        radius = max(radius, soft);
+#if SHADOW_PCSS
+    let soft = pcss_spacing(c, uv, depth, h);
+    if (soft < 0.0) {
+        return 1.0;  // no blocker near: fully lit
     }
+    radius = max(radius, soft);
+#endif
     var sum = 0.0;
     for (var y = -h; y <= h; y++) {
         for (var x = -h; x <= h; x++) {
@@ -76,7 +78,7 @@ fn pcss_spacing(c: u32, uv: vec2f, depth: f32, h: i32) -> f32 {
 // lies beyond its view depth; the last beyond every split).
 fn shadow_cascade_index(world_pos: vec3f) -> u32 {
     let depth = -(frame.view * vec4f(world_pos, 1.0)).z;
-    let n = u32(frame.shadow_cascade.x);
+    let n = {{SHADOW_CASCADES}}u;
     var c = 0u;
     while (c + 1u < n && depth > frame.shadow_splits[c]) {
         c++;
@@ -89,7 +91,7 @@ fn sun_shadow(world_pos: vec3f, normal: vec3f) -> f32 {
         return 1.0;
     }
     let nol = clamp(dot(normal, frame.sun_dir.xyz), 0.0, 1.0);
-    let n = u32(frame.shadow_cascade.x);
+    let n = {{SHADOW_CASCADES}}u;
     var c = shadow_cascade_index(world_pos);
     var s = cascade_shadow(c, world_pos, normal, nol);
     // A normal offset can leave a slice's map: the next cascade covers it.
@@ -119,12 +121,14 @@ fn sun_shadow(world_pos: vec3f, normal: vec3f) -> f32 {
 // The debug tint of the cascade that shades `world_pos` (white when the view
 // does not ask for it).
 fn shadow_cascade_tint(world_pos: vec3f) -> vec3f {
-    if (frame.shadow_cascade.z < 0.5 || frame.sun_color.w < 0.5) {
-        return vec3f(1.0);
-    }
+#if SHADOW_DEBUG
     let tints = array<vec3f, 4>(
         vec3f(1.0, 0.25, 0.25), vec3f(0.25, 1.0, 0.25),
         vec3f(0.25, 0.25, 1.0), vec3f(1.0, 1.0, 0.25),
     );
-    return tints[shadow_cascade_index(world_pos)];
+    return select(vec3f(1.0), tints[shadow_cascade_index(world_pos)],
+                  frame.sun_color.w > 0.5);
+#else
+    return vec3f(1.0);
+#endif
 }

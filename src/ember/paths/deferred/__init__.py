@@ -87,6 +87,7 @@ from ..common import (
     mesh_pipeline,
     shadow_key,
     shadow_variant,
+    warn_cascade_resolve,
 )
 
 __all__ = [
@@ -321,6 +322,7 @@ def add_deferred_lighting_pass(f) -> None:
     resolve's triangle lies on the far plane and passes only where a surface
     is in front of it, so sky pixels cost nothing here.
     """
+    warn_cascade_resolve(f, "deferred")
     gb = f.resources.gbuffer
 
     def pipeline():

@@ -16,7 +16,7 @@ import wgpu
 from ...gpu.shaders import load_wgsl
 from ...graph import TextureDesc
 from .. import RenderPath
-from ..common import HDR_FORMAT, shadow_key, shadow_variant
+from ..common import HDR_FORMAT, shadow_key, shadow_variant, warn_cascade_resolve
 from ..deferred import add_geometry, gbuffer_bind_group, gbuffer_bind_group_layout
 from ..lightgrid import grid_bind_group, grid_layout
 from ..lightgrid.tiles import add_tile_culling
@@ -70,6 +70,7 @@ def add_tiled_shading_pass(f) -> None:
     """Shade the G-buffer tile by tile from the tiles' opaque light lists into
     a new ``rgba16float`` HDR colour (a storage texture); pixels where the
     depth is 0 are left for the sky stage."""
+    warn_cascade_resolve(f, "tiled")
     r = f.resources
     gb, grid = r.gbuffer, r.light_grid
     spec = grid.spec

@@ -9,19 +9,23 @@
 @group(0) @binding(2) var shadow_map: texture_depth_2d_array;
 @group(0) @binding(3) var shadow_sampler: sampler_comparison;
 
-// Sun visibility from cascade `c`, or -1 where the point lies outside its map.
-fn cascade_shadow(c: u32, world_pos: vec3f, normal: vec3f, nol: f32) -> f32 {
+// Where the point lands in cascade `c`'s map: xy its uv, z its biased depth,
+// w 1 inside the map and 0 outside it.
+fn cascade_coord(c: u32, world_pos: vec3f, normal: vec3f, nol: f32) -> vec4f {
     let offset = normal * frame.shadow_normal_bias[c] * (1.0 - nol);
     let p = frame.shadow_cascades[c] * vec4f(world_pos + offset, 1.0);
     let ndc = p.xyz / p.w;
     let uv = vec2f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
-    if (any(uv < vec2f(0.0)) || any(uv > vec2f(1.0)) || ndc.z > 1.0) {
-        return -1.0;
-    }
-    let depth = ndc.z - frame.shadow_depth_bias[c];
+    let inside = all(uv >= vec2f(0.0)) && all(uv <= vec2f(1.0)) && ndc.z <= 1.0;
+    return vec4f(uv, ndc.z - frame.shadow_depth_bias[c], select(0.0, 1.0, inside));
+}
+
+// Sun visibility from cascade `c` at map coordinates `q` (from cascade_coord).
+fn cascade_filter(c: u32, q: vec4f) -> f32 {
+    let uv = q.xy;
+    let depth = q.z;
     let texel = frame.shadow_params.x;
-    // Pipeline variants, not uniforms: lavapipe compiles a copy of a shader
-    // at every bind when uniform values fold most of its code away.
+    // Pipeline variants, not uniforms, for the same reason as below.
     let h = {{SHADOW_TAPS}};
     var radius = frame.shadow_params.w;
 #if SHADOW_PCSS
@@ -75,15 +79,15 @@ fn pcss_spacing(c: u32, uv: vec2f, depth: f32, h: i32) -> f32 {
 }
 
 // The cascade that shades a point at `world_pos` (the first whose far split
-// lies beyond its view depth; the last beyond every split).
+// lies beyond its view depth; the last beyond every split): the count of the
+// first n - 1 splits it lies beyond, without a loop. Lavapipe specialises a
+// shader on the values of the uniforms that end its loops ("inlinable
+// uniforms") and keeps every copy it compiles: a loop over the splits made it
+// compile and keep a copy of the deferred resolve at every frame.
 fn shadow_cascade_index(world_pos: vec3f) -> u32 {
     let depth = -(frame.view * vec4f(world_pos, 1.0)).z;
-    let n = {{SHADOW_CASCADES}}u;
-    var c = 0u;
-    while (c + 1u < n && depth > frame.shadow_splits[c]) {
-        c++;
-    }
-    return c;
+    let beyond = select(vec4f(0.0), vec4f(1.0), vec4f(depth) > frame.shadow_splits);
+    return u32(dot(beyond, {{SHADOW_SPLIT_MASK}}));
 }
 
 fn sun_shadow(world_pos: vec3f, normal: vec3f) -> f32 {
@@ -93,27 +97,30 @@ fn sun_shadow(world_pos: vec3f, normal: vec3f) -> f32 {
     let nol = clamp(dot(normal, frame.sun_dir.xyz), 0.0, 1.0);
     let n = {{SHADOW_CASCADES}}u;
     var c = shadow_cascade_index(world_pos);
-    var s = cascade_shadow(c, world_pos, normal, nol);
+    var q = cascade_coord(c, world_pos, normal, nol);
     // A normal offset can leave a slice's map: the next cascade covers it.
-    if (s < 0.0 && c + 1u < n) {
+    if (q.w < 0.5 && c + 1u < n) {
         c++;
-        s = cascade_shadow(c, world_pos, normal, nol);
+        q = cascade_coord(c, world_pos, normal, nol);
     }
-    if (s < 0.0) {
+    if (q.w < 0.5) {
         return 1.0;
     }
+    // The weight of the next cascade, over the last `blend` of this one's range.
+    var t = 0.0;
+    var q2 = q;
     if (c + 1u < n) {
         let depth = -(frame.view * vec4f(world_pos, 1.0)).z;
         let far = frame.shadow_splits[c];
         let near = select(0.0, frame.shadow_splits[max(c, 1u) - 1u], c > 0u);
         let band = frame.shadow_cascade.y * (far - near);
-        let t = select(0.0, clamp((depth - (far - band)) / band, 0.0, 1.0), band > 0.0);
-        if (t > 0.0) {
-            let s2 = cascade_shadow(c + 1u, world_pos, normal, nol);
-            if (s2 >= 0.0) {
-                s = mix(s, s2, t);
-            }
-        }
+        t = select(0.0, clamp((depth - (far - band)) / band, 0.0, 1.0), band > 0.0);
+        q2 = cascade_coord(c + 1u, world_pos, normal, nol);
+        t = select(0.0, t, q2.w > 0.5);
+    }
+    var s = cascade_filter(c, q);
+    if (t > 0.0) {
+        s = mix(s, cascade_filter(c + 1u, q2), t);
     }
     return s;
 }

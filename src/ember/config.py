@@ -38,6 +38,7 @@ from .effects.bloom import Bloom
 from .effects.exposure import AutoExposure, Exposure
 from .effects.grading import Grading, Lut3D
 from .effects.tonemap import Tonemap
+from .environment.settings import Environment
 from .view import Clusters, Shadows, Tiles, View
 
 if sys.version_info >= (3, 11):
@@ -56,6 +57,7 @@ _HINT_NAMES = {
     "Exposure": Exposure,
     "Grading": Grading,
     "Lut3D": Lut3D,
+    "Environment": Environment,
 }
 
 _NESTED = {
@@ -66,11 +68,12 @@ _NESTED = {
     "camera_exposure": Exposure,
     "bloom": Bloom,
     "grading": Grading,
+    "environment": Environment,
 }
 
 
 #: Settings that name a file: taken relative to the TOML file.
-_PATH_KEYS = {(View, "lut"), (Bloom, "kernel")}
+_PATH_KEYS = {(View, "lut"), (Bloom, "kernel"), (Environment, "source")}
 
 
 def _config_path(value: str, key: str, origin: str, base_dir: Path | None) -> Path:

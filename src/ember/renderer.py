@@ -379,6 +379,7 @@ class Renderer:
                 time=t,
                 delta_time=dt,
                 prev_view_proj=self._prev_view_proj,
+                environment=svc.environment_maps(self.view.environment),
                 out=self._uniform_writer,
             ),
         )

@@ -20,6 +20,7 @@ if TYPE_CHECKING:  # the effects import wgpu; `import ember` should not need it
     from .effects.exposure import AutoExposure, Exposure
     from .effects.grading import Grading, Lut3D
     from .effects.tonemap import Tonemap
+    from .environment.settings import Environment
 
 
 def _default_grading():
@@ -239,6 +240,10 @@ class View:
         compensates it); None (default) for the fixed ``exposure``.
     bloom
         :class:`~ember.effects.bloom.Bloom`, or None (default) for none.
+    environment
+        Image-based lighting and background from an environment map
+        (:class:`~ember.environment.Environment`), or None (default) for the
+        scene's sky hemisphere (``Scene.sky_color`` and ``ground_color``).
     lut
         A grading LUT: the path of a ``.cube``, ``.3dl`` or strip ``.png``, a
         :class:`~ember.effects.grading.Lut3D` (e.g. baked from a
@@ -267,6 +272,7 @@ class View:
     camera_exposure: Exposure | None = None
     auto_exposure: AutoExposure | None = None
     bloom: Bloom | None = None
+    environment: Environment | None = None
     lut: str | Lut3D | None = None
     grading: Grading = field(default_factory=_default_grading)
     passes: tuple = ()
@@ -310,10 +316,13 @@ class View:
         from .effects.exposure import AutoExposure, Exposure
         from .effects.grading import Grading
 
+        from .environment.settings import Environment
+
         for fname, cls in (
             ("auto_exposure", AutoExposure),
             ("bloom", Bloom),
             ("camera_exposure", Exposure),
+            ("environment", Environment),
         ):
             v = getattr(self, fname)
             if v is not None and not isinstance(v, cls):

@@ -110,11 +110,40 @@ def _view(args):
         from ..effects.exposure import AutoExposure
 
         changes["auto_exposure"] = AutoExposure()
+    env_file = getattr(args, "env", None)
+    env_intensity = getattr(args, "env_intensity", None)
+    if env_file is not None or env_intensity is not None:
+        changes["environment"] = _environment(view, env_file, env_intensity)
     if changes:
         import dataclasses
 
         view = dataclasses.replace(view, **changes)
     return view
+
+
+def _environment(view, env_file, env_intensity):
+    """The view's environment with --env and --env-intensity applied."""
+    import dataclasses
+
+    from ..environment.settings import Environment
+    from ..io import check_readable
+
+    env = view.environment
+    if env_file is not None:
+        check_readable(env_file, "--env")
+        env = (
+            Environment(source=env_file)
+            if env is None
+            else dataclasses.replace(env, source=env_file)
+        )
+    if env is None:
+        raise InputError(
+            "--env-intensity needs an environment: give --env FILE or an "
+            "[environment] table in --config"
+        )
+    if env_intensity is not None:
+        env = dataclasses.replace(env, intensity=env_intensity)
+    return env
 
 
 def _add_view_args(p) -> None:
@@ -135,6 +164,18 @@ def _add_view_args(p) -> None:
     _add_bloom_arg(p, default=None)
     _add_tonemap_arg(p)
     p.add_argument("--lut", help="grading LUT: a .cube, .3dl or strip .png")
+    p.add_argument(
+        "--env",
+        metavar="FILE",
+        help="light the scene with an equirectangular .hdr or .exr map (and "
+        "show it as the background)",
+    )
+    p.add_argument(
+        "--env-intensity",
+        type=float,
+        metavar="X",
+        help="multiplier of the environment's radiance (default 1)",
+    )
 
 
 def _add_bloom_arg(p, default) -> None:

@@ -84,6 +84,16 @@ class RenderServices:
                 address_mode_u="clamp-to-edge",
                 address_mode_v="clamp-to-edge",
             ),
+            # Trilinear, for the environment's roughness mips and the DFG table.
+            "environment": dev.create_sampler(
+                label="environment",
+                mag_filter="linear",
+                min_filter="linear",
+                mipmap_filter="linear",
+                address_mode_u="clamp-to-edge",
+                address_mode_v="clamp-to-edge",
+                address_mode_w="clamp-to-edge",
+            ),
         }
         self.no_shadow = dev.create_texture(
             label="no-shadow",
@@ -105,6 +115,22 @@ class RenderServices:
             (1, 1, 1),
         )
         self.no_ao_view = self.no_ao.create_view()
+        # Bound where a view has no environment map (the hemisphere variant
+        # never samples them): a black 1x1 cube and table.
+        no_env = dev.create_texture(
+            label="no-environment",
+            size=(1, 1, 6),
+            format="rgba16float",
+            usage=wgpu.TextureUsage.TEXTURE_BINDING,
+        )
+        self.no_env_cube = no_env.create_view(dimension="cube")
+        self.no_env_dfg = dev.create_texture(
+            label="no-dfg",
+            size=(1, 1, 1),
+            format="rgba16float",
+            usage=wgpu.TextureUsage.TEXTURE_BINDING,
+        ).create_view()
+        self._environment: tuple[Any, Any] | None = None
         self._bind_groups: OrderedDict = OrderedDict()
         self._uniforms: dict[str, Any] = {}
         self._uniform_data: dict[str, bytes] = {}
@@ -124,6 +150,28 @@ class RenderServices:
     def device(self):
         """The wgpu device."""
         return self.gpu.device
+
+    def environment_maps(self, env):
+        """The prefiltered maps of ``env`` (an
+        :class:`~ember.environment.Environment`), or None for None.
+
+        The last environment's maps are kept; another one replaces them (its
+        file's prefiltered maps come from the disk cache when they are there).
+        """
+        if env is None:
+            return None
+        from ..environment.maps import build_maps, maps_key
+
+        key = maps_key(env)
+        if self._environment is not None and self._environment[0] == key:
+            return self._environment[1]
+
+        maps = build_maps(self.gpu, env)
+        if self._environment is not None:
+            self._environment[1].destroy()
+        self._environment = (key, maps)
+        self.forget_bind_groups()
+        return maps
 
     def bind_group(self, key: Hashable, build: Callable[[], Any]) -> Any:
         """A bind group (or render bundle) cached by ``key``.
@@ -413,8 +461,17 @@ class FrameContext:
             else svc.no_shadow
         )
         ao = ctx.view(r.ao) if r.ao is not None else svc.no_ao_view
+        maps = svc.environment_maps(self.view.environment)
+        if maps is None:
+            radiance = irradiance = svc.no_env_cube
+            dfg = svc.no_env_dfg
+        else:
+            from ..environment import dfg_lut
+
+            radiance, irradiance = maps.radiance_view, maps.irradiance_view
+            dfg = dfg_lut(svc.gpu)
         return svc.bind_group(
-            ("frame-lit", sg, shadow, ao),
+            ("frame-lit", sg, shadow, ao, radiance, irradiance, dfg),
             lambda: svc.device.create_bind_group(
                 label="frame-lit",
                 layout=svc.layouts.frame_lit,
@@ -424,6 +481,10 @@ class FrameContext:
                     {"binding": 2, "resource": shadow},
                     {"binding": 3, "resource": svc.samplers["shadow"]},
                     {"binding": 4, "resource": ao},
+                    {"binding": 5, "resource": radiance},
+                    {"binding": 6, "resource": irradiance},
+                    {"binding": 7, "resource": dfg},
+                    {"binding": 8, "resource": svc.samplers["environment"]},
                 ],
             ),
         )

@@ -43,6 +43,8 @@ FRAME_UNIFORMS = Struct(
         ("shadow_texel", "vec4f"),
         ("shadow_depth_range", "vec4f"),
         ("shadow_pcss", "vec4f"),
+        ("env_params", "vec4f"),
+        ("env_background", "vec4f"),
     ],
     wgsl=_FRAME_WGSL,
 )
@@ -72,6 +74,7 @@ def frame_uniforms(
     delta_time: float = 0.0,
     prev_view_proj: np.ndarray | None = None,
     jitter=(0.0, 0.0, 0.0, 0.0),
+    environment=None,
     out=None,
 ) -> np.ndarray:
     """One :data:`FRAME_UNIFORMS` record for a prepared frame.
@@ -91,6 +94,9 @@ def frame_uniforms(
         None: no camera motion).
     jitter
         This frame's and the previous frame's projection offsets in NDC.
+    environment
+        The view's prefiltered :class:`~ember.environment.EnvironmentMaps`
+        (its last mip and the background's), or None.
     out
         A :class:`~ember.gpu.layout.StructWriter` of :data:`FRAME_UNIFORMS` to
         fill (a renderer keeps one); a new one when None.
@@ -156,6 +162,17 @@ def frame_uniforms(
     w["jitter"] = jitter
     w["counts"] = (sg.light_count, sg.global_light_count, frame_index, 0)
     w["time"] = (time, delta_time, 0.0, 0.0)
+    env = getattr(settings, "environment", None)
+    if env is not None and environment is not None:
+        a = np.radians(env.rotation_deg)
+        last = environment.mip_count - 1
+        w["env_params"] = (env.intensity, np.cos(a), np.sin(a), last)
+        if env.background == "map":
+            w["env_background"] = (0.0, 0.0, 0.0, 0.0)
+        elif env.background == "blur":
+            w["env_background"] = (0.0, 0.0, 0.0, environment.lod(env.background_blur))
+        else:
+            w["env_background"] = (*env.background, -1.0)
     return w.record
 
 

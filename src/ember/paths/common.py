@@ -416,17 +416,27 @@ _PREMULTIPLIED = {
 }
 
 
-def shadow_variant(view) -> dict[str, object]:
-    """The shadow switches as template values of the shaders that shade
-    (``common/shadow.wgsl``): cascade count, PCF taps, PCSS and the cascade
-    tint are pipeline variants, never uniforms that branches test (lavapipe
-    compiles a fresh shader copy at every bind for such branches)."""
+def environment_variant(view) -> dict[str, object]:
+    """Whether ambient light comes from the view's environment map (image-based
+    lighting, ``common/environment.wgsl``) or the scene's sky hemisphere: a
+    pipeline variant of every shader that includes ``common/lighting.wgsl``."""
+    return {"IBL": view.environment is not None}
+
+
+def shading_variant(view) -> dict[str, object]:
+    """The switches of the shaders that shade surfaces as template values:
+    the environment (:func:`environment_variant`) and, for
+    ``common/shadow.wgsl``, cascade count, PCF taps, PCSS and the cascade tint.
+    They are pipeline variants, never uniforms that branches test (lavapipe
+    specialises a shader on such uniforms' values and keeps every copy)."""
+    env = environment_variant(view)
     sh = view.shadows
     n = 1 if sh is None else int(sh.cascades)
     # The splits a point's view depth is compared with: the first n - 1.
     mask = "vec4f(" + ", ".join("1.0" if i < n - 1 else "0.0" for i in range(4)) + ")"
     if sh is None:  # no sun shadow: the smallest variant, never sampled
         return {
+            **env,
             "SHADOW_CASCADES": 1,
             "SHADOW_SPLIT_MASK": mask,
             "SHADOW_TAPS": 0,
@@ -434,6 +444,7 @@ def shadow_variant(view) -> dict[str, object]:
             "SHADOW_DEBUG": False,
         }
     return {
+        **env,
         "SHADOW_CASCADES": n,
         "SHADOW_SPLIT_MASK": mask,
         "SHADOW_TAPS": (int(sh.pcf_kernel) - 1) // 2,
@@ -472,9 +483,9 @@ def warn_cascade_resolve(f, path: str) -> None:
     )
 
 
-def shadow_key(view) -> tuple:
-    """:func:`shadow_variant` as a pipeline-cache key."""
-    return tuple(sorted(shadow_variant(view).items()))
+def shading_key(view) -> tuple:
+    """:func:`shading_variant` as a pipeline-cache key."""
+    return tuple(sorted(shading_variant(view).items()))
 
 
 def lit_mesh_pipeline(
@@ -485,7 +496,7 @@ def lit_mesh_pipeline(
     in front of it). ``light_grid`` shades with a tile or cluster light grid
     bound in group 3; otherwise every light is looped over.
     """
-    key = ("lit-mesh", light_grid, alpha_mask, double_sided, blend, shadow_key(f.view))
+    key = ("lit-mesh", light_grid, alpha_mask, double_sided, blend, shading_key(f.view))
 
     def build():
         code = load_wgsl(
@@ -494,7 +505,7 @@ def lit_mesh_pipeline(
             {
                 "ALPHA_MASK": alpha_mask,
                 "LIGHT_GRID": light_grid,
-                **shadow_variant(f.view),
+                **shading_variant(f.view),
             },
         )
         mod = f.cache.module(code, "lit-mesh")

@@ -264,6 +264,22 @@ class Layouts:
                         "view_dimension": "2d",
                     },
                 },
+                # The environment: prefiltered radiance, irradiance (cubes),
+                # the DFG table and their trilinear sampler.
+                *(
+                    {
+                        "binding": b,
+                        "visibility": wgpu.ShaderStage.FRAGMENT
+                        | wgpu.ShaderStage.COMPUTE,
+                        "texture": {"sample_type": "float", "view_dimension": dim},
+                    }
+                    for b, dim in ((5, "cube"), (6, "cube"), (7, "2d"))
+                ),
+                {
+                    "binding": 8,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "sampler": {"type": "filtering"},
+                },
             ],
         )
         mat = [{"binding": 0, "visibility": vf, "buffer": {"type": "uniform"}}]

@@ -18,6 +18,7 @@ from .common import (
     NORMAL_FORMAT,
     SHADOW_FORMAT,
     depth_test,
+    environment_variant,
     draw_opaque,
     lit_mesh_pipeline,
     mesh_pipeline,
@@ -123,10 +124,11 @@ def add_neutral_ao(f) -> None:
 
 
 def _sky_pipeline(f):
+    env = environment_variant(f.view)
     return fullscreen_pipeline(
         f,
-        (),
-        code=lambda: load_wgsl("ember.shaders", "common/sky.wgsl"),
+        tuple(env.items()),
+        code=lambda: load_wgsl("ember.shaders", "common/sky.wgsl", env),
         targets=[HDR_FORMAT],
         label="sky",
         layout=f.layouts.sky,

@@ -85,8 +85,8 @@ from ..common import (
     depth_test,
     draw_opaque,
     mesh_pipeline,
-    shadow_key,
-    shadow_variant,
+    shading_key,
+    shading_variant,
     warn_cascade_resolve,
 )
 
@@ -328,8 +328,8 @@ def add_deferred_lighting_pass(f) -> None:
     def pipeline():
         return fullscreen_pipeline(
             f,
-            shadow_key(f.view),
-            code=lambda: load_wgsl(_PACKAGE, "resolve.wgsl", shadow_variant(f.view)),
+            shading_key(f.view),
+            code=lambda: load_wgsl(_PACKAGE, "resolve.wgsl", shading_variant(f.view)),
             label="deferred-resolve",
             entry="fs_resolve",
             targets=[HDR_FORMAT],

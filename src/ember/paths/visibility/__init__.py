@@ -50,8 +50,8 @@ from ..common import (
     depth_test,
     draw_opaque,
     mesh_pipeline,
-    shadow_key,
-    shadow_variant,
+    shading_key,
+    shading_variant,
 )
 from ..lightgrid import grid_bind_group, grid_layout
 from ..lightgrid.clusters import add_cluster_culling
@@ -441,11 +441,11 @@ def _classify_pipelines(f, mask_words: int):
 def _resolve_pipeline(f):
     return fullscreen_pipeline(
         f,
-        shadow_key(f.view),
+        shading_key(f.view),
         code=lambda: load_wgsl(
             _PKG,
             "resolve.wgsl",
-            {"ALPHA_MASK": False, "GEOMETRY_GROUP": 2, **shadow_variant(f.view)},
+            {"ALPHA_MASK": False, "GEOMETRY_GROUP": 2, **shading_variant(f.view)},
         ),
         label="visibility-resolve",
         layout=[

@@ -27,6 +27,8 @@ struct FrameUniforms {
     shadow_texel: vec4f,       // each cascade's texel side (m)
     shadow_depth_range: vec4f, // each cascade's metres per unit of map depth
     shadow_pcss: vec4f,        // x: 1 for contact-hardening shadows, y: penumbra width (m) a metre behind a blocker
+    env_params: vec4f,     // x: environment intensity, y/z: cos/sin of its rotation about +Y, w: its radiance's last mip
+    env_background: vec4f, // rgb: background colour, w: the radiance mip shown as the background (< 0: the colour)
 };
 
 // A punctual light. 64 bytes.

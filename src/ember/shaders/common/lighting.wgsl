@@ -2,8 +2,13 @@
 // KHR_lights_punctual (inverse-square falloff with the smooth range window of
 // "Real Shading in Unreal Engine 4", Karis 2013), a shadowed sun, and an ambient
 // sky hemisphere attenuated by ambient occlusion.
+// The ambient term is the view's environment map where it has one (IBL, a
+// pipeline variant: common/environment.wgsl), else the sky hemisphere.
 #include <common/brdf.wgsl>
 #include <common/frame.wgsl>
+#if IBL
+#include <common/environment.wgsl>
+#endif
 
 fn range_window(d2: f32, range: f32) -> f32 {
     if (range <= 0.0) {
@@ -55,6 +60,9 @@ fn sky_radiance(dir: vec3f) -> vec3f {
 fn sky_background(ndc: vec2f) -> vec3f {
     let far = frame.inv_view_proj * vec4f(ndc, 1e-4, 1.0);
     let dir = normalize(far.xyz / far.w - frame.camera_pos.xyz);
+#if IBL
+    return env_background(dir);
+#else
     var c = sky_radiance(dir);
     if (frame.sun_dir.w > 0.5) {
         let cos_sun = dot(dir, frame.sun_dir.xyz);
@@ -62,12 +70,16 @@ fn sky_background(ndc: vec2f) -> vec3f {
         c += frame.sun_color.rgb * disc * 20.0;
     }
     return c;
+#endif
 }
 
 // Hemisphere ambient: irradiance blends ground and sky by the normal's
 // elevation; specular reads the same hemisphere along the reflection, widened
 // toward the irradiance as roughness grows.
 fn shade_ambient(s: Surface) -> vec3f {
+#if IBL
+    return shade_environment(s);
+#else
     let n = s.normal;
     let up = n.y * 0.5 + 0.5;
     let irradiance = mix(frame.ground_color.rgb, frame.sky_color.rgb, up);
@@ -78,6 +90,7 @@ fn shade_ambient(s: Surface) -> vec3f {
     let spec_light = mix(sharp, irradiance, s.roughness * s.roughness);
     let spec = spec_light * env_brdf_approx(s.f0, s.roughness, nov);
     return (diffuse + spec) * s.occlusion;
+#endif
 }
 
 fn shade_sun(s: Surface, shadow: f32) -> vec3f {

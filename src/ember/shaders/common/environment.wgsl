@@ -1,0 +1,73 @@
+// Image-based lighting from a prefiltered environment, for the ambient term
+// every path shares. The split-sum approximation of "Real Shading in Unreal
+// Engine 4" (Karis 2013): specular is the GGX-prefiltered radiance along the
+// reflection (one mip a roughness) times the DFG table's directional albedo,
+// with the multiple-scattering energy compensation of Fdez-Aguera, "A
+// Multiple-Scattering Microfacet Model for Real-Time Image-based Lighting"
+// (2019), as "Physically Based Rendering in Filament" (sec. 5.3.4.7) applies
+// it. Diffuse is the cosine-convolved irradiance cube (E / pi a texel).
+#include <common/brdf.wgsl>
+#include <common/frame.wgsl>
+
+@group(0) @binding(5) var env_radiance: texture_cube<f32>;
+@group(0) @binding(6) var env_irradiance: texture_cube<f32>;
+@group(0) @binding(7) var env_dfg: texture_2d<f32>;
+@group(0) @binding(8) var env_sampler: sampler;
+
+// The map's direction for world direction `d`: the map is turned about +Y by
+// the environment's rotation, so it is looked up turned back.
+fn env_dir(d: vec3f) -> vec3f {
+    let c = frame.env_params.y;
+    let s = frame.env_params.z;
+    return vec3f(c * d.x - s * d.z, d.y, s * d.x + c * d.z);
+}
+
+// Radiance of the environment along world direction `d`, from the mip that
+// holds perceptual roughness `roughness`, scaled by its intensity.
+fn env_radiance_at(d: vec3f, roughness: f32) -> vec3f {
+    let lod = roughness * frame.env_params.w;
+    return textureSampleLevel(env_radiance, env_sampler, env_dir(d), lod).rgb
+        * frame.env_params.x;
+}
+
+// Specular occlusion from ambient occlusion `ao` (Lagarde & de Rousiers,
+// "Moving Frostbite to Physically Based Rendering", 2014, sec. 4.10.2): the
+// reflected lobe is occluded less than the cosine lobe at grazing angles and
+// for smooth surfaces. Screen-space AO arrives through the same `ao` (the
+// surface's occlusion is material AO times the screen-space stage's).
+fn specular_occlusion(nov: f32, ao: f32, roughness: f32) -> f32 {
+    let a = roughness * roughness;
+    return clamp(pow(nov + ao, exp2(-16.0 * a - 1.0)) - 1.0 + ao, 0.0, 1.0);
+}
+
+// Ambient light reflected by `s` from the environment. The diffuse lobe takes
+// what the specular one does not reflect (1 - its directional albedo), so a
+// white surface in a white environment returns exactly what it receives.
+fn shade_environment(s: Surface) -> vec3f {
+    let n = s.normal;
+    let nov = max(dot(n, s.view), 1e-4);
+    let a = s.roughness * s.roughness;
+    let r = reflect(-s.view, n);
+    // The lobe's dominant direction leans toward the normal as roughness grows
+    // (Lagarde & de Rousiers 2014, sec. 4.9.3).
+    let dominant = normalize(mix(n, r, (1.0 - a) * (sqrt(1.0 - a) + a)));
+    let dfg = textureSampleLevel(env_dfg, env_sampler, vec2f(nov, s.roughness), 0.0).rg;
+    let albedo = mix(vec3f(dfg.x), vec3f(dfg.y), s.f0);
+    let compensation = vec3f(1.0) + s.f0 * (1.0 / max(dfg.y, 1e-4) - 1.0);
+    let spec_albedo = albedo * compensation;
+    let spec = env_radiance_at(dominant, s.roughness) * spec_albedo
+        * specular_occlusion(nov, s.occlusion, s.roughness);
+    let irradiance = textureSampleLevel(env_irradiance, env_sampler, env_dir(n), 0.0).rgb
+        * frame.env_params.x;
+    let diffuse = s.diffuse_color * irradiance * (vec3f(1.0) - spec_albedo) * s.occlusion;
+    return diffuse + spec;
+}
+
+// The background along world direction `dir`: the map at the background's mip
+// (0 for the map itself, more for a blurred one), or a flat colour.
+fn env_background(dir: vec3f) -> vec3f {
+    let lod = frame.env_background.w;
+    let map = textureSampleLevel(env_radiance, env_sampler, env_dir(dir), max(lod, 0.0)).rgb
+        * frame.env_params.x;
+    return select(map, frame.env_background.rgb, lod < 0.0);
+}

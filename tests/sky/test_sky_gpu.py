@@ -75,6 +75,21 @@ def test_gpu_sky_matches_the_reference(gpu, turbidity, elevation, azimuth, disc)
     assert np.isfinite(got).all()
 
 
+@pytest.mark.parametrize(
+    "sun", [(0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.001, -1.0)]
+)
+def test_extreme_suns_stay_finite(gpu, sun):
+    # The zenith (gamma = theta), the nadir (no horizon point to fade from),
+    # the horizon (theta_s = 90 deg, chi = 0) and a grazing sun.
+    got = render(gpu, Sky(turbidity=4.0), sun)
+    assert np.isfinite(got).all() and (got >= 0).all()
+    want = sky_radiance_numpy(
+        Sky(turbidity=4.0), sun, texel_directions(W, H), size=(W, H)
+    )
+    scale = np.maximum(want.max(axis=1, keepdims=True), 1e-30)
+    assert float((np.abs(got - want) / scale).max()) < 1e-3
+
+
 def test_texture_is_what_the_prefilter_expects(gpu):
     tex = render_sky(gpu, Sky(), sun_at(30.0), W, H)
     assert tex.format == SKY_FORMAT == "rgba32float"
@@ -169,3 +184,15 @@ def test_render_sky_bad_input_names_the_setting(gpu):
     a = render(gpu, fixed, sun_at(10.0))
     b = render(gpu, Sky(sun_disc=False), sun_at(40.0))
     np.testing.assert_array_equal(a, b)
+
+
+def test_sizes_kept_are_bounded(gpu):
+    renderer_sizes = []
+    for k in range(6):
+        render_sky(gpu, Sky(), sun_at(30.0), 16 + 8 * k, 8 + 4 * k)
+        renderer_sizes.append(len(gpu._caches["ember.sky"]._targets))
+    # One texture per recent size, at most MAX_SIZES of them; the same size
+    # again is the same texture.
+    assert max(renderer_sizes) == gpu._caches["ember.sky"].MAX_SIZES
+    a = render_sky(gpu, Sky(), sun_at(30.0), 56, 28)
+    assert render_sky(gpu, Sky(sun_disc=False), sun_at(50.0), 56, 28) is a

@@ -356,6 +356,18 @@ def test_bad_sun_directions_name_the_setting():
         sun_illuminance((0.0, 1.0, 0.0), 12.0)
 
 
+def test_sun_dir_may_be_numpy():
+    # The scene's sun often arrives as float32 from a uniform block.
+    sun = np.array([0.0, 0.6, -0.8], np.float32)
+    np.testing.assert_allclose(Sky().sun(sun), [0.0, 0.6, -0.8], atol=1e-7)
+    assert Sky(sun_dir=tuple(sun)).sun_dir == pytest.approx((0.0, 0.6, -0.8))
+    np.testing.assert_allclose(
+        sun_illuminance(sun), sun_illuminance((0.0, 0.6, -0.8)), rtol=1e-6
+    )
+    with pytest.raises(InputError, match=r"Sky\.sun_dir"):
+        Sky(sun_dir=np.array([0.0, np.nan, 1.0]))
+
+
 def test_sky_normalises_its_sun_and_wins_over_the_scenes():
     sky = Sky(sun_dir=(0.0, 2.0, -2.0))
     assert sky.sun_dir == pytest.approx((0.0, math.sqrt(0.5), -math.sqrt(0.5)))

@@ -154,7 +154,14 @@ _REC709_TO_XYZ = np.linalg.inv(XYZ_TO_REC709)
 
 def unit_vector(owner: str, name: str, value) -> np.ndarray:
     """``value`` as a float64 unit 3-vector; InputError for anything that is not
-    three finite numbers of non-zero length, naming ``owner.name``."""
+    three finite numbers of non-zero length, naming ``owner.name``. numpy
+    scalars and arrays (a float32 ``sun_dir`` from a uniform block) count as
+    numbers."""
+    if isinstance(value, np.ndarray) or (
+        isinstance(value, (tuple, list))
+        and any(isinstance(c, (np.floating, np.integer)) for c in value)
+    ):
+        value = [c.item() if isinstance(c, np.generic) else c for c in value]
     v = np.array(check_vector(owner, name, value, 3), np.float64)
     n = float(np.linalg.norm(v))
     if not (n > 1e-12 and math.isfinite(n)):

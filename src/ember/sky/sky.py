@@ -160,7 +160,7 @@ class SkyRenderer:
             size=SKY_PARAMS.size,
             usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST,
         )
-        self._targets: dict[tuple[int, int], tuple[object, object]] = {}
+        self._targets: dict[tuple[int, int], tuple[object, object, dict]] = {}
 
     def _pipeline(self, disc: bool):
         layout, pipes = self.cache.compute_set(
@@ -180,7 +180,9 @@ class SkyRenderer:
         )
         return layout, pipes["sky"]
 
-    def _target(self, width: int, height: int, layout):
+    def _target(self, width: int, height: int, disc: bool, layout):
+        """The texture of this size and its bind group for this variant
+        (each variant's pipeline has its own layout)."""
         key = (width, height)
         hit = self._targets.pop(key, None)
         if hit is None:
@@ -190,19 +192,22 @@ class SkyRenderer:
                 format=SKY_FORMAT,
                 usage=SKY_USAGE,
             )
-            group = self.ctx.device.create_bind_group(
-                label="sky",
-                layout=layout,
-                entries=[
-                    {"binding": 0, "resource": tex.create_view()},
-                    {"binding": 1, "resource": {"buffer": self.uniform}},
-                ],
-            )
-            hit = (tex, group)
+            hit = (tex, tex.create_view(), {})
             while len(self._targets) >= self.MAX_SIZES:
                 self._targets.pop(next(iter(self._targets)))
         self._targets[key] = hit  # most recently used last
-        return hit
+        tex, view, groups = hit
+        group = groups.get(disc)
+        if group is None:
+            group = groups[disc] = self.ctx.device.create_bind_group(
+                label="sky",
+                layout=layout,
+                entries=[
+                    {"binding": 0, "resource": view},
+                    {"binding": 1, "resource": {"buffer": self.uniform}},
+                ],
+            )
+        return tex, group
 
     def pack(self, sky: Sky, sun: np.ndarray, width: int, height: int) -> np.ndarray:
         """The uniform block for ``sky`` lit by ``sun`` at this size."""
@@ -227,7 +232,7 @@ class SkyRenderer:
         sun = sky.sun(sun_dir)
         ref._warn_below_horizon(sun)
         layout, pipe = self._pipeline(sky.sun_disc)
-        tex, group = self._target(width, height, layout)
+        tex, group = self._target(width, height, sky.sun_disc, layout)
         dev = self.ctx.device
         dev.queue.write_buffer(
             self.uniform, 0, Struct.as_bytes(self.pack(sky, sun, width, height))

@@ -67,6 +67,7 @@ __all__ = [
     "sun_illuminance",
     "sun_spectral_transmittance",
     "unit_vector",
+    "warn_below_horizon",
     "zenith_chromaticity",
     "zenith_luminance",
 ]
@@ -221,7 +222,12 @@ def sky_model_sun(sun_dir: np.ndarray) -> tuple[np.ndarray, float]:
     return flat, t * t * (3.0 - 2.0 * t)
 
 
-def _warn_below_horizon(sun: np.ndarray) -> None:
+#: Whether the below-the-horizon warning was given (it is given once).
+_warned = [False]
+
+
+def warn_below_horizon(sun: np.ndarray) -> None:
+    """Log, once, that a sun below the horizon is outside the model."""
     if sun[1] < 0.0 and not _warned[0]:
         _warned[0] = True
         log.warning(
@@ -231,9 +237,6 @@ def _warn_below_horizon(sun: np.ndarray) -> None:
             -math.degrees(math.asin(max(-1.0, float(sun[1])))),
             TWILIGHT_DEG,
         )
-
-
-_warned = [False]
 
 
 def _sky_rgb(turbidity: float, sun: np.ndarray, dirs: np.ndarray) -> np.ndarray:
@@ -389,7 +392,6 @@ def equirect_directions(u, v) -> np.ndarray:
     phi = (u - 0.5) * 2.0 * math.pi
     theta = v * math.pi
     st = np.sin(theta)
-    u, v = np.broadcast_arrays(u, v)
     return np.stack(
         np.broadcast_arrays(st * np.sin(phi), np.cos(theta), -st * np.cos(phi)),
         axis=-1,
@@ -449,7 +451,7 @@ def sky_radiance_numpy(sky, sun_dir, directions, *, size=None) -> np.ndarray:
         ``(N, 3)`` float64 radiance, cd/m^2 per Rec.709 channel.
     """
     sun = sky.sun(sun_dir)
-    _warn_below_horizon(sun)
+    warn_below_horizon(sun)
     d = np.asarray(directions, np.float64).reshape(-1, 3)
     d = d / np.linalg.norm(d, axis=1, keepdims=True)
     # Below the horizon: the sky at the horizon straight above, blended into

@@ -230,7 +230,7 @@ class SkyRenderer:
         check_number("render_sky", "width", width, 4, limit, integer=True)
         check_number("render_sky", "height", height, 2, limit, integer=True)
         sun = sky.sun(sun_dir)
-        ref._warn_below_horizon(sun)
+        ref.warn_below_horizon(sun)
         layout, pipe = self._pipeline(sky.sun_disc)
         tex, group = self._target(width, height, sky.sun_disc, layout)
         dev = self.ctx.device

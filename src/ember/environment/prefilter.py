@@ -52,11 +52,16 @@ IRRADIANCE_SIZE = 32
 #: Face size of the source mip the irradiance integrates over (or the map's own
 #: size if smaller): every texel of it, 6 x 32 x 32, for every output texel.
 IRRADIANCE_SOURCE = 32
-#: GGX samples per texel of every prefiltered mip (one pipeline for all mips).
+#: GGX samples per texel of prefiltered mip m (m >= 1; one pipeline each).
 #: Measured on the Venice sunset map at size 256 against the texel sum of
-#: ember.reference.environment: 1024 samples keep the mean error of every mip
-#: under 1%; 256 leave 0.6-3%, 2048 gain under 0.1% for three times the time.
-PREFILTER_SAMPLES = 1024
+#: ember.reference.environment: 1024 samples on every mip keep the mean error
+#: under 1%, but mip 1 (a quarter of the cube's texels) then takes three
+#: quarters of the time. Its lobe is narrow, so 256 samples there and 512 on
+#: mip 2 do nearly as well (mean error 0.5% instead of 0.2% at roughness 0.2,
+#: the worst texel 2.3% instead of 9%) in under half the time.
+PREFILTER_SAMPLES = {1: 256, 2: 512}
+#: Samples per texel on the mips after those.
+PREFILTER_SAMPLES_ROUGH = 1024
 #: Filtered importance sampling's lod bias. Colbert and Krivanek add 1 to hide
 #: the sample pattern when samples are few; with 1024 samples no bias was the
 #: most accurate (a bias of 1 made every mip about 1% too blurry).
@@ -390,22 +395,22 @@ def _record_filters(ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps):
         {"texture": maps.radiance, "mip_level": 0, "origin": (0, 0, 0)},
         (size, size, 6),
     )
-    layout, pipes = st.cache.compute_set(
-        f"environment-prefilter-n{PREFILTER_SAMPLES}",
-        load_wgsl(_PKG, "prefilter.wgsl", {"SAMPLES": PREFILTER_SAMPLES}),
-        [
-            _texture("cube", "float"),
-            {"sampler": {"type": "filtering"}},
-            _storage(),
-            "uniform",
-        ],
-        ("main",),
-    )
     src_cube = src.create_view(dimension="cube")
     omega_p = 4.0 * math.pi / (6.0 * size * size)
     cp = encoder.begin_compute_pass(label="environment-prefilter")
-    cp.set_pipeline(pipes["main"])
     for m in range(1, maps.mip_count):
+        n = PREFILTER_SAMPLES.get(m, PREFILTER_SAMPLES_ROUGH)
+        layout, pipes = st.cache.compute_set(
+            f"environment-prefilter-n{n}",
+            load_wgsl(_PKG, "prefilter.wgsl", {"SAMPLES": n}),
+            [
+                _texture("cube", "float"),
+                {"sampler": {"type": "filtering"}},
+                _storage(),
+                "uniform",
+            ],
+            ("main",),
+        )
         s = size >> m
         rough = m / (maps.mip_count - 1)
         ubo = dev.create_buffer_with_data(
@@ -423,6 +428,7 @@ def _record_filters(ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps):
                 {"binding": 3, "resource": {"buffer": ubo}},
             ],
         )
+        cp.set_pipeline(pipes["main"])
         cp.set_bind_group(0, bg)
         cp.dispatch_workgroups(_groups(s), _groups(s), 6)
     cp.end()
@@ -513,7 +519,11 @@ def prefilter_environment(
     ctx.device.queue.submit([enc.finish()])
     stats.prefilter_runs += 1
     if owned:
-        del tex  # freed once the submitted work is done with it
+        # a map from a file is filtered once: its upload and source chain go
+        # (freed once the submitted work is done with them); a GPU texture's
+        # chain stays for the next filter of the same, changed texture
+        del tex
+        gpu_state(ctx).sources.pop(size, None)
         if cache:
             disk.store(ctx, key, maps)
     return maps

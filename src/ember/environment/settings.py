@@ -11,7 +11,7 @@ from ..settings import check_number, check_vector
 __all__ = ["Environment"]
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True)
 class Environment:
     """Image-based lighting from an environment map.
 
@@ -35,6 +35,10 @@ class Environment:
     size
         Face size of the radiance cube in texels, a power of two 16-2048.
         Default 256.
+    energy_compensation
+        Compensate the energy that single-scattering GGX loses on rough
+        surfaces (multiple scattering, Fdez-Aguera 2019). Default True; off
+        only to measure what it adds.
     """
 
     source: str | Path | None = None
@@ -43,6 +47,7 @@ class Environment:
     background: str | tuple = "map"
     background_blur: float = 0.5
     size: int = 256
+    energy_compensation: bool = True
 
     def __post_init__(self) -> None:
         o = "Environment"
@@ -70,5 +75,10 @@ class Environment:
             )
         check_number(o, "background_blur", self.background_blur, 0, 1)
         check_number(o, "size", self.size, 16, 2048, integer=True)
+        if not isinstance(self.energy_compensation, bool):
+            raise InputError(
+                f"{o}.energy_compensation must be true or false, got "
+                f"{self.energy_compensation!r}"
+            )
         if self.size & (self.size - 1):
             raise InputError(f"{o}.size must be a power of two, got {self.size}")

@@ -420,7 +420,10 @@ def environment_variant(view) -> dict[str, object]:
     """Whether ambient light comes from the view's environment map (image-based
     lighting, ``common/environment.wgsl``) or the scene's sky hemisphere: a
     pipeline variant of every shader that includes ``common/lighting.wgsl``."""
-    return {"IBL": view.environment is not None}
+    env = view.environment
+    if env is None:
+        return {"IBL": False}
+    return {"IBL": True, "IBL_COMPENSATION": bool(env.energy_compensation)}
 
 
 def shading_variant(view) -> dict[str, object]:

@@ -459,7 +459,8 @@ def _classify(
 
 
 def add_compare_command(sub, add_scene_args, add_verbose) -> None:
-    """Register ``ember compare`` (its one comparison so far: ``shadows``)."""
+    """Register ``ember compare`` (``shadows``, and ``furnace`` from
+    :mod:`ember.reference.furnace`)."""
     from ..options import ArgumentParser
 
     c = sub.add_parser("compare", help="compare the renderer with a CPU ground truth")
@@ -483,6 +484,9 @@ def add_compare_command(sub, add_scene_args, add_verbose) -> None:
     s.set_defaults(func=cmd_compare_shadows)
     add_verbose(c)
     add_verbose(s)
+    from .furnace import add_furnace_command
+
+    add_furnace_command(csub, add_verbose)
 
 
 def cmd_compare_shadows(args) -> int:

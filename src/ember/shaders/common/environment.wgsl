@@ -53,7 +53,11 @@ fn shade_environment(s: Surface) -> vec3f {
     let dominant = normalize(mix(n, r, (1.0 - a) * (sqrt(1.0 - a) + a)));
     let dfg = textureSampleLevel(env_dfg, env_sampler, vec2f(nov, s.roughness), 0.0).rg;
     let albedo = mix(vec3f(dfg.x), vec3f(dfg.y), s.f0);
+#if IBL_COMPENSATION
     let compensation = vec3f(1.0) + s.f0 * (1.0 / max(dfg.y, 1e-4) - 1.0);
+#else
+    let compensation = vec3f(1.0);
+#endif
     let spec_albedo = albedo * compensation;
     let spec = env_radiance_at(dominant, s.roughness) * spec_albedo
         * specular_occlusion(nov, s.occlusion, s.roughness);

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["FurnaceResult", "METALLIC", "ROUGHNESS", "white_furnace"]
+__all__ = ["METALLIC", "ROUGHNESS", "FurnaceResult", "white_furnace"]
 
 #: Perceptual roughness of the spheres ``ember compare furnace`` renders.
 ROUGHNESS = (0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1.0)
@@ -149,7 +149,7 @@ def add_furnace_command(csub, add_verbose) -> None:
 
     s = csub.add_parser(
         "furnace",
-        help="white spheres in a uniform white environment: IBL's energy (1.0 is exact)",
+        help="white spheres in a uniform white environment (1.0 is exact)",
     )
     s.add_argument(
         "--path",

@@ -379,7 +379,7 @@ class Renderer:
                 time=t,
                 delta_time=dt,
                 prev_view_proj=self._prev_view_proj,
-                environment=svc.environment_maps(self.view.environment),
+                environment=svc.environment_maps(self.view.environment, sg),
                 out=self._uniform_writer,
             ),
         )

@@ -230,3 +230,78 @@ def test_env_flags_and_the_environment_table(gpu, tmp_path, capsys):
     res = json.loads(doc.read_text())["results"]
     assert {(r["roughness"], r["metallic"]) for r in res} >= {(0.0, 0.0), (1.0, 1.0)}
     assert all(abs(r["value"] - 1.0) < 2e-3 for r in res)
+
+
+def test_the_sky_environment_follows_the_scene_sun_and_its_units(gpu):
+    from ember.environment.maps import _sky_scale
+    from ember.reference.sky import sun_illuminance
+    from ember.scene.model import Light
+    from ember.scene.shapes import look_at_rotation
+
+    def scene(lux, toward):
+        s = _sphere(roughness=1.0, metallic=0.0)
+        eye = 100.0 * np.asarray(toward, np.float64)
+        return s.add(
+            Node(
+                name="sun",
+                translation=tuple(eye),
+                rotation=look_at_rotation(eye, (0.0, 0.0, 0.0)),
+                light=Light(kind="directional", intensity=lux, cast_shadows=False),
+            )
+        )
+
+    up = np.array([0.0, 0.8, 0.6])
+    view = _view(Environment(size=32))
+    no_sun = View(**{**view.__dict__, "environment": None})
+
+    # The sky's own light on a white rough sphere, without the sun's: the
+    # sun light is the same in both, the hemisphere is black.
+    def sky_light(lux):
+        s = scene(lux, up)
+        a = Renderer(48, 48, view).render(s, CAM).hdr
+        b = Renderer(48, 48, no_sun).render(s, CAM).hdr
+        return float(np.nanmean((a - b)[..., :3][np.isfinite(a[..., 0])]))
+
+    weak, strong = sky_light(3.0), sky_light(6.0)
+    assert weak > 0.0
+    # The sky scales with the sun's illuminance (the scene's units).
+    assert abs(strong / weak - 2.0) < 0.01
+    # A scene lit in lux gets the model's own cd/m^2 (a factor near 1).
+    d = up / np.linalg.norm(up)
+    y = float(np.asarray(sun_illuminance(d, 2.5)) @ (0.2126, 0.7152, 0.0722))
+    assert abs(_sky_scale(d, y, 2.5) - 1.0) < 1e-9
+    # The sky is filtered again when the sun moves, not at every frame.
+    from ember.environment import prefilter
+
+    r = Renderer(48, 48, view)
+    s = scene(3.0, up)
+    r.render(s, CAM)
+    runs = prefilter.stats.prefilter_runs
+    r.render(s, CAM)
+    assert prefilter.stats.prefilter_runs == runs
+    s.nodes[-1].rotation = look_at_rotation((30.0, 90.0, 0.0), (0.0, 0.0, 0.0))
+    r.render(s, CAM)
+    assert prefilter.stats.prefilter_runs == runs + 1
+
+
+def test_render_lights_the_demo_and_light_less_models_by_the_sky(gpu, tmp_path):
+    from ember.cli import main as cli
+
+    class Args:
+        no_env = False
+        config = None
+        scene = None
+
+    import ember
+
+    demo = ember.demo_scene()
+    assert cli._default_environment(Args, View(), demo).environment == Environment()
+    Args.no_env = True
+    assert cli._default_environment(Args, View(), demo).environment is None
+    Args.no_env, Args.scene = False, "model.glb"
+    # A model with lights keeps them, and no sky is added.
+    assert cli._default_environment(Args, View(), demo).environment is None
+    toml = tmp_path / "v.toml"
+    toml.write_text("environment = false\n")
+    Args.scene, Args.config = None, str(toml)
+    assert cli._default_environment(Args, View(), demo).environment is None

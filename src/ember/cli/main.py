@@ -121,6 +121,35 @@ def _view(args):
     return view
 
 
+def _config_sets(path, key: str) -> bool:
+    """Whether the TOML config at ``path`` sets the top-level ``key``."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            return key in tomllib.load(fh)
+    except (OSError, tomllib.TOMLDecodeError):
+        return False  # load_view has read it already and named any problem
+
+
+def _default_environment(args, view, scene):
+    """``ember render``'s default light: the built-in demo and scenes without
+    lights are lit by the procedural sky (with their sun, or the default one),
+    unless --no-env, --env or the config's environment says otherwise."""
+    if view.environment is not None or getattr(args, "no_env", False):
+        return view
+    if args.config and _config_sets(args.config, "environment"):
+        return view
+    has_lights = any(n.light is not None for n, _ in scene.walk())
+    if args.scene is not None and has_lights:
+        return view
+    import dataclasses
+
+    from ..environment.settings import Environment
+
+    return dataclasses.replace(view, environment=Environment())
+
+
 def _environment(view, env_file, env_intensity):
     """The view's environment with --env and --env-intensity applied."""
     import dataclasses
@@ -251,6 +280,7 @@ def cmd_render(args) -> int:
     w, h = parse_size(args.size)
     view = _view(args)
     scene = _load_scene(args)
+    view = _default_environment(args, view, scene)
     from ..renderer import Renderer
 
     renderer = Renderer(w, h, view, strict=args.strict)
@@ -367,6 +397,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", default="ember.png", help="output PNG")
     r.add_argument("--force", action="store_true", help="overwrite existing files")
     r.add_argument("--stats-json", metavar="PATH", help="write frame stats as JSON")
+    r.add_argument(
+        "--no-env",
+        action="store_true",
+        help="light the demo or a scene without lights by the sky hemisphere, "
+        "not the procedural sky",
+    )
     r.set_defaults(func=cmd_render)
 
     g = sub.add_parser("graph", help="print the frame graph for the current settings")

@@ -1,23 +1,66 @@
-"""An :class:`~ember.environment.Environment`'s maps for a renderer."""
+"""An :class:`~ember.environment.Environment`'s maps for a renderer: a file's
+(prefiltered once, then from the disk cache) or the procedural sky's (rendered
+and prefiltered on the GPU again whenever the sun moves)."""
 
 from __future__ import annotations
 
-import logging
+import math
+from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import InputError
+import numpy as np
 
-log = logging.getLogger("ember")
+__all__ = ["ViewEnvironment", "build_maps", "maps_key", "scene_sun"]
 
-__all__ = ["build_maps", "maps_key"]
+#: The sky's texture: 512 x 256 texels (0.7 degrees each) before prefiltering.
+SKY_SIZE = (512, 256)
+
+#: Toward the sun, and its illuminance, where a scene has no sun: the renderer's
+#: default sun (ember.paths.scene_gpu), 3 lux.
+DEFAULT_SUN = (np.array([0.45, 0.75, 0.5]) / math.sqrt(0.45**2 + 0.75**2 + 0.5**2), 3.0)
+
+#: The sky is scaled by the sun's illuminance in the scene over the sky
+#: model's direct sun; below this elevation (degrees) the model's sun fades
+#: out, so the scale is taken there instead.
+MIN_SCALE_ELEVATION = 5.0
 
 
-def maps_key(env) -> tuple:
-    """What the prefiltered maps of ``env`` depend on: its file (path, size on
-    disk and modification time, so an edited file is read again) and the cube
-    size. Intensity, rotation and background are applied when sampling."""
+@dataclass
+class ViewEnvironment:
+    """Prefiltered maps and the factor that brings them into the scene's
+    units (1 for a file; the sky's scale for the procedural sky)."""
+
+    maps: object
+    scale: float
+
+
+def scene_sun(sg) -> tuple[np.ndarray, float]:
+    """``(toward the sun, illuminance)`` of a scene on the GPU: its sun (the
+    shadowed directional light, else the first directional light; the
+    luminance of colour times intensity), else :data:`DEFAULT_SUN`."""
+    if sg is None:
+        return DEFAULT_SUN
+    sun = sg.sun
+    if sun is None:
+        sun = next((lw for lw in sg.lights if lw[0].kind == "directional"), None)
+    if sun is None:
+        return DEFAULT_SUN
+    light, world = sun
+    d = np.asarray(world[:3, 2], np.float64)
+    d = d / max(float(np.linalg.norm(d)), 1e-12)
+    c = np.asarray(light.color, np.float64)
+    lux = float(light.intensity) * float(c @ (0.2126, 0.7152, 0.0722))
+    return d, lux
+
+
+def maps_key(env, sun=None) -> tuple:
+    """What ``env``'s maps depend on: its file (path, size and modification
+    time, so an edited file is read again) and the cube size; for the sky,
+    its settings and the sun. Intensity, rotation and background are applied
+    when sampling."""
     if env.source is None:
-        return ("sky", env.size)
+        d, lux = sun if sun is not None else DEFAULT_SUN
+        return ("sky", env.turbidity, env.ground_albedo, env.size, tuple(d), lux)
     p = Path(env.source).expanduser()
     try:
         st = p.stat()
@@ -27,15 +70,37 @@ def maps_key(env) -> tuple:
     return (str(p), stamp, env.size)
 
 
-def build_maps(ctx, env):
-    """Load and prefilter ``env``'s map (the prefiltered result comes from
-    the disk cache when it holds this file's content at this size)."""
+def _sky_scale(sun_dir: np.ndarray, lux: float, turbidity: float) -> float:
+    """Scene units per cd/m^2: the scene sun's illuminance over the sky
+    model's direct sun (the same at ``MIN_SCALE_ELEVATION`` for a lower sun).
+    A scene lit in lux gets a factor near 1."""
+    from ..reference.sky import sun_illuminance
+
+    d = np.asarray(sun_dir, np.float64)
+    lo = math.sin(math.radians(MIN_SCALE_ELEVATION))
+    if d[1] < lo:
+        horiz = math.hypot(d[0], d[2])
+        h = (d[0], d[2]) if horiz > 1e-9 else (1.0, 0.0)
+        c = math.cos(math.radians(MIN_SCALE_ELEVATION)) / max(horiz, 1e-9)
+        d = np.array([h[0] * c if horiz > 1e-9 else c, lo, h[1] * c])
+        d = d / np.linalg.norm(d)
+    e = np.asarray(sun_illuminance(d, turbidity), np.float64)
+    y = float(e @ (0.2126, 0.7152, 0.0722))
+    return lux / y
+
+
+def build_maps(ctx, env, sun=None) -> ViewEnvironment:
+    """Load or render ``env``'s map and prefilter it."""
     from . import load_equirect, prefilter_environment
 
-    if env.source is None:
-        raise InputError(
-            "Environment.source: give an equirectangular .hdr or .exr file "
-            "(the procedural sky is not an environment source yet)"
-        )
-    arr = load_equirect(env.source)
-    return prefilter_environment(ctx, arr, size=env.size)
+    if env.source is not None:
+        arr = load_equirect(env.source)
+        return ViewEnvironment(prefilter_environment(ctx, arr, size=env.size), 1.0)
+    from ..sky import Sky, render_sky
+
+    d, lux = sun if sun is not None else DEFAULT_SUN
+    scale = _sky_scale(d, lux, env.turbidity)
+    sky = Sky(turbidity=env.turbidity, ground_albedo=env.ground_albedo, sun_disc=False)
+    tex = render_sky(ctx, sky, d, *SKY_SIZE, scale=scale)
+    # The texture is already in the scene's units: no further scale.
+    return ViewEnvironment(prefilter_environment(ctx, tex, size=env.size), 1.0)

@@ -19,7 +19,8 @@ class Environment:
     ----------
     source
         An equirectangular ``.hdr`` or ``.exr`` file of linear radiance, or
-        None for the procedural sky. Default None.
+        None for the procedural sky (:class:`~ember.sky.Sky`, lit by the
+        scene's sun and scaled to its units). Default None.
     intensity
         Multiplier of the map's radiance, >= 0. Default 1.
     rotation_deg
@@ -35,6 +36,9 @@ class Environment:
     size
         Face size of the radiance cube in texels, a power of two 16-2048.
         Default 256.
+    turbidity, ground_albedo
+        The procedural sky's haze (2-10) and ground reflectance (0-1), when
+        ``source`` is None. Default 2.5 and 0.3.
     energy_compensation
         Compensate the energy that single-scattering GGX loses on rough
         surfaces (multiple scattering, Fdez-Aguera 2019). Default True; off
@@ -47,6 +51,8 @@ class Environment:
     background: str | tuple = "map"
     background_blur: float = 0.5
     size: int = 256
+    turbidity: float = 2.5
+    ground_albedo: float = 0.3
     energy_compensation: bool = True
 
     def __post_init__(self) -> None:
@@ -75,6 +81,10 @@ class Environment:
             )
         check_number(o, "background_blur", self.background_blur, 0, 1)
         check_number(o, "size", self.size, 16, 2048, integer=True)
+        from ..reference.sky import TURBIDITY_RANGE
+
+        check_number(o, "turbidity", self.turbidity, *TURBIDITY_RANGE)
+        check_number(o, "ground_albedo", self.ground_albedo, 0, 1)
         if not isinstance(self.energy_compensation, bool):
             raise InputError(
                 f"{o}.energy_compensation must be true or false, got "

@@ -151,26 +151,28 @@ class RenderServices:
         """The wgpu device."""
         return self.gpu.device
 
-    def environment_maps(self, env):
+    def environment_maps(self, env, sg=None):
         """The prefiltered maps of ``env`` (an
-        :class:`~ember.environment.Environment`), or None for None.
+        :class:`~ember.environment.Environment`) for the scene ``sg`` (whose
+        sun lights the procedural sky), as a
+        :class:`~ember.environment.maps.ViewEnvironment`; None for None.
 
-        The last environment's maps are kept; another one replaces them (its
-        file's prefiltered maps come from the disk cache when they are there).
+        The last environment's maps are kept; another one replaces them (a
+        file's prefiltered maps come from the disk cache when they are there;
+        the sky is prefiltered again when the sun moves).
         """
         if env is None:
             return None
-        from ..environment.maps import build_maps, maps_key
+        from ..environment.maps import build_maps, maps_key, scene_sun
 
-        key = maps_key(env)
+        sun = scene_sun(sg) if env.source is None else None
+        key = maps_key(env, sun)
         if self._environment is not None and self._environment[0] == key:
             return self._environment[1]
-
-        maps = build_maps(self.gpu, env)
+        maps = build_maps(self.gpu, env, sun)
         if self._environment is not None:
-            self._environment[1].destroy()
+            self._environment[1].maps.destroy()
         self._environment = (key, maps)
-        self.forget_bind_groups()
         return maps
 
     def bind_group(self, key: Hashable, build: Callable[[], Any]) -> Any:
@@ -461,7 +463,8 @@ class FrameContext:
             else svc.no_shadow
         )
         ao = ctx.view(r.ao) if r.ao is not None else svc.no_ao_view
-        maps = svc.environment_maps(self.view.environment)
+        env = svc.environment_maps(self.view.environment, sg)
+        maps = None if env is None else env.maps
         if maps is None:
             radiance = irradiance = svc.no_env_cube
             dfg = svc.no_env_dfg

@@ -95,8 +95,8 @@ def frame_uniforms(
     jitter
         This frame's and the previous frame's projection offsets in NDC.
     environment
-        The view's prefiltered :class:`~ember.environment.EnvironmentMaps`
-        (its last mip and the background's), or None.
+        The view's :class:`~ember.environment.maps.ViewEnvironment` (its
+        maps' last mip, the background's, its scale), or None.
     out
         A :class:`~ember.gpu.layout.StructWriter` of :data:`FRAME_UNIFORMS` to
         fill (a renderer keeps one); a new one when None.
@@ -164,13 +164,14 @@ def frame_uniforms(
     w["time"] = (time, delta_time, 0.0, 0.0)
     env = getattr(settings, "environment", None)
     if env is not None and environment is not None:
+        maps = environment.maps
         a = np.radians(env.rotation_deg)
-        last = environment.mip_count - 1
-        w["env_params"] = (env.intensity, np.cos(a), np.sin(a), last)
+        scale = env.intensity * environment.scale
+        w["env_params"] = (scale, np.cos(a), np.sin(a), maps.mip_count - 1)
         if env.background == "map":
             w["env_background"] = (0.0, 0.0, 0.0, 0.0)
         elif env.background == "blur":
-            w["env_background"] = (0.0, 0.0, 0.0, environment.lod(env.background_blur))
+            w["env_background"] = (0.0, 0.0, 0.0, maps.lod(env.background_blur))
         else:
             w["env_background"] = (*env.background, -1.0)
     return w.record

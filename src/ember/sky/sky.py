@@ -209,23 +209,34 @@ class SkyRenderer:
             )
         return tex, group
 
-    def pack(self, sky: Sky, sun: np.ndarray, width: int, height: int) -> np.ndarray:
-        """The uniform block for ``sky`` lit by ``sun`` at this size."""
+    def pack(
+        self, sky: Sky, sun: np.ndarray, width: int, height: int, scale: float = 1.0
+    ) -> np.ndarray:
+        """The uniform block for ``sky`` lit by ``sun`` at this size, its
+        radiance multiplied by ``scale``."""
         model_sun, fade = ref.sky_model_sun(sun)
         rc2, norm = ref.disc_kernel(sun, width, height)
         e_sun = ref.sun_illuminance(sun, sky.turbidity)
         p = self.params
         p["sun"] = (*model_sun, sky.turbidity)
         p["shape"] = (fade, math.sin(math.radians(ref.HORIZON_BLEND_DEG)), rc2, 0.0)
-        p["ground"] = (*ref.ground_radiance(sky, sun), 0.0)
+        p["ground"] = (*(scale * ref.ground_radiance(sky, sun)), 0.0)
         p["disc_dir"] = (*sun, 0.0)
-        p["disc_amp"] = (*(e_sun / norm), 0.0)
-        p.matrix("xyz_to_rgb", ref.XYZ_TO_REC709)
+        p["disc_amp"] = (*(scale * e_sun / norm), 0.0)
+        p.matrix("xyz_to_rgb", scale * ref.XYZ_TO_REC709)
         return p.record
 
-    def render(self, sky: Sky, sun_dir=None, width: int = 512, height: int = 256):
+    def render(
+        self,
+        sky: Sky,
+        sun_dir=None,
+        width: int = 512,
+        height: int = 256,
+        scale: float = 1.0,
+    ):
         """Render ``sky`` (see :func:`render_sky`)."""
         check_type("render_sky", "sky", sky, Sky)
+        check_number("render_sky", "scale", scale, 0.0, None)
         limit = self.ctx.max_texture_2d
         check_number("render_sky", "width", width, 4, limit, integer=True)
         check_number("render_sky", "height", height, 2, limit, integer=True)
@@ -235,7 +246,9 @@ class SkyRenderer:
         tex, group = self._target(width, height, sky.sun_disc, layout)
         dev = self.ctx.device
         dev.queue.write_buffer(
-            self.uniform, 0, Struct.as_bytes(self.pack(sky, sun, width, height))
+            self.uniform,
+            0,
+            Struct.as_bytes(self.pack(sky, sun, width, height, scale)),
         )
         enc = dev.create_command_encoder(label="sky")
         cp = enc.begin_compute_pass(label="sky")
@@ -250,7 +263,14 @@ class SkyRenderer:
         return tex
 
 
-def render_sky(ctx, sky: Sky, sun_dir=None, width: int = 512, height: int = 256):
+def render_sky(
+    ctx,
+    sky: Sky,
+    sun_dir=None,
+    width: int = 512,
+    height: int = 256,
+    scale: float = 1.0,
+):
     """Render the sky into an equirectangular HDR texture on the GPU.
 
     Parameters
@@ -264,6 +284,9 @@ def render_sky(ctx, sky: Sky, sun_dir=None, width: int = 512, height: int = 256)
         ``sky.sun_dir`` is None.
     width, height
         Texture size in texels (default 512 x 256).
+    scale
+        Multiplies the radiance (e.g. into a scene's units where its sun is
+        not in lux: the texture then stays well within half floats).
 
     Returns
     -------
@@ -277,4 +300,4 @@ def render_sky(ctx, sky: Sky, sun_dir=None, width: int = 512, height: int = 256)
     renderer = ctx._caches.get("ember.sky")
     if renderer is None:
         renderer = ctx._caches["ember.sky"] = SkyRenderer(ctx)
-    return renderer.render(sky, sun_dir, width, height)
+    return renderer.render(sky, sun_dir, width, height, scale)

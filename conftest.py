@@ -27,6 +27,19 @@ MAX_DIFF = 5
 MAX_FRACTION = 0.001
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _environment_cache(tmp_path_factory):
+    """Prefiltered environment maps go to a folder of this test run, not the
+    user's cache (a test may still point EMBER_CACHE_DIR elsewhere)."""
+    old = os.environ.get("EMBER_CACHE_DIR")
+    os.environ["EMBER_CACHE_DIR"] = str(tmp_path_factory.mktemp("ember-cache"))
+    yield
+    if old is None:
+        os.environ.pop("EMBER_CACHE_DIR", None)
+    else:
+        os.environ["EMBER_CACHE_DIR"] = old
+
+
 def pytest_addoption(parser):
     parser.addoption(
         "--regenerate-goldens",

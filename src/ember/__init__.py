@@ -20,6 +20,7 @@ _LAZY = {
     "Frame": ("renderer", "Frame"),
     "AutoExposure": ("effects.exposure", "AutoExposure"),
     "Bloom": ("effects.bloom", "Bloom"),
+    "Environment": ("environment.settings", "Environment"),
     "Exposure": ("effects.exposure", "Exposure"),
     "Grade": ("effects.grading", "Grade"),
     "Grading": ("effects.grading", "Grading"),

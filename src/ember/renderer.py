@@ -277,7 +277,17 @@ class Renderer:
         """The uploaded scene: updated in place, or uploaded again when its
         structure (or ``scene.version``) changed."""
         sg = self._scene_gpu
-        if sg is not None and sg.scene is scene and sg.version == scene.version:
+        # A scene without lights gets a default sun, except under an
+        # environment map: the map's light is all there is (the procedural
+        # sky has no sun disc of its own, so it keeps the sun).
+        env = self.view.environment
+        default_lights = self.view.default_lights and (env is None or env.source is None)
+        if (
+            sg is not None
+            and sg.scene is scene
+            and sg.version == scene.version
+            and sg._default_lights == default_lights
+        ):
             try:
                 sg.sync()
                 return sg
@@ -292,7 +302,7 @@ class Renderer:
             scene,
             svc.textures,
             svc.layouts,
-            default_lights=self.view.default_lights,
+            default_lights=default_lights,
         )
         svc.textures.end_scene()
         self._scene_gpu = sg

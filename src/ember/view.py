@@ -212,7 +212,8 @@ class View:
     frustum_culling
         Skip objects outside the view (and the shadow) frustum. Default True.
     default_lights
-        When the scene has no lights, add a sun so that it is visible. Default True.
+        When the scene has no lights, add a sun so that it is visible (not
+        under an environment map, whose light is in the map). Default True.
     gpu_timing
         Measure per-pass GPU time with timestamp queries where the adapter has
         them. Default True.

@@ -18,6 +18,7 @@ __all__ = ["BENCHMARKS", "pyplot", "results_dir", "run_cli"]
 #: ``ember bench`` names and their modules.
 BENCHMARKS = {
     "frame": "ember.bench.frame",
+    "lighting": "ember.bench.lighting",
     "lights": "ember.bench.lights",
     "post": "ember.bench.post",
     "soak": "ember.bench.soak",

@@ -175,3 +175,26 @@ def test_venice_irradiance_matches_the_brute_force_integral(gpu, venice):
     # measured 0.16% mean, 1.4% at worst (normals at which the sun sets)
     assert mean < 0.01
     assert worst < 0.03
+
+
+def test_a_sun_smaller_than_a_cube_texel_keeps_its_energy(gpu):
+    # a 0.6-degree sun on a 1024 x 512 map and a 32-texel cube (2.8-degree
+    # texels): one read per cube texel would hit or miss it; the supersampled
+    # conversion keeps its energy, which the irradiance shows
+    w, h = 1024, 512
+    u = (np.arange(w) + 0.5) / w
+    v = (np.arange(h) + 0.5) / h
+    d = equirect_direction(u[None, :], v[:, None])
+    sun = np.array([0.3, 0.4, -0.866])
+    sun /= np.linalg.norm(sun)
+    img = np.full((h, w, 3), 0.05, np.float32)
+    img[d @ sun > np.cos(np.radians(0.6))] = 5000.0
+    maps = prefilter_environment(gpu, img, size=32, cache=False)
+    dirs = ref.fibonacci_directions(64)
+    want = ref.irradiance(img, dirs)
+    got = sample_cube(gpu, maps.irradiance_view, dirs, 0.0)[:, :3]
+    mean, worst = _relative(got, want)
+    print(f"small sun irradiance: mean {mean:.4f} max {worst:.4f}")
+    # measured 0.55% (the rest is the 32-texel source's quadrature near the
+    # terminator); reading each map texel once measured 1.8%, twice 1.0%
+    assert mean < 0.01

@@ -1,7 +1,8 @@
 // Equirectangular map -> cube face texels (mip 0 of the source chain).
 // Each cube texel averages SS x SS bilinear reads of the equirect spread over
-// the texel, so that a map finer than the cube keeps its energy (a small, bright
-// sun would otherwise be hit or missed by a single read).
+// the texel, about four reads per equirect texel along each axis, so that a
+// map finer than the cube keeps its energy (a small, bright sun would
+// otherwise be hit or missed by a single read).
 #include "cube.wgsl"
 
 const SS = {{SS}}u;

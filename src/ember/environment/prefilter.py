@@ -340,9 +340,12 @@ def _record_filters(ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps):
     src_mips = src.mip_level_count
     w, h = eq_size
 
-    # 1. equirect -> source mip 0, SS x SS reads a texel so that a sample is at
-    # most about half an equirect texel from the next
-    ss = max(1, min(8, math.ceil(2 * w / (4 * size))))
+    # 1. equirect -> source mip 0 with SS x SS reads a cube texel, about four
+    # per equirect texel along each axis (a cube face spans a quarter of the
+    # map's width): measured on a 9-texel sun, two per texel lose 1.8% of its
+    # energy to aliasing and four keep it within 0.2%. That is about 6 w^2
+    # reads whatever the cube's size (6 million for a 1k map).
+    ss = max(1, min(32, math.ceil(w / size)))
     layout, pipes = st.cache.compute_set(
         f"environment-cube-ss{ss}",
         load_wgsl(_PKG, "equirect_to_cube.wgsl", {"SS": ss}),

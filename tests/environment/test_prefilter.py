@@ -198,3 +198,21 @@ def test_a_sun_smaller_than_a_cube_texel_keeps_its_energy(gpu):
     # measured 0.55% (the rest is the 32-texel source's quadrature near the
     # terminator); reading each map texel once measured 1.8%, twice 1.0%
     assert mean < 0.01
+
+
+def test_venice_monte_carlo_converges_to_the_texel_sum(venice):
+    # the texel sum is the value the Monte-Carlo integral converges to; at
+    # roughness 0.2 the lobe is narrow enough that 4096 samples see the sun
+    # often and agree closely (measured 0.2-0.3%); at roughness 1 the sun is a
+    # rare event for random samples and the integral's noise is printed only
+    img, _ = venice
+    dirs = ref.fibonacci_directions(48)
+    for rough in (0.2, 1.0):
+        mc = ref.prefiltered_radiance(img, dirs, rough, samples=4096)
+        mean, worst = _relative(mc, ref.prefiltered_radiance_sum(img, dirs, rough))
+        print(
+            f"venice Monte Carlo (4096) vs texel sum, roughness {rough}: mean "
+            f"{mean:.4f} max {worst:.4f}"
+        )
+        if rough == 0.2:
+            assert mean < 0.01

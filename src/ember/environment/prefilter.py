@@ -64,7 +64,7 @@ PREFILTER_SAMPLES = {1: 256, 2: 512}
 PREFILTER_SAMPLES_ROUGH = 1024
 #: Filtered importance sampling's lod bias. Colbert and Krivanek add 1 to hide
 #: the sample pattern when samples are few; with 1024 samples no bias was the
-#: most accurate (a bias of 1 made every mip about 1% too blurry).
+#: most accurate (a bias of 1 raised every mip's mean error by 0.2-1% at size 128).
 LOD_BIAS = 0.0
 #: The last radiance mip is this many texels a side: at 4 x 4 a face is too
 #: coarse for the broad lobes (2.4% mean error at roughness 1, against 1.0% at

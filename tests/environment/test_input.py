@@ -148,3 +148,17 @@ def test_settings_defaults_and_colour_background():
     assert env.background == (1.0, 0.5, 0.0)
     assert Environment().size == 256 and Environment().source is None
     hash(env)
+
+
+def test_a_map_wider_than_the_device_allows_is_halved(caplog):
+    from types import SimpleNamespace
+
+    from ember.environment.prefilter import _fit_to_device
+
+    img = synthetic_sky(32)  # 32 x 16
+    with caplog.at_level(logging.WARNING, logger="ember"):
+        out = _fit_to_device(SimpleNamespace(max_texture_2d=8), img, "big.hdr")
+    assert out.shape == (4, 8, 3)
+    # halving averages 2 x 2 blocks: the mean radiance stays
+    np.testing.assert_allclose(out.mean(axis=(0, 1)), img.mean(axis=(0, 1)), rtol=1e-5)
+    assert sum("big.hdr: 32x16 is larger" in r.message for r in caplog.records) == 1

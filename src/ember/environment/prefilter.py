@@ -64,7 +64,7 @@ PREFILTER_SAMPLES = {1: 256, 2: 512}
 PREFILTER_SAMPLES_ROUGH = 1024
 #: Filtered importance sampling's lod bias. Colbert and Krivanek add 1 to hide
 #: the sample pattern when samples are few; with 1024 samples no bias was the
-#: most accurate (a bias of 1 made every mip about 1% too blurry).
+#: most accurate (a bias of 1 raised every mip's mean error by 0.2-1% at size 128).
 LOD_BIAS = 0.0
 #: The last radiance mip is this many texels a side: at 4 x 4 a face is too
 #: coarse for the broad lobes (2.4% mean error at roughness 1, against 1.0% at
@@ -340,9 +340,12 @@ def _record_filters(ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps):
     src_mips = src.mip_level_count
     w, h = eq_size
 
-    # 1. equirect -> source mip 0, SS x SS reads a texel so that a sample is at
-    # most about half an equirect texel from the next
-    ss = max(1, min(8, math.ceil(2 * w / (4 * size))))
+    # 1. equirect -> source mip 0 with SS x SS reads a cube texel, about four
+    # per equirect texel along each axis (a cube face spans a quarter of the
+    # map's width): measured on a 9-texel sun, two per texel lose 1.8% of its
+    # energy to aliasing and four keep it within 0.2%. That is about 6 w^2
+    # reads whatever the cube's size (6 million for a 1k map).
+    ss = max(1, min(32, math.ceil(w / size)))
     layout, pipes = st.cache.compute_set(
         f"environment-cube-ss{ss}",
         load_wgsl(_PKG, "equirect_to_cube.wgsl", {"SS": ss}),

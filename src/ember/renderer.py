@@ -281,7 +281,9 @@ class Renderer:
         # environment map: the map's light is all there is (the procedural
         # sky has no sun disc of its own, so it keeps the sun).
         env = self.view.environment
-        default_lights = self.view.default_lights and (env is None or env.source is None)
+        default_lights = self.view.default_lights and (
+            env is None or env.source is None
+        )
         if (
             sg is not None
             and sg.scene is scene

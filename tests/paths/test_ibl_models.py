@@ -3,6 +3,8 @@ metals reflecting the map rather than a flat grey."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -38,11 +40,17 @@ def test_venice_golden(name, renderer, assert_golden):
 
 
 def test_metals_reflect_the_map(renderer):
-    # The smooth metal spheres mirror the map: their pixels vary as much as
-    # the background does, where the hemisphere gave them one grey.
+    # The spheres mirror the map: turned half a turn, the map shows them
+    # another part of Venice, and their pixels change (under the sky
+    # hemisphere, symmetric about +Y, a turn would change nothing).
     scene = ember.load(asset(MODELS["metal_rough_spheres_venice"]))
     lit = renderer.render(scene)
-    flat = Renderer(320, 180, View()).render(scene)
+    env = renderer.view.environment
+    turned = Renderer(
+        320, 180, View(environment=dataclasses.replace(env, rotation_deg=180.0))
+    ).render(scene)
     covered = np.isfinite(lit.depth)
-    spread = lit.hdr[..., :3][covered].std()
-    assert spread > 1.5 * flat.hdr[..., :3][covered].std()
+    a, b = lit.hdr[..., :3][covered], turned.hdr[..., :3][covered]
+    change = float(np.abs(a - b).mean() / a.mean())
+    print(f"half a turn of the map changes the spheres by {change:.1%}")
+    assert change > 0.6  # measured 0.83

@@ -3,7 +3,8 @@ environment's one-time prefilter, and cascaded sun shadows against one map,
 in units of a full-screen copy pass, all in one run on one device.
 
     ember bench lighting            # demo scene, 1920x1080
-    ember bench lighting --quick    # 320x180 smoke run (or python benchmarks/bench_lighting.py)
+    ember bench lighting --quick    # 320x180 smoke run
+    python benchmarks/bench_lighting.py
 
 Each configuration renders the demo scene on the forward path with GPU
 timestamps (median over the timed frames, after two warm-up frames that
@@ -146,7 +147,9 @@ def main(argv: list[str] | None = None) -> None:
     }
     for name in ("ibl_sky", "ibl_venice"):
         if name in res:
-            summary[f"{name}_lit_over_hemisphere"] = res[name]["lit_ms"] / hemi["lit_ms"]
+            summary[f"{name}_lit_over_hemisphere"] = (
+                res[name]["lit_ms"] / hemi["lit_ms"]
+            )
             summary[f"{name}_extra_x_copy"] = (
                 res[name]["lit_ms"] - hemi["lit_ms"]
             ) / copy_ms
@@ -159,8 +162,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f"\nlighting ({w}x{h}, {rc.ctx.name}): copy pass {copy_ms:.2f} ms GPU")
     for name, r in res.items():
         print(
-            f"  {name:12s} lit {r['lit_ms']:8.2f} ms ({r['lit_ms'] / copy_ms:6.1f} x copy)"
-            f"  shadow {r['shadow_ms']:7.2f} ms  frame {r['frame_ms']:8.2f} ms"
+            f"  {name:12s} lit {r['lit_ms']:8.2f} ms "
+            f"({r['lit_ms'] / copy_ms:6.1f} x copy)  "
+            f"shadow {r['shadow_ms']:7.2f} ms  frame {r['frame_ms']:8.2f} ms"
         )
     for k, v in summary.items():
         if k != "copy_ms":

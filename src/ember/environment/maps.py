@@ -89,8 +89,10 @@ def _sky_scale(sun_dir: np.ndarray, lux: float, turbidity: float) -> float:
     return lux / y
 
 
-def build_maps(ctx, env, sun=None) -> ViewEnvironment:
-    """Load or render ``env``'s map and prefilter it."""
+def build_maps(ctx, env, sun=None, reuse=None) -> ViewEnvironment:
+    """Load or render ``env``'s map and prefilter it; the sky is filtered into
+    ``reuse`` (the sky's previous :class:`ViewEnvironment`) when its size
+    matches, so a moving sun allocates nothing."""
     from . import load_equirect, prefilter_environment
 
     if env.source is not None:
@@ -103,4 +105,9 @@ def build_maps(ctx, env, sun=None) -> ViewEnvironment:
     sky = Sky(turbidity=env.turbidity, ground_albedo=env.ground_albedo, sun_disc=False)
     tex = render_sky(ctx, sky, d, *SKY_SIZE, scale=scale)
     # The texture is already in the scene's units: no further scale.
-    return ViewEnvironment(prefilter_environment(ctx, tex, size=env.size), 1.0)
+    into = None
+    if reuse is not None and reuse.maps.size == env.size:
+        into = reuse.maps
+    return ViewEnvironment(
+        prefilter_environment(ctx, tex, size=env.size, maps=into), 1.0
+    )

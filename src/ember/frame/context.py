@@ -169,9 +169,13 @@ class RenderServices:
         key = maps_key(env, sun)
         if self._environment is not None and self._environment[0] == key:
             return self._environment[1]
-        maps = build_maps(self.gpu, env, sun)
-        if self._environment is not None:
-            self._environment[1].maps.destroy()
+        old = self._environment
+        # The sky filters into its previous maps (a moving sun); anything
+        # else gets new ones and the old are released.
+        reuse = old[1] if old is not None and old[0][0] == "sky" and sun else None
+        maps = build_maps(self.gpu, env, sun, reuse=reuse)
+        if old is not None and old[1].maps is not maps.maps:
+            old[1].maps.destroy()
         self._environment = (key, maps)
         return maps
 

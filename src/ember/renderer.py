@@ -12,7 +12,7 @@ import numpy as np
 from .errors import InputError
 from .frame.builder import build_frame
 from .frame.context import FrameContext, RenderServices
-from .frame.post import post_from_view
+from .frame.post import post_from_view, pre_exposure
 from .frame.uniforms import FRAME_UNIFORMS, frame_uniforms
 from .gpu.context import GpuContext, get_context
 from .graph import FrameGraph
@@ -491,7 +491,11 @@ class Renderer:
         gpu = svc.timer.read() if timing else {}
         image = svc.read("display") if target is None else None
         aovs = self.view.aovs
-        hdr = svc.read("hdr").astype(np.float32) if "hdr" in aovs else None
+        hdr = None
+        if "hdr" in aovs:
+            # The HDR colour is pre-exposed; the AOV is radiance.
+            pre = np.float32(pre_exposure(self.view))
+            hdr = svc.read("hdr").astype(np.float32) / pre
         depth = normal = motion = None
         if "depth" in aovs:
             depth = _linear_depth(svc.read("depth"), info["camera"].camera)

@@ -169,15 +169,45 @@ POST_STAGES: tuple[PostStage, ...] = (
 )
 
 
-def post_from_view(view, lut=None) -> Post:
-    """The :class:`Post` of a :class:`~ember.View` (``lut`` is its LUT, read)."""
-    from ..effects.tonemap import Tonemap
-
+def manual_exposure_ev(view) -> float:
+    """The view's fixed exposure in stops: ``exposure`` plus the camera's
+    ``log2(1 / (1.2 * 2**EV100))`` when it has a manual camera exposure."""
     ev = view.exposure
     if view.camera_exposure is not None:
         from ..effects.exposure import exposure_scale
 
         ev += math.log2(exposure_scale(view.camera_exposure.manual_ev100()))
+    return ev
+
+
+def pre_exposure(view) -> float:
+    """The factor the lit passes write radiance with (pre-exposure, as
+    Filament does): the view's fixed exposure, so that the rgba16float HDR
+    targets hold exposed values and radiance in physical units (a sun of
+    100,000 lux, highlights far above 65504) does not saturate them. 1 under
+    automatic exposure, which meters the frame itself and is applied at
+    tone mapping."""
+    if view.auto_exposure is not None:
+        return 1.0
+    return 2.0 ** manual_exposure_ev(view)
+
+
+def post_from_view(view, lut=None) -> Post:
+    """The :class:`Post` of a :class:`~ember.View` (``lut`` is its LUT, read).
+
+    A fixed exposure is already in the HDR colour (:func:`pre_exposure`), so
+    the chain applies none, and bloom's threshold, in scene units, is exposed
+    with it; automatic exposure's compensation (``exposure``) is applied at
+    tone mapping."""
+    from ..effects.tonemap import Tonemap
+
+    pre = pre_exposure(view)
+    ev = view.exposure if view.auto_exposure is not None else 0.0
+    bloom = view.bloom
+    if bloom is not None and pre != 1.0:
+        bloom = dataclasses.replace(
+            bloom, threshold=min(bloom.threshold * pre, 65504.0)
+        )
     tonemap = view.tonemap
     if isinstance(tonemap, str):
         tonemap = Tonemap(operator=tonemap)
@@ -191,7 +221,7 @@ def post_from_view(view, lut=None) -> Post:
     return Post(
         exposure_ev=ev,
         auto_exposure=view.auto_exposure,
-        bloom=view.bloom,
+        bloom=bloom,
         lut=lut,
         grading=view.grading if lut is None else view.grading.for_lut(lut),
         tonemap=tonemap,

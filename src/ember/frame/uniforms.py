@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .post import pre_exposure
+
 from ..gpu.layout import Struct
 
 __all__ = ["FRAME_UNIFORMS", "LIGHT", "frame_uniforms", "pack_lights"]
@@ -118,7 +120,7 @@ def frame_uniforms(
     )
     cam = w["camera_pos"]
     cam[:3] = prep.camera_pos
-    cam[3] = 2.0**settings.exposure
+    cam[3] = pre_exposure(settings)
     if sg.sun is not None:
         light, world = sg.sun
         d = world[:3, 2]  # toward the sun: the light shines down -Z

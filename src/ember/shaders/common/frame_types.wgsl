@@ -9,7 +9,7 @@ struct FrameUniforms {
     inv_view_proj: mat4x4f,
     shadow_view_proj: mat4x4f,
     prev_view_proj: mat4x4f,  // the previous frame's view_proj, without its jitter
-    camera_pos: vec4f,     // xyz world position, w: exposure multiplier
+    camera_pos: vec4f,     // xyz world position, w: pre-exposure (what lit passes multiply radiance by)
     sun_dir: vec4f,        // xyz unit vector toward the sun, w: 1 when there is a sun
     sun_color: vec4f,      // rgb: colour * illuminance, w: 1 when the sun casts shadows
     sky_color: vec4f,      // rgb zenith radiance

@@ -5,5 +5,5 @@
 
 @fragment
 fn fs_sky(in: FarOut) -> @location(0) vec4f {
-    return vec4f(sky_background(in.ndc), 1.0);
+    return vec4f(sky_background(in.ndc) * frame.camera_pos.w, 1.0);
 }

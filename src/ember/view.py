@@ -232,9 +232,10 @@ class View:
         A manual :class:`~ember.effects.exposure.Exposure` (EV100, or aperture,
         shutter and ISO) for scenes lit in physical units: radiance is scaled
         by ``1 / (1.2 * 2**EV100)``, and ``exposure`` compensates it. None
-        (default) leaves radiance unscaled. The HDR targets are rgba16float
-        and the scale is applied at tone mapping (there is no pre-exposure),
-        so radiance above 65504 (a sun disc in lux) saturates.
+        (default) leaves radiance unscaled. The scale (with ``exposure``) is
+        applied where the lit passes write the rgba16float HDR colour
+        (pre-exposure), so radiance in physical units does not saturate
+        them; the ``hdr`` output is divided back into radiance.
     auto_exposure
         :class:`~ember.effects.exposure.AutoExposure` to expose each frame from
         its luminance histogram, adapting across frames (``exposure`` then

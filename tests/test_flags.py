@@ -26,6 +26,7 @@ from ember.effects.grading import Grading, Lut3D
 from ember.effects.grading.lut import identity_table
 from ember.effects.tonemap import DEFAULT_OPERATOR, Tonemap
 from ember.imageio import read_image, write_exr
+from ember.environment import Environment
 from ember.postprocess import post
 from ember.renderer import Renderer
 from ember.scene.model import Camera, Material, Mesh, Node, Primitive, Scene
@@ -257,8 +258,19 @@ def _cli_render(tmp_path, *flags) -> tuple[np.ndarray, dict]:
     return _png(out), json.loads(stats.read_text())
 
 
+#: `ember render` lights the demo (and scenes without lights) by the procedural
+#: sky: the View it renders is the default one with that environment.
+SKY = Environment()
+
+
+def test_no_env_renders_the_sky_hemisphere(gpu, tmp_path, demo, default_png):
+    img, _ = _cli_render(tmp_path, "--no-env")
+    assert np.array_equal(img, _render(View(), demo).image[..., :3].astype(np.int16))
+    assert np.abs(img - default_png).mean() > 1
+
+
 def test_default_render_is_the_default_view(gpu, demo, default_png):
-    api = _render(View(), demo).image[..., :3].astype(np.int16)
+    api = _render(View(environment=SKY), demo).image[..., :3].astype(np.int16)
     assert default_png.shape == (H, W, 3)  # --size WIDTHxHEIGHT
     assert np.array_equal(default_png, api)
 
@@ -270,7 +282,8 @@ def test_size_flag_sets_the_image_size(gpu, tmp_path):
 
 def test_exposure_flag_is_view_exposure(gpu, tmp_path, demo, default_png):
     img, _ = _cli_render(tmp_path, "--exposure", "1.5")
-    api = _render(View(exposure=1.5), demo).image[..., :3].astype(np.int16)
+    api = _render(View(exposure=1.5, environment=SKY), demo).image[..., :3]
+    api = api.astype(np.int16)
     assert np.array_equal(img, api)
     assert (img - default_png).mean() > 10  # 1.5 stops brighter
 
@@ -279,7 +292,12 @@ def test_config_flag_sets_the_view(gpu, tmp_path, demo, default_png):
     cfg = tmp_path / "look.toml"
     cfg.write_text('tonemap = "agx"\nexposure = -1.0\n[shadows]\nresolution = 512\n')
     img, _ = _cli_render(tmp_path, "--config", str(cfg))
-    view = View(tonemap="agx", exposure=-1.0, shadows=Shadows(resolution=512))
+    view = View(
+        tonemap="agx",
+        exposure=-1.0,
+        shadows=Shadows(resolution=512),
+        environment=SKY,
+    )
     assert np.array_equal(img, _render(view, demo).image[..., :3].astype(np.int16))
     assert np.abs(img - default_png).mean() > 10
     # A flag overrides the file's value.
@@ -298,7 +316,7 @@ def test_path_flag_selects_the_path(gpu, tmp_path):
 
 def test_demo_lights_flag_switches_on_point_lights(gpu, tmp_path, default_png):
     img, _ = _cli_render(tmp_path, "--demo-lights", "64")
-    api = _render(View(), ember.demo_scene(point_lights=64))
+    api = _render(View(environment=SKY), ember.demo_scene(point_lights=64))
     assert np.array_equal(img, api.image[..., :3].astype(np.int16))
     assert (img - default_png).mean() > 1  # 64 more lights only add light
     assert (img - default_png).min() >= -2

@@ -173,6 +173,8 @@ def _cli_image(capsys, tmp_path, name, *flags) -> np.ndarray:
 
 
 def _python_image(**view) -> np.ndarray:
+    # `ember render` lights the demo by the procedural sky.
+    view.setdefault("environment", ember.Environment())
     frame = ember.Renderer(*SIZE, ember.View(**view)).render(ember.demo_scene())
     return frame.image[..., :3].astype(np.float64)
 

@@ -129,10 +129,20 @@ def test_every_shipped_shader_compiles(gpu, package, name):
 
     m = re.search(r"^// Completed by: (\S+)$", _read(package, name), re.M)
     tail = f"\n#include <{m[1]}>\n" if m else ""
+    compiled = 0
     for combo in itertools.product((False, True), repeat=len(flags)):
         values = dict(zip(flags, combo, strict=True))
-        if tail:
-            code = compose(_read(package, name) + tail, values, package=package)
-        else:
-            code = load_wgsl(package, name, values)
+        try:
+            if tail:
+                code = compose(_read(package, name) + tail, values, package=package)
+            else:
+                code = load_wgsl(package, name, values)
+        except ShaderError as exc:
+            # A switch inside a dropped include (IBL_COMPENSATION without
+            # IBL) is no variant of its own: composing refuses the value.
+            if "not used by the shader" not in str(exc):
+                raise
+            continue
         gpu.device.create_shader_module(code=code)
+        compiled += 1
+    assert compiled

@@ -19,6 +19,7 @@ from .graph import FrameGraph
 from .paths import render_path
 from .paths.common import prepare_frame
 from .paths.culling import cull_params
+from .paths.local_shadows import check_atlas_size
 from .paths.scene_gpu import SceneGpu, StructureChangedError
 from .scene.model import Camera, Node, Scene
 from .view import View
@@ -196,6 +197,7 @@ class Renderer:
         if view is not None and not isinstance(view, View):
             raise InputError(f"view must be an ember.View, got {type(view).__name__}")
         self.view = view or View()
+        check_atlas_size(self.view.shadows, self.ctx)
         self.strict = bool(strict)
         self.services = RenderServices(self.ctx)
         self._scene_gpu: SceneGpu | None = None

@@ -42,7 +42,8 @@ DEFAULT_AOVS = ("depth", "normal", "hdr")
 
 @dataclass(frozen=True, kw_only=True)
 class Shadows:
-    """Directional (sun) shadow map with percentage-closer filtering.
+    """Shadow maps with percentage-closer filtering: the sun's, and one atlas
+    for the local (spot and point) lights.
 
     Attributes
     ----------
@@ -58,6 +59,20 @@ class Shadows:
         Offset along the surface normal, in shadow-map texels, 0-10. Default 1.5.
     depth_bias
         Constant depth bias, in shadow-map texels of depth, 0-20. Default 1.0.
+        ``pcf_radius``, ``normal_bias`` and ``depth_bias`` apply to the local
+        lights' tiles too, in texels of each tile.
+    local_shadows
+        Whether spot and point lights with ``cast_shadows`` get shadows from
+        the atlas. Default True.
+    local_budget
+        Most local lights shadowed in one frame, 1-256; a point light takes six
+        atlas tiles, a spot light one. When more cast shadows, the ones nearest
+        the camera win and the rest are counted in the frame stats
+        (``local_shadows_dropped``) and logged. 0 is refused: turn local-light
+        shadows off with ``local_shadows=False``. Default 16.
+    atlas_size
+        Side of the local lights' depth atlas in texels, 256 up to the device's
+        largest 2D texture (checked when rendering). Default 4096.
     """
 
     resolution: int = 2048
@@ -65,6 +80,9 @@ class Shadows:
     pcf_radius: float = 1.0
     normal_bias: float = 1.5
     depth_bias: float = 1.0
+    local_shadows: bool = True
+    local_budget: int = 16
+    atlas_size: int = 4096
 
     def __post_init__(self) -> None:
         check_number("Shadows", "resolution", self.resolution, 256, 8192, integer=True)
@@ -72,6 +90,18 @@ class Shadows:
         check_number("Shadows", "pcf_radius", self.pcf_radius, 0.0, 8.0)
         check_number("Shadows", "normal_bias", self.normal_bias, 0.0, 10.0)
         check_number("Shadows", "depth_bias", self.depth_bias, 0.0, 20.0)
+        if not isinstance(self.local_shadows, bool):
+            raise InputError(
+                f"Shadows.local_shadows must be true or false, got "
+                f"{self.local_shadows!r}"
+            )
+        if self.local_budget == 0 and not isinstance(self.local_budget, bool):
+            raise InputError(
+                "Shadows.local_budget must be in [1, 256], got 0 (to draw no "
+                "local-light shadows, set local_shadows=False)"
+            )
+        check_number("Shadows", "local_budget", self.local_budget, 1, 256, integer=True)
+        check_number("Shadows", "atlas_size", self.atlas_size, 256, None, integer=True)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -3,7 +3,8 @@
 ::
 
     prepare            culling (GPU), shadow fit and uniforms (CPU)
-    shadows            the sun's shadow map                     -> shadow_map
+    shadows            the sun's map, the local lights' atlas
+                                                  -> shadow_map, local_shadows
     geometry           the path's: depth, normals (+ G-buffer | IDs); motion
     screen_space       ambient occlusion (neutral until a method is on) -> ao
     lighting           the path's: shading (+ light grid)       -> hdr, light_grid
@@ -129,6 +130,7 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
             add_visible_count_readback(f)
     with f.stage("shadows"):
         stages.add_shadows(f)
+        stages.add_local_shadows(f)
     with f.stage("geometry"):
         path.add_geometry(f)
         # Offered: the pass is added when a later stage first reads it.

@@ -91,6 +91,10 @@ class RenderServices:
             format="depth32float",
             usage=wgpu.TextureUsage.TEXTURE_BINDING,
         ).create_view()
+        # One local-shadow record (never read: every light's index is -1).
+        self.no_local_shadows = dev.create_buffer(
+            label="no-local-shadows", size=96, usage=wgpu.BufferUsage.STORAGE
+        )
         # Ambient occlusion of 1 everywhere, for frames without an AO method.
         self.no_ao = dev.create_texture(
             label="no-ao",
@@ -402,7 +406,8 @@ class FrameContext:
 
     def lit_bind_group(self, ctx):
         """Group 0 of the lit passes, inside a pass's execute: frame uniforms,
-        lights, the shadow map and the ambient occlusion. The pass must have
+        lights, the sun's shadow map, the ambient occlusion and the local
+        lights' shadow atlas. The pass must have
         declared its reads with :meth:`read_lighting_inputs`."""
         r = self.resources
         sg = self.scene
@@ -413,8 +418,11 @@ class FrameContext:
             else svc.no_shadow
         )
         ao = ctx.view(r.ao) if r.ao is not None else svc.no_ao_view
+        local = r.local_shadows
+        atlas = ctx.view(local.texture) if local is not None else svc.no_shadow
+        records = local.records if local is not None else svc.no_local_shadows
         return svc.bind_group(
-            ("frame-lit", sg, shadow, ao),
+            ("frame-lit", sg, shadow, ao, atlas, records),
             lambda: svc.device.create_bind_group(
                 label="frame-lit",
                 layout=svc.layouts.frame_lit,
@@ -424,6 +432,9 @@ class FrameContext:
                     {"binding": 2, "resource": shadow},
                     {"binding": 3, "resource": svc.samplers["shadow"]},
                     {"binding": 4, "resource": ao},
+                    {"binding": 5, "resource": atlas},
+                    {"binding": 6, "resource": {"buffer": records}},
+                    {"binding": 7, "resource": svc.samplers["shadow"]},
                 ],
             ),
         )
@@ -434,6 +445,8 @@ class FrameContext:
         r = self.resources
         if r.shadow_map is not None:
             b.sample(r.shadow_map.texture)
+        if r.local_shadows is not None:
+            b.sample(r.local_shadows.texture)
         if r.ao is not None:
             b.sample(r.ao)
 

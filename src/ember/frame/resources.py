@@ -30,6 +30,7 @@ __all__ = ["RESOURCE_NAMES", "FrameResources", "History", "HistoryTexture", "Sha
 RESOURCE_NAMES = (
     "draw_lists",
     "shadow_map",
+    "local_shadows",
     "depth",
     "normals",
     "motion",
@@ -72,6 +73,10 @@ class FrameResources:
         runs on the CPU.
     shadow_map
         :class:`ShadowMap`, or None without a shadowed sun.
+    local_shadows
+        The local lights' shadow atlas
+        (:class:`~ember.paths.local_shadows.LocalShadowAtlas`), or None when no
+        spot or point light is shadowed this frame.
     depth
         ``depth32float`` reversed-Z depth (1 near, 0 far) of the opaque
         surfaces. Every path provides it.

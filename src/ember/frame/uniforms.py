@@ -154,6 +154,8 @@ def pack_lights(lights) -> np.ndarray:
     ]
     out["color_kind"][:, 3] = [KIND_CODE[lt.kind] for lt, _ in lights]
     out["direction_scale"][:, :3] = d
+    # No shadow until the frame's local-shadow stage assigns atlas tiles.
+    out["spot_offset"][:, 1] = -1.0
     for i, (lt, _) in enumerate(lights):
         if lt.kind == "spot":
             # KHR_lights_punctual's angular attenuation as a scale and offset.

@@ -264,6 +264,23 @@ class Layouts:
                         "view_dimension": "2d",
                     },
                 },
+                # The local lights' shadow atlas, its tile records and sampler
+                # (common/local_shadow.wgsl).
+                {
+                    "binding": 5,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "texture": {"sample_type": "depth", "view_dimension": "2d"},
+                },
+                {
+                    "binding": 6,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "buffer": {"type": "read-only-storage"},
+                },
+                {
+                    "binding": 7,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "sampler": {"type": "comparison"},
+                },
             ],
         )
         mat = [{"binding": 0, "visibility": vf, "buffer": {"type": "uniform"}}]

@@ -28,6 +28,7 @@ from .common import (
 __all__ = [
     "MOTION_FORMAT",
     "add_gpu_culling_stage",
+    "add_local_shadows",
     "add_mesh_normals",
     "add_motion_vectors",
     "add_neutral_ao",
@@ -95,6 +96,14 @@ def add_shadows(f) -> None:
 
     tex = f.add_pass("shadow_map", setup, execute)
     f.resources.shadow_map = ShadowMap(tex, prep.shadow_view_proj, res)
+
+
+def add_local_shadows(f) -> None:
+    """The spot and point lights' shadows, packed into one depth atlas
+    (:mod:`ember.paths.local_shadows`)."""
+    from .local_shadows import add_local_shadows as add
+
+    add(f)
 
 
 def add_neutral_ao(f) -> None:

@@ -334,7 +334,16 @@ def add_deferred_lighting_pass(f) -> None:
         )
 
     r = f.resources
-    lighting_reads = [h for h in (r.ao, r.shadow_map and r.shadow_map.texture) if h]
+    local = r.local_shadows
+    lighting_reads = [
+        h
+        for h in (
+            r.ao,
+            r.shadow_map and r.shadow_map.texture,
+            local and local.texture,
+        )
+        if h
+    ]
     r.hdr = add_fullscreen_pass(
         f,
         "deferred_lighting",

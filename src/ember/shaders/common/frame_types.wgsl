@@ -26,5 +26,6 @@ struct Light {
     position_range: vec4f,   // xyz position, w: range (0 = unbounded)
     color_kind: vec4f,       // rgb colour * intensity, w: kind (0 directional, 1 point, 2 spot)
     direction_scale: vec4f,  // xyz unit direction the light points to, w: spot angle scale
-    spot_offset: vec4f,      // x: spot angle offset
+    spot_offset: vec4f,      // x: spot angle offset, y: first record of the light's
+                             // shadow in local_shadows (-1: none), z: 1 for a cube
 };

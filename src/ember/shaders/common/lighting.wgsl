@@ -4,6 +4,7 @@
 // sky hemisphere attenuated by ambient occlusion.
 #include <common/brdf.wgsl>
 #include <common/frame.wgsl>
+#include <common/local_shadow.wgsl>
 
 fn range_window(d2: f32, range: f32) -> f32 {
     if (range <= 0.0) {
@@ -30,6 +31,9 @@ fn shade_light(s: Surface, light: Light) -> vec3f {
             let cd = dot(light.direction_scale.xyz, -l);
             let t = clamp(cd * light.direction_scale.w + light.spot_offset.x, 0.0, 1.0);
             atten *= t * t;
+        }
+        if (atten > 0.0) {
+            atten *= local_shadow(light, s.position);
         }
     }
     if (atten <= 0.0) {

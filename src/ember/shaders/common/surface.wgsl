@@ -31,6 +31,7 @@ fn shade_surface(s_in: Surface, geometric_normal: vec3f, frag_xy: vec2f,
         s.occlusion = s.occlusion * screen_ao(frag_xy);
     }
     let shadow = sun_shadow(s.position, geometric_normal);
+    local_shadow_normal = geometric_normal;
     return shade_sun(s, shadow) + shade_local_lights(s, frag_xy, transparent)
         + shade_ambient(s) + s.emissive;
 }

@@ -113,6 +113,7 @@ def test_every_declared_struct_matches_its_wgsl_file():
         "ClusterCullParams",
         "VisParams",
         "PassInfo",
+        "LocalShadow",
     ):
         assert must in names, f"{must} has no Python declaration"
     for s in DECLARED:

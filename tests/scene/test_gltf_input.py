@@ -1059,9 +1059,39 @@ def test_punctual_lights(tmp_path):
     assert lights[4] is sun
 
 
+def test_light_cast_shadows_from_extras(tmp_path):
+    doc, blob = _base()
+    doc["extensions"] = {
+        "KHR_lights_punctual": {
+            "lights": [
+                {"type": "spot", "extras": {"cast_shadows": False}},
+                {"type": "point", "extras": {"cast_shadows": True}},
+                {"type": "point", "extras": {"note": "no flag"}},
+                {"type": "point"},
+            ]
+        }
+    }
+    doc["nodes"] += [
+        {"extensions": {"KHR_lights_punctual": {"light": i}}} for i in range(4)
+    ]
+    doc["scenes"] = [{"nodes": [0, 1, 2, 3, 4]}]
+    scene = load_gltf(_write_gltf(tmp_path, doc, blob))
+    casts = [light.cast_shadows for _, light, _ in scene.lights()]
+    # Without the flag a light casts, as Light's own default.
+    assert casts == [False, True, True, True]
+
+
 @pytest.mark.parametrize(
     ("light", "field"),
     [
+        (
+            {"type": "spot", "extras": {"cast_shadows": "yes"}},
+            "extras.cast_shadows must be true or false, got 'yes'",
+        ),
+        (
+            {"type": "point", "extras": {"cast_shadows": 1}},
+            "extras.cast_shadows must be true or false, got 1",
+        ),
         ({"type": "point", "intensity": -4}, "intensity"),
         ({"type": "point", "range": -1.0}, "range"),
         (

@@ -309,17 +309,19 @@ def _shadow_lights(scene):
     return [
         (n, lt, w)
         for n, lt, w in scene.lights()
-        if lt.cast_shadows and lt.kind in ("directional", "spot")
+        if lt.cast_shadows and lt.kind in ("directional", "spot", "point")
     ]
 
 
-def _gpu_has_shadow(light, sun) -> tuple[bool, str]:
-    """Whether the renderer draws a shadow for ``light`` today."""
+def _gpu_has_shadow(light, sun, view) -> tuple[bool, str]:
+    """Whether the renderer draws a shadow for ``light`` with ``view``."""
     if light.kind == "directional":
         if sun is not None and sun[0] is light:
             return True, ""
         return False, "only the first shadow-casting sun has a shadow map"
-    return False, f"{light.kind} lights have no shadow map yet"
+    if view.shadows is None or not view.shadows.local_shadows:
+        return False, "the view's Shadows.local_shadows is off"
+    return True, ""
 
 
 def compare_shadows(
@@ -344,8 +346,10 @@ def compare_shadows(
     Returns
     -------
     list of LightResult
-        One per shadow-casting directional or spot light, or the default sun
-        when the scene has no lights.
+        One per shadow-casting directional, spot or point light, or the
+        default sun when the scene has no lights. Each local light is
+        rendered alone (the others at zero intensity), so the atlas's budget
+        never leaves it out.
     """
     from ..renderer import Renderer
     from ..scene.model import Light, Node
@@ -386,7 +390,7 @@ def _compare(scene, width, height, view, camera, band, geo):
         sun = renderer.scene_gpu(scene).sun
         spec = _resolve_camera(scene, camera)
         for _node, light, world in _shadow_lights(scene):
-            ok, why = _gpu_has_shadow(light, sun)
+            ok, why = _gpu_has_shadow(light, sun, view)
             if not ok:
                 results.append(
                     LightResult(light.name, None, available=False, reason=why)
@@ -506,7 +510,9 @@ def cmd_compare_shadows(args) -> int:
     scene = _load_scene(args)
     results = compare_shadows(scene, w, h, view, camera=args.camera)
     if not results:
-        print("no shadow-casting sun or spot light in the scene: nothing compared")
+        print(
+            "no shadow-casting sun, spot or point light in the scene: nothing compared"
+        )
     for r in results:
         if r.available:
             print(

@@ -1439,6 +1439,13 @@ class _Loader:
             raise InputError(f"{self.label}: light {index} is not a JSON object")
         name = d.get("name") or f"light{index}"
         spot = d.get("spot") or {}
+        extras = d.get("extras")
+        cast = extras.get("cast_shadows", True) if isinstance(extras, dict) else True
+        if not isinstance(cast, bool):
+            raise InputError(
+                f"{self.label}: KHR_lights_punctual light {index} ('{name}') "
+                f"extras.cast_shadows must be true or false, got {cast!r}"
+            )
         result: Light | None = None
         try:
             rng = d.get("range")
@@ -1449,6 +1456,7 @@ class _Loader:
                 range=None if rng is None else float(rng),
                 inner_cone_angle=float(spot.get("innerConeAngle", 0.0)),
                 outer_cone_angle=float(spot.get("outerConeAngle", math.pi / 4)),
+                cast_shadows=cast,
                 name=name,
             )
             if len(result.color) != 3:

@@ -1,10 +1,12 @@
-"""The renderer's sun shadow against CPU shadow rays (ember.reference.shadows)."""
+"""The renderer's sun and local-light shadows against CPU shadow rays
+(ember.reference.shadows)."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip(
@@ -29,7 +31,7 @@ BOUND = 0.003
 
 
 def _sun(results):
-    (r,) = [r for r in results if r.available]
+    (r,) = [r for r in results if r.available and r.light != "probe-spot"]
     return r
 
 
@@ -49,9 +51,9 @@ def test_demo_sun_matches_rays(demo):
     # Most of the frame is compared: the lit surfaces beyond the edge band.
     assert sun.compared > 0.3 * W * H
     assert sun.mismatch <= BOUND
-    # Spot lights have no shadow map yet: reported, not compared.
+    # The spot light (pointing along -z, over the paving) is compared too.
     (spot,) = [r for r in results if r.light == "probe-spot"]
-    assert not spot.available and spot.mismatch is None
+    assert spot.available and spot.mismatch <= BOUND
     # The lights the comparison switched are restored.
     after = [(lt.name, lt.intensity, lt.cast_shadows) for _, lt, _ in demo.lights()]
     assert after == before
@@ -180,3 +182,139 @@ def test_cutout_shadow_follows_alpha(gpu):
 def test_cli_compare_needs_what(capsys):
     assert main(["compare"]) == 2
     assert "WHAT" in capsys.readouterr().err
+
+
+# -- local lights ----------------------------------------------------------------
+
+#: Where the probe light of the local-light checks stands and looks, and its
+#: intensity: over a slab floating 2 m above the demo's paving, in front of
+#: the camera, so that the slab's shadow falls on the paving in view.
+_PROBE = ((1.5, 5.0, 8.0), (0.5, 0.0, 6.5), 3000.0)
+
+
+def _probe(kind: str, pos, target, intensity: float, cone: float = 0.8) -> Node:
+    from ember.scene.shapes import look_at_rotation
+
+    light = Light(
+        kind=kind,
+        intensity=intensity,
+        range=20.0,
+        inner_cone_angle=0.5 * cone,
+        outer_cone_angle=cone,
+        name="probe",
+    )
+    return Node(
+        name="probe",
+        translation=pos,
+        rotation=look_at_rotation(pos, target),
+        light=light,
+    )
+
+
+def _probe_result(results):
+    (r,) = [r for r in results if r.light == "probe"]
+    assert r.available
+    return r
+
+
+def _demo_with_slab(kind: str):
+    from ember.scene.shapes import box
+    from ember.scene.model import Material, Mesh
+
+    scene = ember.demo_scene()
+    slab = Material(name="slab", metallic_factor=0.0, roughness_factor=0.7)
+    scene.add(
+        Node(
+            name="slab",
+            translation=(0.5, 2.0, 7.0),
+            mesh=Mesh([box((1.5, 0.3, 1.5), material=slab)]),
+        )
+    )
+    return scene.add(_probe(kind, *_PROBE))
+
+
+@pytest.mark.parametrize("kind", ["spot", "point"])
+def test_demo_local_light_matches_rays(gpu, kind):
+    # Measured on lavapipe at 160x90: 0 of 2729 compared pixels disagree for
+    # the spot light (171 of them in its shadow), 0 of 5005 for the point
+    # light (201 in shadow); the sun's bound applies.
+    r = _probe_result(compare_shadows(_demo_with_slab(kind), W, H))
+    assert r.compared > 2000
+    assert (r.cpu_shadow & r.compared_mask).sum() > 150  # a real shadow is tested
+    assert r.mismatch <= BOUND
+
+
+def test_local_shadow_off_is_caught(gpu):
+    # Without the atlas the slab's shadow is lost: measured 6.3% (171 of
+    # 2729 pixels).
+    view = View(shadows=Shadows(local_shadows=False))
+    results = compare_shadows(_demo_with_slab("spot"), W, H, view)
+    (r,) = [r for r in results if r.light == "probe"]
+    assert not r.available
+    # Forced through the comparison, the unshadowed light disagrees.
+    import ember.reference.shadows as ref
+
+    original = ref._gpu_has_shadow
+    try:
+        ref._gpu_has_shadow = lambda light, sun, view: (True, "")
+        r = _probe_result(compare_shadows(_demo_with_slab("spot"), W, H, view))
+    finally:
+        ref._gpu_has_shadow = original
+    assert r.mismatch > 0.03
+
+
+def test_local_acne_is_caught(gpu, monkeypatch):
+    # No bias at all, the caster pass's slope-scaled one included: the lit
+    # paving shadows itself, measured 46.6% (1272 of 2729 pixels).
+    import ember.paths.local_shadows as local
+
+    mesh_pipeline = local.mesh_pipeline
+
+    def no_slope(*args, **kwargs):
+        kwargs["depth"] = {**kwargs["depth"], "depth_bias_slope_scale": 0.0}
+        return mesh_pipeline(*args, **kwargs)
+
+    monkeypatch.setattr(local, "mesh_pipeline", no_slope)
+    view = View(shadows=Shadows(depth_bias=0.0, normal_bias=0.0))
+    r = _probe_result(compare_shadows(_demo_with_slab("spot"), W, H, view))
+    assert r.mismatch > BOUND
+
+
+@pytest.mark.parametrize(
+    "rel",
+    ["DamagedHelmet/glTF-Binary/DamagedHelmet.glb", "FlightHelmet/FlightHelmet.gltf"],
+)
+@pytest.mark.parametrize("kind", ["spot", "point"])
+def test_assets_local_light_matches_rays(gpu, rel, kind):
+    # The model on a ground, lit from above one side. At 320x180 (the
+    # shadow needs pixels beyond the edge band) lavapipe measures, spot /
+    # point: DamagedHelmet 0 of 3363 / 1 of 3811 pixels, FlightHelmet 0 of
+    # 3241 / 0 of 3626; 235 and 274 compared pixels are in shadow.
+    from ember.scene.model import Material, Mesh
+    from ember.scene.shapes import plane
+
+    path = ASSETS / rel
+    if not path.exists():
+        pytest.skip(f"shared test asset {rel} not found at {ASSETS}")
+    scene = ember.load(path)
+    lo, hi = ember.Renderer(1, 1).scene_gpu(scene).bounds
+    c = (lo + hi) / 2
+    ext = float(np.linalg.norm(hi - lo))
+    ground = Material(name="ground", metallic_factor=0.0, roughness_factor=0.8)
+    scene.add(
+        Node(
+            name="ground",
+            translation=(float(c[0]), float(lo[1]) - 0.01 * ext, float(c[2])),
+            mesh=Mesh([plane((1.5 * ext, 1.5 * ext), material=ground)]),
+        )
+    )
+    off = np.array([0.6, 0.9, 0.3])
+    pos = c + off * ext
+    target = c - np.array([0.3, 0.5, 0.15]) * ext
+    scene.add(
+        _probe(kind, tuple(pos.tolist()), tuple(target.tolist()), 200 * ext**2, 0.7)
+    )
+    r = _probe_result(compare_shadows(scene, 320, 180))
+    assert r.compared > 3000
+    assert (r.cpu_shadow & r.compared_mask).sum() > 200
+    assert r.mismatch <= BOUND

@@ -77,7 +77,12 @@ def _scene() -> Scene:
     )
     lights = Node(name="lights").add(
         Node(name="sun", light=Light("directional", (1, 0.9, 0.8), 4.0, name="Sun")),
-        Node(name="bulb", light=Light("point", intensity=20, range=8.0, name="Bulb")),
+        Node(
+            name="bulb",
+            light=Light(
+                "point", intensity=20, range=8.0, cast_shadows=False, name="Bulb"
+            ),
+        ),
         Node(
             name="cone",
             translation=(0, 3, 0),
@@ -190,6 +195,7 @@ def test_round_trip(tmp_path):
         np.testing.assert_allclose(other.color, light.color)
         assert other.intensity == pytest.approx(light.intensity)
         assert other.range == light.range
+        assert other.cast_shadows == light.cast_shadows
         if light.kind == "spot":
             assert other.inner_cone_angle == pytest.approx(light.inner_cone_angle)
             assert other.outer_cone_angle == pytest.approx(light.outer_cone_angle)

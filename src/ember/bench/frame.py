@@ -8,6 +8,7 @@ device. On a software adapter (lavapipe) the "GPU" shares the CPU cores.
 from __future__ import annotations
 
 import json
+import math
 import platform
 import statistics
 import sys
@@ -15,7 +16,14 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["bench_frame", "format_report", "main", "moving_objects", "run_cli"]
+__all__ = [
+    "bench_frame",
+    "bench_local_shadows",
+    "format_report",
+    "main",
+    "moving_objects",
+    "run_cli",
+]
 
 
 def _median(xs):
@@ -143,6 +151,104 @@ def format_report(res: dict, title: str) -> str:
     return "\n".join(lines)
 
 
+def shadowed_lights(scene, count: int, kind: str) -> None:
+    """Add ``count`` shadow-casting ``kind`` lights (range 8 m, pointing down)
+    over the demo courtyard, in a grid across the part the camera sees."""
+    from ..scene.model import Light, Node
+    from ..scene.shapes import look_at_rotation
+
+    cols = max(1, math.isqrt(count))
+    for i in range(count):
+        x = -6.0 + 12.0 * ((i % cols) + 0.5) / cols
+        z = -2.0 + 12.0 * ((i // cols) + 0.5) / -(-count // cols)
+        pos = (x, 4.0, z)
+        light = Light(
+            kind=kind,
+            intensity=60.0,
+            range=8.0,
+            inner_cone_angle=0.4,
+            outer_cone_angle=0.8,
+            name=f"bench_{kind}_{i}",
+        )
+        rot = look_at_rotation(pos, (x, 0.0, z))
+        scene.add(Node(name=light.name, translation=pos, rotation=rot, light=light))
+
+
+def bench_local_shadows(
+    *, width: int, height: int, lights: int = 16, frames: int = 3, runs: int = 5
+) -> dict:
+    """The local-light shadow atlas's cost in units of a full-screen copy pass,
+    measured in one run: the demo scene with ``lights`` shadowed spot lights,
+    then point lights, against the same lights unshadowed. The atlas cost is
+    the atlas pass's GPU time plus what the shadow lookups add to the lighting
+    pass; the copy pass copies one rgba16float image of the frame's size."""
+    import ember
+
+    from ..view import View
+    from .post import add_copy, synthetic_hdr, time_effect
+
+    view = View(aovs=())
+    rc = ember.Renderer(width, height, view)
+    copy_gpu, _ = time_effect(synthetic_hdr(width, height), add_copy, rc, runs)
+    out: dict = {"size": [width, height], "lights": lights, "copy_gpu_ms": copy_gpu}
+
+    def gpu(res, name):
+        return next((p["gpu_ms"] for p in res["passes"] if p["name"] == name), None)
+
+    for kind in ("spot", "point"):
+        runs_by_cast = {}
+        for cast in (True, False):
+            scene = ember.demo_scene()
+            shadowed_lights(scene, lights, kind)
+            for _, lt, _ in scene.lights():
+                if lt.name.startswith("bench_"):
+                    lt.cast_shadows = cast
+            runs_by_cast[cast] = bench_frame(
+                scene,
+                width=width,
+                height=height,
+                frames=frames,
+                warmup=1,
+                view=view,
+                progress=False,
+            )
+        on, off = runs_by_cast[True], runs_by_cast[False]
+        atlas = gpu(on, "local_shadow_atlas") or 0.0
+        lookup = (gpu(on, "forward_opaque") or 0.0) - (
+            gpu(off, "forward_opaque") or 0.0
+        )
+        out[kind] = {
+            "shadowed": on["scene"].get("local_shadows"),
+            "atlas_gpu_ms": atlas,
+            "lookup_gpu_ms": lookup,
+            "atlas_x_copy": atlas / copy_gpu,
+            "lookup_x_copy": lookup / copy_gpu,
+            "total_x_copy": (atlas + lookup) / copy_gpu,
+            "frame_gpu_ms": on["gpu_ms_total"],
+            "frame_gpu_ms_unshadowed": off["gpu_ms_total"],
+        }
+    return out
+
+
+def format_local_shadows(res: dict) -> str:
+    """A text table of a :func:`bench_local_shadows` result."""
+    w, h = res["size"]
+    lines = [
+        f"local-light shadow atlas, {res['lights']} shadowed lights at {w}x{h}: "
+        f"copy pass {res['copy_gpu_ms']:.2f} ms GPU",
+        f"  {'lights':<8}{'atlas ms':>10}{'x copy':>8}{'lookup ms':>11}{'x copy':>8}"
+        f"{'total x copy':>14}",
+    ]
+    for kind in ("spot", "point"):
+        r = res[kind]
+        lines.append(
+            f"  {kind:<8}{r['atlas_gpu_ms']:>10.2f}{r['atlas_x_copy']:>8.2f}"
+            f"{r['lookup_gpu_ms']:>11.2f}{r['lookup_x_copy']:>8.2f}"
+            f"{r['total_x_copy']:>14.2f}"
+        )
+    return "\n".join(lines)
+
+
 def moving_objects(scene):
     """A ``step(i)`` for :func:`bench_frame` that changes every mesh node's
     transform each frame: a small orbit and spin around where it stood, so
@@ -242,7 +348,8 @@ def run_cli(argv: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> None:
     """``benchmarks/bench_frame.py``: the demo scene, the 1,000-object scene
-    still and moving, at 1280x720; writes benchmarks/results/frame.json."""
+    still and moving, at 1280x720, and the local-light shadow atlas at
+    1920x1080; writes benchmarks/results/frame.json."""
     from ..options import ArgumentParser
     from ..scene.demo import many_objects_scene
     from ..view import View
@@ -279,6 +386,17 @@ def main(argv: list[str] | None = None) -> None:
         print()
         print(format_report(res, title))
         results[key] = res
+    # The local lights' shadow atlas at 16 shadowed lights, at 1920x1080 (the
+    # size the issue states its cost at), in units of a copy pass.
+    local = bench_local_shadows(
+        width=320 if args.quick else 1920,
+        height=180 if args.quick else 1080,
+        frames=1 if args.quick else 3,
+        runs=2 if args.quick else 5,
+    )
+    print()
+    print(format_local_shadows(local))
+    results["local_shadows"] = local
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     # The results file is the benchmark's own output; it is replaced each run.

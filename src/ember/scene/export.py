@@ -74,8 +74,9 @@ def write_glb(
     Notes
     -----
     glTF has no place for a few model fields, so they do not survive a round
-    trip: ``Texture.srgb`` (a reader infers it from the material slot),
-    ``Light.cast_shadows``, and the scene's sky and ground colours.
+    trip: ``Texture.srgb`` (a reader infers it from the material slot) and
+    the scene's sky and ground colours. ``Light.cast_shadows`` is written as
+    the light's ``extras.cast_shadows`` when false.
     """
     from ..io import check_writable, write_atomic
 
@@ -431,6 +432,9 @@ class _GlbWriter:
                     "innerConeAngle": float(light.inner_cone_angle),
                     "outerConeAngle": float(light.outer_cone_angle),
                 }
+            if not light.cast_shadows:
+                # Read back by the loader; casting is the default.
+                out["extras"] = {"cast_shadows": False}
             self.lights.append(out)
             self._light_ids[id(light)] = len(self.lights) - 1
         return self._light_ids[id(light)]

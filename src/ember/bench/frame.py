@@ -179,9 +179,12 @@ def bench_local_shadows(
 ) -> dict:
     """The local-light shadow atlas's cost in units of a full-screen copy pass,
     measured in one run: the demo scene with ``lights`` shadowed spot lights,
-    then point lights, against the same lights unshadowed. The atlas cost is
-    the atlas pass's GPU time plus what the shadow lookups add to the lighting
-    pass; the copy pass copies one rgba16float image of the frame's size."""
+    then point lights. The atlas cost is the atlas pass's GPU time plus what
+    the shadow lookups add to the lighting pass, against frames of the same
+    renderer with the same lights unshadowed, interleaved with the shadowed
+    ones so that a change in the machine's load falls on both alike (medians
+    of ``frames`` each, after one warm-up of each). The copy pass copies one
+    rgba16float image of the frame's size."""
     import ember
 
     from ..view import View
@@ -192,40 +195,41 @@ def bench_local_shadows(
     copy_gpu, _ = time_effect(synthetic_hdr(width, height), add_copy, rc, runs)
     out: dict = {"size": [width, height], "lights": lights, "copy_gpu_ms": copy_gpu}
 
-    def gpu(res, name):
-        return next((p["gpu_ms"] for p in res["passes"] if p["name"] == name), None)
+    def gpu(frame, name):
+        return next((p["gpu_ms"] for p in frame.passes if p["name"] == name), None)
 
     for kind in ("spot", "point"):
-        runs_by_cast = {}
-        for cast in (True, False):
-            scene = ember.demo_scene()
-            shadowed_lights(scene, lights, kind)
-            for _, lt, _ in scene.lights():
-                if lt.name.startswith("bench_"):
-                    lt.cast_shadows = cast
-            runs_by_cast[cast] = bench_frame(
-                scene,
-                width=width,
-                height=height,
-                frames=frames,
-                warmup=1,
-                view=view,
-                progress=False,
-            )
-        on, off = runs_by_cast[True], runs_by_cast[False]
-        atlas = gpu(on, "local_shadow_atlas") or 0.0
-        lookup = (gpu(on, "forward_opaque") or 0.0) - (
-            gpu(off, "forward_opaque") or 0.0
+        scene = ember.demo_scene()
+        shadowed_lights(scene, lights, kind)
+        bench = [lt for _, lt, _ in scene.lights() if lt.name.startswith("bench_")]
+        r = ember.Renderer(width, height, view)
+        seen: dict[bool, list] = {True: [], False: []}
+        shadowed = 0
+        for i in range(2 * (frames + 1)):
+            cast = i % 2 == 0
+            for lt in bench:
+                lt.cast_shadows = cast
+            frame = r.render(scene)
+            if cast:
+                shadowed = frame.stats["local_shadows"]
+            if i >= 2:
+                seen[cast].append(
+                    (
+                        gpu(frame, "local_shadow_atlas") or 0.0,
+                        gpu(frame, "forward_opaque") or 0.0,
+                    )
+                )
+        atlas = statistics.median(a for a, _ in seen[True])
+        lookup = statistics.median(b for _, b in seen[True]) - statistics.median(
+            b for _, b in seen[False]
         )
         out[kind] = {
-            "shadowed": on["scene"].get("local_shadows"),
+            "shadowed": shadowed,
             "atlas_gpu_ms": atlas,
             "lookup_gpu_ms": lookup,
             "atlas_x_copy": atlas / copy_gpu,
             "lookup_x_copy": lookup / copy_gpu,
             "total_x_copy": (atlas + lookup) / copy_gpu,
-            "frame_gpu_ms": on["gpu_ms_total"],
-            "frame_gpu_ms_unshadowed": off["gpu_ms_total"],
         }
     return out
 

@@ -128,6 +128,15 @@ def test_point_lights_take_six_tiles(gpu):
     assert list(plan.first[plan.lights]) == [0.0, 6.0, 12.0]
 
 
+def test_few_lights_use_part_of_the_atlas(gpu):
+    # One spot light: one tile of at most 2048 texels, and an atlas of just
+    # that, whatever atlas_size allows.
+    plan = _plan(Renderer(*SIZE, _view(atlas_size=4096)), _lit_scene("spot"))
+    assert (plan.tile, plan.size, len(plan.tiles)) == (2048, 2048, 1)
+    plan = _plan(Renderer(*SIZE, _view(atlas_size=1500)), _lit_scene("spot"))
+    assert (plan.tile, plan.size) == (1500, 1500)
+
+
 def test_lights_off_screen_and_not_casting_are_skipped(gpu):
     scene = _lit_scene("spot", False, count=2)
     # Behind the camera (at -5, 4, 0.5 looking toward +x), out of range of

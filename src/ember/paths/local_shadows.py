@@ -20,8 +20,9 @@ given tiles of one ``depth32float`` atlas of ``Shadows.atlas_size`` texels:
   takes a cube too, as one perspective map would spread its texels too thin
   near the rim. The atlas is cut into the smallest square grid of equal tiles
   that holds them all, so tiles are ``atlas_size // ceil(sqrt(tiles))``
-  texels wide: 1024 for sixteen spot lights in a 4096 atlas, 409 for sixteen
-  point lights.
+  texels wide, at most :data:`MAX_TILE`: 1024 for sixteen spot lights in a
+  4096 atlas, 409 for sixteen point lights, 2048 for one spot light (whose
+  frame then makes a 2048-texel atlas).
 * **Guard band**: each tile's projection is widened so that its outer
   :func:`guard_texels` texels lie beyond the face or cone it covers; the
   filter's taps next to a face's edge then read that face's own depths.
@@ -59,6 +60,7 @@ log = logging.getLogger("ember")
 __all__ = [
     "CUBE_SPOT_ANGLE",
     "LOCAL_SHADOW",
+    "MAX_TILE",
     "NEAR_FRACTION",
     "LocalShadowAtlas",
     "ShadowPlan",
@@ -78,6 +80,10 @@ LOCAL_SHADOW = Struct(
 
 #: Spot lights with a wider outer cone (radians) are shadowed with a cube.
 CUBE_SPOT_ANGLE = math.radians(60.0)
+
+#: Largest tile side in texels (the sun's default map): a frame with few
+#: shadowed lights uses only the part of the atlas its tiles need.
+MAX_TILE = 2048
 
 #: Near plane of a tile as a fraction of its far plane.
 NEAR_FRACTION = 1.0 / 400.0
@@ -120,6 +126,9 @@ class ShadowPlan:
         Indices of the candidates beyond the budget.
     tile
         Tile side in texels.
+    size
+        Side of the atlas texture this frame, texels: the tiles' grid, at
+        most ``Shadows.atlas_size``.
     tiles
         Per tile: ``(light index, x, y)`` of its corner in texels.
     view_projs
@@ -133,6 +142,7 @@ class ShadowPlan:
     lights: list[int]
     dropped: list[int]
     tile: int = 0
+    size: int = 0
     tiles: list[tuple[int, int, int]] = field(default_factory=list)
     view_projs: list[np.ndarray] = field(default_factory=list)
     records: np.ndarray | None = None
@@ -204,9 +214,10 @@ def plan_local_shadows(sg, prep, shadows) -> ShadowPlan:
         cubes.append(lt.kind == "point" or lt.outer_cone_angle > CUBE_SPOT_ANGLE)
     count = sum(6 if c else 1 for c in cubes)
     grid = math.ceil(math.sqrt(count))
-    size = shadows.atlas_size
-    tile = size // grid
+    tile = min(shadows.atlas_size // grid, MAX_TILE)
+    size = tile * grid
     plan.tile = tile
+    plan.size = size
     guard = min(guard_texels(shadows.pcf_radius), max(tile // 4, 1))
     widen = tile / max(tile - 2 * guard, 1)
     plan.records = LOCAL_SHADOW.array(count)
@@ -430,7 +441,7 @@ def add_local_shadows(f) -> None:
         "visible", visible if len(visible) else np.zeros(1, np.uint32)
     )
     owner_buf = state.buffer("tiles", owner if len(owner) else np.zeros(1, np.uint32))
-    size = sh.atlas_size
+    size = plan.size
 
     def setup(b):
         t = b.create_texture(

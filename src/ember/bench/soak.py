@@ -7,7 +7,9 @@ map, every user-pass effect, and every AOV or the GPU timestamps; the settings
 change from one phase to the next. The camera goes round the scene and one
 object moves, a step a frame round a closed loop of :data:`LOOP_FRAMES`
 frames, so every frame's uniforms, shadow fit and motion vectors differ from
-the last.
+the last. The scene is the demo with 16 point lights and a shadowed spot and
+point light, so the sun's map and the local lights' atlas are drawn every
+frame.
 
 The warm-up renders every phase round the whole loop first, so that
 pipelines, pooled textures, LUTs and what the driver compiles for each view
@@ -123,7 +125,9 @@ def soak_views() -> list:
                 aovs=AOVS if i % 2 == 0 else (),
                 gpu_timing=i % 2 == 1,
                 exposure=0.2 * i - 0.5,
-                shadows=Shadows(resolution=256, pcf_radius=0.5 * (i % 3)),
+                shadows=Shadows(
+                    resolution=256, pcf_radius=0.5 * (i % 3), atlas_size=512
+                ),
                 tonemap=tonemaps[i % len(tonemaps)],
                 bloom=blooms[i % len(blooms)],
                 lut=_lut(i),
@@ -262,6 +266,22 @@ def _motion(scene, yfov: float = 0.8) -> Callable[[int], object]:
     return move
 
 
+def _soak_scene():
+    """The demo with 16 point lights, plus a shadowed spot and point light so
+    that the local-light atlas is drawn every frame too."""
+    import ember
+
+    from ..scene.model import Light, Node
+    from ..scene.shapes import look_at_rotation
+
+    scene = ember.demo_scene(point_lights=16)
+    for kind, pos in (("spot", (-2.0, 5.0, 4.0)), ("point", (2.0, 3.0, 2.0))):
+        light = Light(kind=kind, intensity=80.0, range=10.0, name=f"soak_{kind}")
+        rot = look_at_rotation(pos, (0.0, 0.0, 0.0))
+        scene.add(Node(name=light.name, translation=pos, rotation=rot, light=light))
+    return scene
+
+
 def soak(
     frames: int = 300,
     *,
@@ -279,7 +299,6 @@ def soak(
 
     ``on_frame(i, resident_mb)`` is called after each measured frame.
     """
-    import ember
 
     from ..renderer import Renderer
 
@@ -289,7 +308,7 @@ def soak(
         )
     t_start = time.perf_counter()
     views = soak_views()
-    scene = scene if scene is not None else ember.demo_scene(point_lights=16)
+    scene = scene if scene is not None else _soak_scene()
     move = _motion(scene)
     r = Renderer(width, height, views[0])
     n = 0

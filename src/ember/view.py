@@ -187,7 +187,8 @@ class View:
         Exposure compensation in EV (stops): the image is scaled by
         ``2**exposure`` before tone mapping, -20 to 20. Default 0.
     shadows
-        Sun shadow map settings, or None for no shadows. Default :class:`Shadows`.
+        Shadow settings (the sun's map and the local lights' atlas), or None
+        for no shadows. Default :class:`Shadows`.
     aovs
         Extra outputs read back with each frame, from :data:`AOVS` (``depth``,
         ``normal``, ``hdr``, ``motion``). Default depth, normal and hdr.

@@ -585,7 +585,10 @@ class Light(_Tracked):
     inner_cone_angle, outer_cone_angle
         Spot cone angles in radians, 0 <= inner < outer <= pi/2.
     cast_shadows
-        Whether a directional light renders a shadow map.
+        Whether the light casts shadows: the first such directional light is
+        the sun, with its own map; spot and point lights share an atlas
+        (:class:`~ember.Shadows` ``local_budget`` of them a frame). From glTF,
+        the light's ``extras.cast_shadows``.
     """
 
     kind: Literal["directional", "point", "spot"] = "point"

@@ -200,6 +200,48 @@ BREAKS: tuple[Break, ...] = (
         ),
         ("tests/test_flags.py",),
     ),
+    Break(
+        "local-shadow-unread",
+        "spot and point lights ignore their atlas tiles (lit as if unshadowed)",
+        (
+            (
+                "src/ember/shaders/common/lighting.wgsl",
+                "atten *= local_shadow(light, s.position);",
+                "atten *= 1.0;",
+            ),
+        ),
+        ("tests/paths/test_local_shadows.py", "tests/reference/test_shadows.py"),
+    ),
+    Break(
+        "local-shadow-budget-silent",
+        "lights beyond Shadows.local_budget are dropped without being counted",
+        (
+            (
+                "src/ember/paths/local_shadows.py",
+                '"local_shadows_dropped": len(plan.dropped)',
+                '"local_shadows_dropped": 0',
+            ),
+        ),
+        ("tests/paths/test_local_shadows.py",),
+    ),
+    Break(
+        "local-shadow-cube-faces-swapped",
+        "a point light's +X and -X cube faces are read the wrong way round",
+        (
+            (
+                "src/ember/shaders/common/local_shadow.wgsl",
+                "index += select(1u, 0u, from_light.x > 0.0);",
+                "index += select(0u, 1u, from_light.x > 0.0);",
+            ),
+        ),
+        ("tests/reference/test_shadows.py",),
+    ),
+    Break(
+        "gltf-cast-shadows-ignored",
+        "a glTF light's extras.cast_shadows is not read",
+        (("src/ember/scene/gltf.py", "                cast_shadows=cast,\n", ""),),
+        ("tests/scene/test_gltf_input.py",),
+    ),
     # -- the rendering paths (tests/paths/) ------------------------------------------
     Break(
         "forward-224-lights",

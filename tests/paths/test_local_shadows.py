@@ -126,6 +126,9 @@ def test_point_lights_take_six_tiles(gpu):
     # 18 tiles: a 5 x 5 grid of 204-texel tiles.
     assert len(plan.tiles) == 18 and plan.tile == 1024 // 5
     assert list(plan.first[plan.lights]) == [0.0, 6.0, 12.0]
+    # The camera looks down from 4 m, so each light's +Y face (the third)
+    # lies above its frustum's top plane and is not drawn; the others are.
+    assert plan.seen == [True, True, False, True, True, True] * 3
 
 
 def test_few_lights_use_part_of_the_atlas(gpu):

@@ -31,7 +31,9 @@ given tiles of one ``depth32float`` atlas of ``Shadows.atlas_size`` texels:
   plane is :data:`NEAR_FRACTION` of it, which keeps depth32float's error near
   the far plane below 1e-4 of the distance.
 * **Culling**: each tile draws only the opaque and cut-out instances inside
-  its own frustum.
+  its own frustum, and a tile whose frustum lies wholly outside the camera's
+  (a point light's face toward what is off-screen) draws nothing: no pixel
+  the camera sees reads it.
 
 Per light, the ``Light`` record's ``spot_offset.y`` holds the index of its
 first tile record (``-1``: no shadow) and ``spot_offset.z`` is 1 for a cube;
@@ -133,6 +135,9 @@ class ShadowPlan:
         Per tile: ``(light index, x, y)`` of its corner in texels.
     view_projs
         Per tile: world to the tile's clip space (float64 4x4).
+    seen
+        Per tile: whether its frustum reaches into the camera's; the others
+        (a point light's faces toward what is off-screen) are not drawn.
     records
         :data:`LOCAL_SHADOW` records, one per tile.
     first, cube
@@ -145,6 +150,7 @@ class ShadowPlan:
     size: int = 0
     tiles: list[tuple[int, int, int]] = field(default_factory=list)
     view_projs: list[np.ndarray] = field(default_factory=list)
+    seen: list[bool] = field(default_factory=list)
     records: np.ndarray | None = None
     first: np.ndarray | None = None
     cube: np.ndarray | None = None
@@ -170,14 +176,36 @@ def _farthest_corner(bounds, p: np.ndarray) -> float:
     return float(np.linalg.norm(far))
 
 
-def _candidates(sg, prep) -> list[int]:
-    """Shadow-casting local lights whose range reaches the view, nearest the
-    camera first."""
+def _camera_planes(prep) -> np.ndarray:
+    """The camera frustum's planes, normalised (rows ``a, b, c, d``: inside
+    where ``a x + b y + c z + d >= 0``)."""
     planes = PLANE_COMBOS @ prep.view_proj
     norms = np.linalg.norm(planes[:, :3], axis=1)
     # A zero normal is an infinite far plane: it passes everything.
     live = norms > 1e-12
-    unit = planes[live] / norms[live, None]
+    return planes[live] / norms[live, None]
+
+
+_NDC_CORNERS = np.array(
+    [[x, y, z, 1.0] for x in (-1, 1) for y in (-1, 1) for z in (0, 1)], np.float64
+)
+
+
+def _tile_seen(unit: np.ndarray, view_proj: np.ndarray, far: float) -> bool:
+    """Whether a tile's frustum may reach into the camera's: False only when
+    all its corners lie beyond one camera plane (by a margin of 1% of its
+    depth, for the lookup's normal offset). A surface the camera sees lies
+    in the frustum of the tile it reads, so a tile that fails is never read."""
+    c = _NDC_CORNERS @ np.linalg.inv(view_proj).T
+    pts = c[:, :3] / c[:, 3:]
+    d = pts @ unit[:, :3].T + unit[:, 3]
+    return not (d < -0.01 * far).all(axis=0).any()
+
+
+def _candidates(sg, prep) -> list[int]:
+    """Shadow-casting local lights whose range reaches the view, nearest the
+    camera first."""
+    unit = _camera_planes(prep)
     cam = np.asarray(prep.camera_pos, np.float64)
     keys = []
     for i, (lt, world) in enumerate(sg.lights):
@@ -221,6 +249,7 @@ def plan_local_shadows(sg, prep, shadows) -> ShadowPlan:
     guard = min(guard_texels(shadows.pcf_radius), max(tile // 4, 1))
     widen = tile / max(tile - 2 * guard, 1)
     plan.records = LOCAL_SHADOW.array(count)
+    unit = _camera_planes(prep)
     k = 0
     for i, is_cube in zip(plan.lights, cubes, strict=True):
         lt, world = sg.lights[i]
@@ -249,6 +278,7 @@ def plan_local_shadows(sg, prep, shadows) -> ShadowPlan:
             x, y = (k % grid) * tile, (k // grid) * tile
             plan.tiles.append((i, x, y))
             plan.view_projs.append(vp)
+            plan.seen.append(_tile_seen(unit, vp, far))
             LOCAL_SHADOW.set_matrix(plan.records, "view_proj", vp, k)
             plan.records["rect"][k] = (x / size, y / size, tile / size, tile / size)
             plan.records["params"][k] = (
@@ -386,8 +416,8 @@ def _caster_lists(sg, plan: ShadowPlan, culling: bool):
     per_tile = []
     ids, owner = [], []
     offset = 0
-    for t, vp in enumerate(plan.view_projs):
-        mask = sg.cull(vp, culling) & opaque
+    for t, (vp, seen) in enumerate(zip(plan.view_projs, plan.seen, strict=True)):
+        mask = (sg.cull(vp, culling) & opaque) if seen else np.zeros_like(opaque)
         draws, tile_ids = draws_for(sg, mask, offset)
         per_tile.append(draws)
         ids.append(tile_ids)

@@ -43,7 +43,8 @@ DEFAULT_AOVS = ("depth", "normal", "hdr")
 
 @dataclass(frozen=True, kw_only=True)
 class Shadows:
-    """Directional (sun) shadow map with percentage-closer filtering.
+    """Shadow maps with percentage-closer filtering: the sun's, and one atlas
+    for the local (spot and point) lights.
 
     Attributes
     ----------
@@ -62,6 +63,8 @@ class Shadows:
         Offset along the surface normal, in shadow-map texels, 0-10. Default 1.5.
     depth_bias
         Constant depth bias, in shadow-map texels of depth, 0-20. Default 1.0.
+        ``pcf_radius``, ``normal_bias`` and ``depth_bias`` apply to the local
+        lights' tiles too, in texels of each tile.
     cascades
         Shadow maps (cascades) splitting the view depth up to ``distance``,
         1-4, each ``resolution`` texels square. Default 1: one map over the
@@ -83,6 +86,18 @@ class Shadows:
     debug_cascades
         Tint each surface by the cascade that shades it (red, green, blue,
         yellow). Default False.
+    local_shadows
+        Whether spot and point lights with ``cast_shadows`` get shadows from
+        the atlas. Default True.
+    local_budget
+        Most local lights shadowed in one frame, 1-256; a point light takes six
+        atlas tiles, a spot light one. When more cast shadows, the ones nearest
+        the camera win and the rest are counted in the frame stats
+        (``local_shadows_dropped``) and logged. 0 is refused: turn local-light
+        shadows off with ``local_shadows=False``. Default 16.
+    atlas_size
+        Side of the local lights' depth atlas in texels, 256 up to the device's
+        largest 2D texture (checked when rendering). Default 4096.
     """
 
     resolution: int = 2048
@@ -97,6 +112,9 @@ class Shadows:
     pcss: bool = False
     sun_angle: float = 0.53
     debug_cascades: bool = False
+    local_shadows: bool = True
+    local_budget: int = 16
+    atlas_size: int = 4096
 
     def __post_init__(self) -> None:
         check_number("Shadows", "resolution", self.resolution, 256, 8192, integer=True)
@@ -120,6 +138,18 @@ class Shadows:
                     f"Shadows.{name}: expected true or false, "
                     f"got {getattr(self, name)!r}"
                 )
+        if not isinstance(self.local_shadows, bool):
+            raise InputError(
+                f"Shadows.local_shadows must be true or false, got "
+                f"{self.local_shadows!r}"
+            )
+        if self.local_budget == 0 and not isinstance(self.local_budget, bool):
+            raise InputError(
+                "Shadows.local_budget must be in [1, 256], got 0 (to draw no "
+                "local-light shadows, set local_shadows=False)"
+            )
+        check_number("Shadows", "local_budget", self.local_budget, 1, 256, integer=True)
+        check_number("Shadows", "atlas_size", self.atlas_size, 256, None, integer=True)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -205,7 +235,8 @@ class View:
         Exposure compensation in EV (stops): the image is scaled by
         ``2**exposure`` before tone mapping, -20 to 20. Default 0.
     shadows
-        Sun shadow map settings, or None for no shadows. Default :class:`Shadows`.
+        Shadow settings (the sun's map and the local lights' atlas), or None
+        for no shadows. Default :class:`Shadows`.
     aovs
         Extra outputs read back with each frame, from :data:`AOVS` (``depth``,
         ``normal``, ``hdr``, ``motion``). Default depth, normal and hdr.

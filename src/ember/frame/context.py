@@ -101,6 +101,17 @@ class RenderServices:
             format="depth32float",
             usage=wgpu.TextureUsage.TEXTURE_BINDING,
         ).create_view(dimension="2d-array")
+        # The local lights' atlas and records where a frame has none (never
+        # read: every light's index is -1).
+        self.no_atlas = dev.create_texture(
+            label="no-local-shadow-atlas",
+            size=(1, 1, 1),
+            format="depth32float",
+            usage=wgpu.TextureUsage.TEXTURE_BINDING,
+        ).create_view()
+        self.no_local_shadows = dev.create_buffer(
+            label="no-local-shadows", size=96, usage=wgpu.BufferUsage.STORAGE
+        )
         # Ambient occlusion of 1 everywhere, for frames without an AO method.
         self.no_ao = dev.create_texture(
             label="no-ao",
@@ -456,7 +467,8 @@ class FrameContext:
 
     def lit_bind_group(self, ctx):
         """Group 0 of the lit passes, inside a pass's execute: frame uniforms,
-        lights, the shadow map and the ambient occlusion. The pass must have
+        lights, the sun's shadow map, the ambient occlusion and the local
+        lights' shadow atlas. The pass must have
         declared its reads with :meth:`read_lighting_inputs`."""
         r = self.resources
         sg = self.scene
@@ -467,6 +479,9 @@ class FrameContext:
             else svc.no_shadow
         )
         ao = ctx.view(r.ao) if r.ao is not None else svc.no_ao_view
+        local = r.local_shadows
+        atlas = ctx.view(local.texture) if local is not None else svc.no_atlas
+        records = local.records if local is not None else svc.no_local_shadows
         env = svc.environment_maps(self.view.environment, sg)
         maps = None if env is None else env.maps
         if maps is None:
@@ -478,7 +493,7 @@ class FrameContext:
             radiance, irradiance = maps.radiance_view, maps.irradiance_view
             dfg = dfg_lut(svc.gpu)
         return svc.bind_group(
-            ("frame-lit", sg, shadow, ao, radiance, irradiance, dfg),
+            ("frame-lit", sg, shadow, ao, radiance, irradiance, dfg, atlas, records),
             lambda: svc.device.create_bind_group(
                 label="frame-lit",
                 layout=svc.layouts.frame_lit,
@@ -492,6 +507,9 @@ class FrameContext:
                     {"binding": 6, "resource": irradiance},
                     {"binding": 7, "resource": dfg},
                     {"binding": 8, "resource": svc.samplers["environment"]},
+                    {"binding": 9, "resource": atlas},
+                    {"binding": 10, "resource": {"buffer": records}},
+                    {"binding": 11, "resource": svc.samplers["shadow"]},
                 ],
             ),
         )
@@ -502,6 +520,8 @@ class FrameContext:
         r = self.resources
         if r.shadow_map is not None:
             b.sample(r.shadow_map.texture)
+        if r.local_shadows is not None:
+            b.sample(r.local_shadows.texture)
         if r.ao is not None:
             b.sample(r.ao)
 

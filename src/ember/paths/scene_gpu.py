@@ -280,6 +280,23 @@ class Layouts:
                     "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
                     "sampler": {"type": "filtering"},
                 },
+                # The local lights' shadow atlas, its tile records and sampler
+                # (common/local_shadow.wgsl).
+                {
+                    "binding": 9,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "texture": {"sample_type": "depth", "view_dimension": "2d"},
+                },
+                {
+                    "binding": 10,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "buffer": {"type": "read-only-storage"},
+                },
+                {
+                    "binding": 11,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "sampler": {"type": "comparison"},
+                },
             ],
         )
         mat = [{"binding": 0, "visibility": vf, "buffer": {"type": "uniform"}}]

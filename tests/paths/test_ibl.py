@@ -305,3 +305,30 @@ def test_render_lights_the_demo_and_light_less_models_by_the_sky(gpu, tmp_path):
     toml.write_text("environment = false\n")
     Args.scene, Args.config = None, str(toml)
     assert cli._default_environment(Args, View(), demo).environment is None
+
+
+def test_the_sky_background_draws_the_sun_disc_with_its_illuminance(gpu):
+    import ember
+    from ember.environment.maps import scene_sun
+
+    scene = ember.demo_scene()
+    r = Renderer(160, 160, View(environment=Environment(size=32), aovs=("hdr",)))
+    d, _, rgb = scene_sun(r.scene_gpu(scene))
+    eye = np.array([0.0, 2.0, 0.0])
+    yfov = 0.05
+    cam = CameraSpec(look_at(eye, eye + d), Camera(yfov=yfov), "sun")
+    hdr = r.render(scene, cam).hdr[..., :3].astype(np.float64)
+    sky = np.median(hdr, axis=(0, 1))
+    pixel = (2.0 * math.tan(yfov / 2) / 160) ** 2  # steradians, near the axis
+    e = ((hdr - sky) * pixel).sum(axis=(0, 1))
+    # The disc carries the sun light's illuminance: measured 0.2% over (the
+    # pixels' solid angle is taken at the axis; half floats).
+    np.testing.assert_allclose(e, rgb, rtol=0.01)
+    # A map's background has no disc of its own drawn over it.
+    cam_up = CameraSpec(look_at(eye, eye + d), Camera(yfov=yfov), "sun")
+    blurred = Renderer(
+        160,
+        160,
+        View(environment=Environment(size=32, background="blur"), aovs=("hdr",)),
+    ).render(scene, cam_up)
+    assert float(blurred.hdr[..., :3].max()) < 100.0

@@ -25,32 +25,42 @@ DEFAULT_SUN = (np.array([0.45, 0.75, 0.5]) / math.sqrt(0.45**2 + 0.75**2 + 0.5**
 MIN_SCALE_ELEVATION = 5.0
 
 
+#: Angular radius of the sun's disc drawn in the sky's background, degrees.
+SUN_DISC_RADIUS_DEG = 0.2655
+
+
 @dataclass
 class ViewEnvironment:
     """Prefiltered maps and the factor that brings them into the scene's
-    units (1 for a file; the sky's scale for the procedural sky)."""
+    units (1 for a file; the sky's scale for the procedural sky), and for the
+    sky the sun's disc its background draws: the unit vector toward it and
+    its radiance (the sun light's illuminance over the disc's solid angle),
+    zero where there is no sun light."""
 
     maps: object
     scale: float
+    sun_dir: tuple = (0.0, 1.0, 0.0)
+    sun_radiance: tuple = (0.0, 0.0, 0.0)
 
 
-def scene_sun(sg) -> tuple[np.ndarray, float]:
-    """``(toward the sun, illuminance)`` of a scene on the GPU: its sun (the
-    shadowed directional light, else the first directional light; the
-    luminance of colour times intensity), else :data:`DEFAULT_SUN`."""
-    if sg is None:
-        return DEFAULT_SUN
-    sun = sg.sun
+def scene_sun(sg) -> tuple:
+    """``(toward the sun, illuminance, (r, g, b) illuminance or None)`` of a
+    scene on the GPU: its sun (the shadowed directional light, else the first
+    directional light; the illuminance is the luminance of colour times
+    intensity), else :data:`DEFAULT_SUN` with no light (None)."""
+    sun = None
+    if sg is not None:
+        sun = sg.sun
+        if sun is None:
+            sun = next((lw for lw in sg.lights if lw[0].kind == "directional"), None)
     if sun is None:
-        sun = next((lw for lw in sg.lights if lw[0].kind == "directional"), None)
-    if sun is None:
-        return DEFAULT_SUN
+        return (*DEFAULT_SUN, None)
     light, world = sun
     d = np.asarray(world[:3, 2], np.float64)
     d = d / max(float(np.linalg.norm(d)), 1e-12)
-    c = np.asarray(light.color, np.float64)
-    lux = float(light.intensity) * float(c @ (0.2126, 0.7152, 0.0722))
-    return d, lux
+    rgb = np.asarray(light.color, np.float64) * float(light.intensity)
+    lux = float(rgb @ (0.2126, 0.7152, 0.0722))
+    return d, lux, tuple(float(v) for v in rgb)
 
 
 def maps_key(env, sun=None) -> tuple:
@@ -59,8 +69,8 @@ def maps_key(env, sun=None) -> tuple:
     its settings and the sun. Intensity, rotation and background are applied
     when sampling."""
     if env.source is None:
-        d, lux = sun if sun is not None else DEFAULT_SUN
-        return ("sky", env.turbidity, env.ground_albedo, env.size, tuple(d), lux)
+        d, lux, rgb = sun if sun is not None else (*DEFAULT_SUN, None)
+        return ("sky", env.turbidity, env.ground_albedo, env.size, tuple(d), lux, rgb)
     p = Path(env.source).expanduser()
     try:
         st = p.stat()
@@ -100,7 +110,7 @@ def build_maps(ctx, env, sun=None, reuse=None) -> ViewEnvironment:
         return ViewEnvironment(prefilter_environment(ctx, arr, size=env.size), 1.0)
     from ..sky import Sky, render_sky
 
-    d, lux = sun if sun is not None else DEFAULT_SUN
+    d, lux, rgb = sun if sun is not None else (*DEFAULT_SUN, None)
     scale = _sky_scale(d, lux, env.turbidity)
     sky = Sky(turbidity=env.turbidity, ground_albedo=env.ground_albedo, sun_disc=False)
     tex = render_sky(ctx, sky, d, *SKY_SIZE, scale=scale)
@@ -108,6 +118,9 @@ def build_maps(ctx, env, sun=None, reuse=None) -> ViewEnvironment:
     into = None
     if reuse is not None and reuse.maps.size == env.size:
         into = reuse.maps
-    return ViewEnvironment(
-        prefilter_environment(ctx, tex, size=env.size, maps=into), 1.0
-    )
+    maps = prefilter_environment(ctx, tex, size=env.size, maps=into)
+    # The disc is left out of the map (the sun light already lights the
+    # scene); the background draws it: its illuminance over its solid angle.
+    solid = 2.0 * math.pi * (1.0 - math.cos(math.radians(SUN_DISC_RADIUS_DEG)))
+    radiance = (0.0, 0.0, 0.0) if rgb is None else tuple(v / solid for v in rgb)
+    return ViewEnvironment(maps, 1.0, tuple(float(v) for v in d), radiance)

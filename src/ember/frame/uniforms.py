@@ -47,6 +47,8 @@ FRAME_UNIFORMS = Struct(
         ("shadow_pcss", "vec4f"),
         ("env_params", "vec4f"),
         ("env_background", "vec4f"),
+        ("env_sun_dir", "vec4f"),
+        ("env_sun", "vec4f"),
     ],
     wgsl=_FRAME_WGSL,
 )
@@ -176,6 +178,12 @@ def frame_uniforms(
             w["env_background"] = (0.0, 0.0, 0.0, maps.lod(env.background_blur))
         else:
             w["env_background"] = (*env.background, -1.0)
+        if env.background == "map":
+            from ..environment.maps import SUN_DISC_RADIUS_DEG
+
+            cos_r = np.cos(np.radians(SUN_DISC_RADIUS_DEG))
+            w["env_sun_dir"] = (*environment.sun_dir, cos_r)
+            w["env_sun"] = (*environment.sun_radiance, 0.0)
     return w.record
 
 

@@ -73,5 +73,14 @@ fn env_background(dir: vec3f) -> vec3f {
     let lod = frame.env_background.w;
     let map = textureSampleLevel(env_radiance, env_sampler, env_dir(dir), max(lod, 0.0)).rgb
         * frame.env_params.x;
-    return select(map, frame.env_background.rgb, lod < 0.0);
+    // The procedural sky's sun disc (left out of its map, which the sun light
+    // already lights with), with a soft rim of a fortieth of its radius.
+    let cos_r = frame.env_sun_dir.w;
+    let rim = (1.0 - cos_r) * 0.05;
+    let disc = smoothstep(cos_r - rim, cos_r + rim, dot(dir, frame.env_sun_dir.xyz));
+    // Below the half-float limit once pre-exposed (a 100,000 lux sun's disc is
+    // 1.5e9 cd/m^2: it saturates the display either way).
+    let sun = min(frame.env_sun.rgb * disc * frame.env_params.x,
+                  vec3f(6e4 / max(frame.camera_pos.w, 1e-30)));
+    return select(map + sun, frame.env_background.rgb, lod < 0.0);
 }

@@ -29,6 +29,8 @@ struct FrameUniforms {
     shadow_pcss: vec4f,        // x: 1 for contact-hardening shadows, y: penumbra width (m) a metre behind a blocker
     env_params: vec4f,     // x: environment intensity, y/z: cos/sin of its rotation about +Y, w: its radiance's last mip
     env_background: vec4f, // rgb: background colour, w: the radiance mip shown as the background (< 0: the colour)
+    env_sun_dir: vec4f,    // xyz: toward the sky's sun, w: cos of its disc's angular radius
+    env_sun: vec4f,        // rgb: the sky's sun disc radiance (0 for a map or a blurred background)
 };
 
 // A punctual light. 64 bytes.

@@ -271,3 +271,22 @@ def test_break_it_applies_a_break_to_a_copy_only(tmp_path):
         assert new in (root / rel).read_text()
         assert old in (ROOT / rel).read_text()  # the tree itself is untouched
     assert mod.apply(root, b) is not None  # applied twice: the old text is gone
+
+
+def test_lighting_benchmark_writes_its_ratios(gpu, tmp_path, capsys):
+    out = tmp_path / "lighting.json"
+    assert main(["bench", "lighting", "--quick", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    s = doc["summary"]
+    for key in (
+        "copy_ms",
+        "hemisphere_lit_x_copy",
+        "cascades_4_over_1",
+        "noise_lit",
+        "ibl_sky_lit_over_hemisphere",
+    ):
+        assert s[key] > 0 or key == "noise_lit", key
+    # Four cascades draw the casters four times.
+    configs = doc["configs"]
+    assert configs["cascades_4"]["shadow_ms"] > configs["cascades_1"]["shadow_ms"]
+    assert "copy pass" in capsys.readouterr().out

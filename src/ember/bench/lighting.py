@@ -8,7 +8,8 @@ in units of a full-screen copy pass, all in one run on one device.
 
 Each configuration renders the demo scene on the forward path with GPU
 timestamps (median over the timed frames, after two warm-up frames that
-compile the pipelines and prefilter the environment). Its lit cost is the
+compile the pipelines and prefilter the environment); the configurations take
+turns frame by frame. Its lit cost is the
 passes that shade (``forward_opaque``, ``sky``, ``forward_transparent``), its
 shadow cost the ``shadow_map`` pass. The copy pass is ``ember bench post``'s
 (an rgba16float texture copied to another). The prefilter is timed on the
@@ -47,27 +48,36 @@ def _configs(venice):
     return out
 
 
-def _frame_ms(view, scene, w: int, h: int, frames: int) -> dict[str, float]:
+def _frame_ms(views: dict, scene, w: int, h: int, frames: int) -> dict:
+    """Per configuration, the median over ``frames`` frames of its lit,
+    shadow and whole-frame GPU time. The configurations take turns frame by
+    frame, so that load on the machine falls on all of them alike."""
     from ..renderer import Renderer
 
-    r = Renderer(w, h, view)
-    per_pass: dict[str, list[float]] = {}
+    renderers = {name: Renderer(w, h, v) for name, v in views.items()}
+    per: dict[str, dict[str, list[float]]] = {name: {} for name in views}
     for i in range(frames + 2):
-        f = r.render(scene)
-        if i < 2:
-            continue
-        for p in f.passes:
-            per_pass.setdefault(p["name"], []).append(p["gpu_ms"] or 0.0)
-    med = {k: float(np.median(v)) for k, v in per_pass.items()}
-    return {
-        "lit_ms": sum(med.get(k, 0.0) for k in LIT_PASSES),
-        "shadow_ms": med.get("shadow_map", 0.0),
-        "frame_ms": sum(v for k, v in med.items() if not k.startswith("readback")),
-    }
+        for name, r in renderers.items():
+            f = r.render(scene)
+            if i < 2:  # compiles the pipelines, prefilters the environment
+                continue
+            for p in f.passes:
+                per[name].setdefault(p["name"], []).append(p["gpu_ms"] or 0.0)
+    out = {}
+    for name, passes in per.items():
+        med = {k: float(np.median(v)) for k, v in passes.items()}
+        out[name] = {
+            "lit_ms": sum(med.get(k, 0.0) for k in LIT_PASSES),
+            "shadow_ms": med.get("shadow_map", 0.0),
+            "frame_ms": sum(v for k, v in med.items() if not k.startswith("readback")),
+        }
+    return out
 
 
 def _prefilter_s(path, size: int) -> float:
     from ..environment import load_equirect, prefilter_environment
+    from ..environment.cache import read_layers
+    from ..environment.prefilter import IRRADIANCE_SIZE
     from ..gpu.context import get_context
 
     ctx = get_context()
@@ -75,7 +85,8 @@ def _prefilter_s(path, size: int) -> float:
     prefilter_environment(ctx, arr, size=16, cache=False).destroy()  # compile
     t0 = time.perf_counter()
     maps = prefilter_environment(ctx, arr, size=size, cache=False)
-    ctx.device.queue.on_submitted_work_done_sync()
+    # Reading the irradiance back waits for every submission before it.
+    read_layers(ctx, maps.irradiance, 0, IRRADIANCE_SIZE)
     dt = time.perf_counter() - t0
     maps.destroy()
     return dt
@@ -116,7 +127,7 @@ def main(argv: list[str] | None = None) -> None:
                 venice = str(cand)
                 break
     w, h = (320, 180) if args.quick else (1920, 1080)
-    frames = 2 if args.quick else 5
+    frames = 2 if args.quick else 12
     rc = ember.Renderer(w, h)
     if not rc.services.timer.enabled:
         sys.exit("bench_lighting: this adapter has no GPU timestamps")
@@ -127,7 +138,7 @@ def main(argv: list[str] | None = None) -> None:
     copy_ms, _ = time_effect(synthetic_hdr(w, h), add_copy, rc, frames)
     bar.update(1)
     scene = ember.demo_scene()
-    res = {name: _frame_ms(v, scene, w, h, frames) for name, v in configs.items()}
+    res = _frame_ms(configs, scene, w, h, frames)
     bar.update(len(configs))
     prefilter = {}
     if venice is not None:
@@ -143,6 +154,9 @@ def main(argv: list[str] | None = None) -> None:
         "cascades_4_x_copy": (c4["shadow_ms"] + c4["lit_ms"]) / copy_ms,
         "cascades_4_over_1": (c4["shadow_ms"] + c4["lit_ms"])
         / (c1["shadow_ms"] + c1["lit_ms"]),
+        # hemisphere and cascades_1 are the same view: how far apart they
+        # land is the run's noise floor.
+        "noise_lit": abs(c1["lit_ms"] - hemi["lit_ms"]) / hemi["lit_ms"],
         "prefilter_s": prefilter,
     }
     for name in ("ibl_sky", "ibl_venice"):

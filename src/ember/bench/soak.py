@@ -88,7 +88,8 @@ def _lut(i: int):
 def soak_views() -> list:
     """One :class:`~ember.View` per phase: every path in turn, every effect on,
     settings different in each (every AOV in half of them, GPU timestamps in
-    the other half)."""
+    the other half, the procedural sky's image-based lighting in every other
+    one)."""
     from ..effects.bloom import Bloom
     from ..effects.cas import ContrastAdaptiveSharpening
     from ..effects.chromatic_aberration import ChromaticAberration
@@ -99,6 +100,7 @@ def soak_views() -> list:
     from ..effects.outline import Outline
     from ..effects.pixelate import Pixelate
     from ..effects.vignette import Vignette
+    from ..environment.settings import Environment
     from ..view import AOVS, PATHS, Shadows, View
 
     blooms = (
@@ -125,6 +127,9 @@ def soak_views() -> list:
                 aovs=AOVS if i % 2 == 0 else (),
                 gpu_timing=i % 2 == 1,
                 exposure=0.2 * i - 0.5,
+                # Image-based lighting from the procedural sky in every other
+                # phase (its own shading variant), the hemisphere in the rest.
+                environment=Environment(size=32) if i % 2 else None,
                 shadows=Shadows(
                     resolution=256, pcf_radius=0.5 * (i % 3), atlas_size=512
                 ),

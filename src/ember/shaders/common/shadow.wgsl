@@ -80,10 +80,11 @@ fn pcss_spacing(c: u32, uv: vec2f, depth: f32, h: i32) -> f32 {
 
 // The cascade that shades a point at `world_pos` (the first whose far split
 // lies beyond its view depth; the last beyond every split): the count of the
-// first n - 1 splits it lies beyond, without a loop. Lavapipe specialises a
-// shader on the values of the uniforms that end its loops ("inlinable
-// uniforms") and keeps every copy it compiles: a loop over the splits made it
-// compile and keep a copy of the deferred resolve at every frame.
+// first n - 1 splits it lies beyond, without a loop. Lavapipe (Mesa 22.3)
+// inlines the uniforms that end a loop or decide an if ("inlinable
+// uniforms") and, where that changes enough of the shader, compiles a fresh
+// copy at every bind and keeps it: a loop over the splits made it do so to
+// the deferred resolve at every frame.
 fn shadow_cascade_index(world_pos: vec3f) -> u32 {
     let depth = -(frame.view * vec4f(world_pos, 1.0)).z;
     let beyond = select(vec4f(0.0), vec4f(1.0), vec4f(depth) > frame.shadow_splits);

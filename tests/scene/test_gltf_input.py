@@ -507,7 +507,7 @@ def test_optional_unknown_extension_warns_once(tmp_path, caplog):
     doc, blob = _base()
     doc["extensionsUsed"] = [
         "KHR_texture_transform",
-        "KHR_materials_clearcoat",
+        "VENDOR_unknown_extension",
         "KHR_materials_emissive_strength",
         "KHR_mesh_quantization",
     ]
@@ -519,7 +519,7 @@ def test_optional_unknown_extension_warns_once(tmp_path, caplog):
     assert scene.nodes[0].mesh is not None
     msgs = _messages(caplog)
     assert not any("KHR_texture_transform" in m for m in msgs)
-    assert sum("'KHR_materials_clearcoat'" in m for m in msgs) == 1
+    assert sum("'VENDOR_unknown_extension'" in m for m in msgs) == 1
     assert not any("emissive_strength" in m or "quantization" in m for m in msgs)
 
 

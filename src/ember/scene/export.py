@@ -340,6 +340,14 @@ class _GlbWriter:
                 "ior": float(mat.ior)
             }
             self.extensions_used.add("KHR_materials_ior")
+        spec = self._specular(mat)
+        if spec:
+            out.setdefault("extensions", {})["KHR_materials_specular"] = spec
+            self.extensions_used.add("KHR_materials_specular")
+        coat = self._clearcoat(mat)
+        if coat:
+            out.setdefault("extensions", {})["KHR_materials_clearcoat"] = coat
+            self.extensions_used.add("KHR_materials_clearcoat")
         if mat.alpha_mode != "OPAQUE":
             out["alphaMode"] = mat.alpha_mode
         if mat.alpha_mode == "MASK":
@@ -349,6 +357,41 @@ class _GlbWriter:
         self.materials.append(out)
         self._material_ids[id(mat)] = len(self.materials) - 1
         return self._material_ids[id(mat)]
+
+    def _specular(self, mat: Material) -> dict[str, Any]:
+        """``KHR_materials_specular`` of ``mat``: only what differs from the
+        defaults (empty when nothing does)."""
+        out: dict[str, Any] = {}
+        if mat.specular_factor != 1.0:
+            out["specularFactor"] = float(mat.specular_factor)
+        if tuple(mat.specular_color_factor) != (1.0, 1.0, 1.0):
+            out["specularColorFactor"] = _floats(mat.specular_color_factor)
+        if mat.specular_texture is not None:
+            out["specularTexture"] = self._texture_info(mat.specular_texture)
+        if mat.specular_color_texture is not None:
+            out["specularColorTexture"] = self._texture_info(mat.specular_color_texture)
+        return out
+
+    def _clearcoat(self, mat: Material) -> dict[str, Any]:
+        """``KHR_materials_clearcoat`` of ``mat``: only what differs from the
+        defaults (empty when nothing does)."""
+        out: dict[str, Any] = {}
+        if mat.clearcoat_factor != 0.0:
+            out["clearcoatFactor"] = float(mat.clearcoat_factor)
+        if mat.clearcoat_roughness_factor != 0.0:
+            out["clearcoatRoughnessFactor"] = float(mat.clearcoat_roughness_factor)
+        for key, ref in (
+            ("clearcoatTexture", mat.clearcoat_texture),
+            ("clearcoatRoughnessTexture", mat.clearcoat_roughness_texture),
+            ("clearcoatNormalTexture", mat.clearcoat_normal_texture),
+        ):
+            if ref is not None:
+                out[key] = self._texture_info(ref)
+        if mat.clearcoat_normal_texture is not None:
+            out["clearcoatNormalTexture"]["scale"] = float(
+                mat.clearcoat_normal_texture.scale
+            )
+        return out
 
     def _texture_info(self, ref: TextureRef) -> dict[str, Any]:
         info: dict[str, Any] = {"index": self._texture(ref.texture)}

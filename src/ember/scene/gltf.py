@@ -58,8 +58,10 @@ log = logging.getLogger("ember")
 SUPPORTED_EXTENSIONS = frozenset(
     {
         "KHR_lights_punctual",
+        "KHR_materials_clearcoat",
         "KHR_materials_emissive_strength",
         "KHR_materials_ior",
+        "KHR_materials_specular",
         "KHR_mesh_quantization",
         "KHR_texture_transform",
     }
@@ -1100,6 +1102,65 @@ class _Loader:
         ior = self._number(
             _get(ior_ext, "ior"), 1.5, "KHR_materials_ior.ior", mat, 1.0, None
         )
+        spec = (m.extensions or {}).get("KHR_materials_specular") or {}
+        coat = (m.extensions or {}).get("KHR_materials_clearcoat") or {}
+        coat_normal = _get(coat, "clearcoatNormalTexture")
+        sp, cc = "KHR_materials_specular", "KHR_materials_clearcoat"
+        layers = {
+            "specular_factor": self._number(
+                _get(spec, "specularFactor"), 1.0, f"{sp}.specularFactor", mat, 0, 1
+            ),
+            "specular_texture": self._texture_ref(
+                _get(spec, "specularTexture"), False, f"{sp}.specularTexture", mat
+            ),
+            # Not clamped above 1 (the extension allows it); F0 is.
+            "specular_color_factor": self._vector(
+                _get(spec, "specularColorFactor"),
+                (1.0, 1.0, 1.0),
+                f"{sp}.specularColorFactor",
+                mat,
+                0.0,
+                None,
+            ),
+            "specular_color_texture": self._texture_ref(
+                _get(spec, "specularColorTexture"),
+                True,
+                f"{sp}.specularColorTexture",
+                mat,
+            ),
+            "clearcoat_factor": self._number(
+                _get(coat, "clearcoatFactor"), 0.0, f"{cc}.clearcoatFactor", mat, 0, 1
+            ),
+            "clearcoat_texture": self._texture_ref(
+                _get(coat, "clearcoatTexture"), False, f"{cc}.clearcoatTexture", mat
+            ),
+            "clearcoat_roughness_factor": self._number(
+                _get(coat, "clearcoatRoughnessFactor"),
+                0.0,
+                f"{cc}.clearcoatRoughnessFactor",
+                mat,
+                0,
+                1,
+            ),
+            "clearcoat_roughness_texture": self._texture_ref(
+                _get(coat, "clearcoatRoughnessTexture"),
+                False,
+                f"{cc}.clearcoatRoughnessTexture",
+                mat,
+            ),
+            "clearcoat_normal_texture": self._texture_ref(
+                coat_normal,
+                False,
+                f"{cc}.clearcoatNormalTexture",
+                mat,
+                self._number(
+                    _get(coat_normal, "scale"),
+                    1.0,
+                    f"{cc}.clearcoatNormalTexture.scale",
+                    mat,
+                ),
+            ),
+        }
         alpha_mode = m.alphaMode or "OPAQUE"
         if alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
             self._warn_once(
@@ -1158,6 +1219,7 @@ class _Loader:
             alpha_mode=alpha_mode,
             alpha_cutoff=cutoff,
             double_sided=bool(m.doubleSided),
+            **layers,  # type: ignore[arg-type]
         )
         self._materials[index] = material
         return material

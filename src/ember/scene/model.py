@@ -330,6 +330,23 @@ class Material(_Tracked):
         ``KHR_materials_ior`` index of refraction, finite and >= 1. Default
         1.5. A dielectric reflects ((ior - 1) / (ior + 1))^2 of the light at
         normal incidence (0.04 at 1.5).
+    specular_factor, specular_texture
+        ``KHR_materials_specular`` strength in [0, 1] (default 1), times the
+        texture's alpha (linear): it scales the dielectric's reflectance at
+        normal incidence and at grazing angles (F90). 0 reflects nothing.
+    specular_color_factor, specular_color_texture
+        ``KHR_materials_specular`` linear RGB tint of the dielectric's F0,
+        each finite and >= 0 (values above 1 let a low ior reach a higher F0;
+        F0 is clamped to 1), times the sRGB texture's RGB. Default white.
+    clearcoat_factor, clearcoat_texture
+        ``KHR_materials_clearcoat`` coat strength in [0, 1] (default 0: no
+        coat), times the texture's R (linear).
+    clearcoat_roughness_factor, clearcoat_roughness_texture
+        The coat's perceptual roughness in [0, 1] (default 0), times the
+        texture's G (linear).
+    clearcoat_normal_texture
+        The coat's tangent-space normal map (``scale`` is its normal scale);
+        without it the coat follows the geometric normal, not the base's map.
     alpha_mode
         ``"OPAQUE"``, ``"MASK"`` (cut out below ``alpha_cutoff``) or ``"BLEND"``.
     alpha_cutoff
@@ -353,6 +370,15 @@ class Material(_Tracked):
     ior: float = 1.5
     alpha_cutoff: float = 0.5
     double_sided: bool = False
+    specular_factor: float = 1.0
+    specular_texture: TextureRef | None = None
+    specular_color_factor: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    specular_color_texture: TextureRef | None = None
+    clearcoat_factor: float = 0.0
+    clearcoat_texture: TextureRef | None = None
+    clearcoat_roughness_factor: float = 0.0
+    clearcoat_roughness_texture: TextureRef | None = None
+    clearcoat_normal_texture: TextureRef | None = None
     id: int = field(default_factory=lambda: next(_ids), init=False)
 
     _TRACK: ClassVar[dict[str, int]] = {
@@ -366,6 +392,10 @@ class Material(_Tracked):
                 "emissive_strength",
                 "alpha_cutoff",
                 "ior",
+                "specular_factor",
+                "specular_color_factor",
+                "clearcoat_factor",
+                "clearcoat_roughness_factor",
             )
         },
         **{
@@ -378,6 +408,11 @@ class Material(_Tracked):
                 "emissive_texture",
                 "alpha_mode",
                 "double_sided",
+                "specular_texture",
+                "specular_color_texture",
+                "clearcoat_texture",
+                "clearcoat_roughness_texture",
+                "clearcoat_normal_texture",
             )
         },
     }
@@ -394,7 +429,14 @@ class Material(_Tracked):
                 f"material {self.name!r}: alpha_mode must be OPAQUE, MASK or BLEND, "
                 f"got {self.alpha_mode!r}"
             )
-        for fname in ("metallic_factor", "roughness_factor", "alpha_cutoff"):
+        for fname in (
+            "metallic_factor",
+            "roughness_factor",
+            "alpha_cutoff",
+            "specular_factor",
+            "clearcoat_factor",
+            "clearcoat_roughness_factor",
+        ):
             v = getattr(self, fname)
             if not 0.0 <= v <= 1.0:
                 raise InputError(
@@ -426,6 +468,19 @@ class Material(_Tracked):
                 f"material {self.name!r}: base_color_factor needs 4 values and "
                 "emissive_factor 3"
             )
+        color = tuple(float(x) for x in self.specular_color_factor)
+        if len(color) != 3 or not all(0.0 <= c < math.inf for c in color):
+            raise InputError(
+                f"material {self.name!r}: specular_color_factor needs 3 finite "
+                f"values >= 0, got {self.specular_color_factor!r}"
+            )
+        self.specular_color_factor = color
+
+    @property
+    def has_clearcoat(self) -> bool:
+        """Whether the material has a coat (``clearcoat_factor`` > 0): its
+        pipelines are the coated variant."""
+        return self.clearcoat_factor > 0.0
 
     def textures(self) -> list[TextureRef]:
         """The texture slots that are set."""
@@ -437,6 +492,11 @@ class Material(_Tracked):
                 self.normal_texture,
                 self.occlusion_texture,
                 self.emissive_texture,
+                self.specular_texture,
+                self.specular_color_texture,
+                self.clearcoat_texture,
+                self.clearcoat_roughness_texture,
+                self.clearcoat_normal_texture,
             )
             if t is not None
         ]

@@ -57,8 +57,32 @@ def test_layout_bytes_match_formats():
     assert (
         gbuffer_bytes_per_pixel()
         == sum(FORMAT_BYTES[f] for _, f, _, _ in GBUFFER_LAYOUT)
-        == 20
+        == 28
     )
+
+
+#: WebGPU's render-target pixel byte cost and alignment of the G-buffer's
+#: formats (the specification's "Plain color formats" table), which
+#: maxColorAttachmentBytesPerSample (32 by default) bounds.
+_TARGET_COST = {
+    "rgba8unorm-srgb": (8, 1),
+    "rg32uint": (8, 4),
+    "rg11b10ufloat": (8, 4),
+    "rgba16float": (8, 2),
+}
+
+
+@pytest.mark.parametrize("renderable", [True, False])
+def test_layout_fits_webgpu_default_attachment_bytes(renderable):
+    feats = {"rg11b10ufloat-renderable"} if renderable else set()
+    layout = gbuffer_layout(SimpleNamespace(features=frozenset(feats)))
+    total = 0
+    for name, fmt, _contents, _size in layout:
+        if name == "depth":
+            continue
+        cost, align = _TARGET_COST[fmt]
+        total = -(-total // align) * align + cost
+    assert total <= 32
 
 
 def test_layout_falls_back_without_rg11b10_rendering():
@@ -69,8 +93,8 @@ def test_layout_falls_back_without_rg11b10_rendering():
     assert dict((n, f) for n, f, _, _ in fallback)["gb3"] == "rgba16float"
     for name, fmt, _contents, size in fallback:
         assert FORMAT_BYTES[fmt] == size, name
-    assert gbuffer_bytes_per_pixel(with_it) == 20
-    assert gbuffer_bytes_per_pixel(without) == 24
+    assert gbuffer_bytes_per_pixel(with_it) == 28
+    assert gbuffer_bytes_per_pixel(without) == 32
 
 
 def test_layout_table_in_docstring_matches_constant():
@@ -99,24 +123,28 @@ fn vs(@builtin(vertex_index) i: u32) -> @builtin(position) vec4f {
 @fragment
 fn fs(@builtin(position) pos: vec4f) -> GBufferOut {
     let d = dirs[u32(pos.y) * {{WIDTH}}u + u32(pos.x)];
-    return gbuffer_encode(vec3f(0.5), 0.25, d.w, 1.0, vec3f(0.0), d.xyz, d.xyz, 0.04);
+    return gbuffer_encode(vec3f(0.5), 0.25, d.w, 1.0, vec3f(0.0), d.xyz, d.xyz,
+                          vec3f(0.04), 1.0, 1.0, 1.0 - d.w, -d.xyz);
 }
 """
 
 _DECODE_WGSL = """
 #include <common/gbuffer.wgsl>
-@group(2) @binding(0) var gb1: texture_2d<f32>;
-@group(2) @binding(1) var gb2: texture_2d<f32>;
+@group(2) @binding(0) var gb1: texture_2d<u32>;
+@group(2) @binding(1) var gb2: texture_2d<u32>;
 @group(2) @binding(2) var<storage, read_write> out: array<vec4f>;
 
 @compute @workgroup_size(8, 8)
 fn main(@builtin(global_invocation_id) id: vec3u) {
-    let t1 = textureLoad(gb1, id.xy, 0);
-    let t2 = textureLoad(gb2, id.xy, 0);
-    let i = 2u * (id.y * {{WIDTH}}u + id.x);
+    let t1 = textureLoad(gb1, id.xy, 0).xy;
+    let t2 = textureLoad(gb2, id.xy, 0).xy;
+    let i = 3u * (id.y * {{WIDTH}}u + id.x);
     out[i] = vec4f(gbuffer_normal(t1), gbuffer_roughness(t1));
     out[i + 1u] = vec4f(gbuffer_geometric_normal(t2), select(0.0, 1.0,
                         gbuffer_covered(t1)));
+    // The clearcoat's normal and roughness, in gb1's second word.
+    let coat = unpack_unorm10x3(t1.y);
+    out[i + 2u] = vec4f(oct_decode(coat.xy * 2.0 - 1.0), coat.z);
 }
 """
 
@@ -162,7 +190,7 @@ def test_octahedral_round_trip_within_quantization_bound(gpu, record_property):
     ]
     dir_buf = dev.create_buffer_with_data(data=data, usage=wgpu.BufferUsage.STORAGE)
     out_buf = dev.create_buffer(
-        size=w * h * 32, usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC
+        size=w * h * 48, usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC
     )
     enc_mod = dev.create_shader_module(code=compose(_ENCODE_WGSL, {"WIDTH": w}))
     draw = dev.create_render_pipeline(
@@ -211,8 +239,8 @@ def test_octahedral_round_trip_within_quantization_bound(gpu, record_property):
     cp.dispatch_workgroups(w // 8, h // 8)
     cp.end()
     dev.queue.submit([enc.finish()])
-    out = np.frombuffer(dev.queue.read_buffer(out_buf), np.float32).reshape(-1, 2, 4)
-    shading, geometric = out[:, 0], out[:, 1]
+    out = np.frombuffer(dev.queue.read_buffer(out_buf), np.float32).reshape(-1, 3, 4)
+    shading, geometric, coat = out[:, 0], out[:, 1], out[:, 2]
 
     def angle(a):
         return np.arccos(np.clip((a[:, :3] * dirs).sum(axis=1), -1.0, 1.0))
@@ -222,6 +250,10 @@ def test_octahedral_round_trip_within_quantization_bound(gpu, record_property):
     # times that: sqrt(18) / (2^bits - 1) rad.
     err10 = angle(shading)
     err8 = angle(geometric)
+    # The coat was written with the opposite normal and 1 - roughness.
+    err_coat = angle(-coat)
+    assert err_coat.max() <= np.sqrt(18) / 1023 + 2e-4, np.degrees(err_coat.max())
+    np.testing.assert_allclose(coat[:, 3], 1 - rough, atol=0.5 / 1023 + 1e-6)
     record_property("max_error_10bit_deg", float(np.degrees(err10.max())))
     record_property("max_error_8bit_deg", float(np.degrees(err8.max())))
     tol = 2e-4  # float32 arccos near 1
@@ -405,7 +437,7 @@ def test_emissive_fallback_format_matches_forward(gpu):
         features=frozenset(dev.features),
         limits=dict(dev.limits),
     )
-    assert gbuffer_bytes_per_pixel(ctx) == 24
+    assert gbuffer_bytes_per_pixel(ctx) == 32
     scene = ember.load(asset("DamagedHelmet/glTF-Binary/DamagedHelmet.glb"))
     fwd, dfr = _render_both(scene, 96, 54, ctx=ctx)
     assert psnr(dfr.hdr, fwd.hdr) >= PSNR_MIN_DB["fallback"]

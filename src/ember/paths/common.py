@@ -426,13 +426,15 @@ def environment_variant(view) -> dict[str, object]:
     return {"IBL": True, "IBL_COMPENSATION": bool(env.energy_compensation)}
 
 
-def shading_variant(view) -> dict[str, object]:
+def shading_variant(view, clearcoat: bool = False) -> dict[str, object]:
     """The switches of the shaders that shade surfaces as template values:
-    the environment (:func:`environment_variant`) and, for
-    ``common/shadow.wgsl``, cascade count, PCF taps, PCSS and the cascade tint.
-    They are pipeline variants, never uniforms that branches test (lavapipe
-    specialises a shader on such uniforms' values and keeps every copy)."""
-    env = environment_variant(view)
+    the environment (:func:`environment_variant`), whether the surfaces may
+    have a ``KHR_materials_clearcoat`` coat (``clearcoat``: its lobe is shaded)
+    and, for ``common/shadow.wgsl``, cascade count, PCF taps, PCSS and the
+    cascade tint. They are pipeline variants, never uniforms that branches
+    test (lavapipe specialises a shader on such uniforms' values and keeps
+    every copy)."""
+    env = {**environment_variant(view), "CLEARCOAT": bool(clearcoat)}
     sh = view.shadows
     n = 1 if sh is None else int(sh.cascades)
     # The splits a point's view depth is compared with: the first n - 1.
@@ -486,20 +488,40 @@ def warn_cascade_resolve(f, path: str) -> None:
     )
 
 
-def shading_key(view) -> tuple:
+def shading_key(view, clearcoat: bool = False) -> tuple:
     """:func:`shading_variant` as a pipeline-cache key."""
-    return tuple(sorted(shading_variant(view).items()))
+    return tuple(sorted(shading_variant(view, clearcoat).items()))
+
+
+def scene_has_clearcoat(sg) -> bool:
+    """Whether an opaque batch of the uploaded scene ``sg`` has a coat: the
+    screen-space resolves, which shade every material at once, then take the
+    coated variant."""
+    return any(b.clearcoat and not b.blend for b in sg.batches)
 
 
 def lit_mesh_pipeline(
-    f, *, light_grid: bool, alpha_mask: bool, double_sided: bool, blend: bool
+    f,
+    *,
+    light_grid: bool,
+    alpha_mask: bool,
+    double_sided: bool,
+    blend: bool,
+    clearcoat: bool = False,
 ):
     """A lit mesh pipeline (``common/lit_mesh.wgsl``): opaque surfaces drawn
     where the depth equals the geometry stage's, or blended ones (premultiplied,
     in front of it). ``light_grid`` shades with a tile or cluster light grid
     bound in group 3; otherwise every light is looped over.
     """
-    key = ("lit-mesh", light_grid, alpha_mask, double_sided, blend, shading_key(f.view))
+    key = (
+        "lit-mesh",
+        light_grid,
+        alpha_mask,
+        double_sided,
+        blend,
+        shading_key(f.view, clearcoat),
+    )
 
     def build():
         code = load_wgsl(
@@ -508,7 +530,7 @@ def lit_mesh_pipeline(
             {
                 "ALPHA_MASK": alpha_mask,
                 "LIGHT_GRID": light_grid,
-                **shading_variant(f.view),
+                **shading_variant(f.view, clearcoat),
             },
         )
         mod = f.cache.module(code, "lit-mesh")
@@ -753,6 +775,7 @@ def add_lit_opaque_pass(f, *, name: str, light_grid: bool) -> None:
                 alpha_mask=bt.alpha_mask,
                 double_sided=bt.double_sided,
                 blend=False,
+                clearcoat=bt.clearcoat,
             ),
             key=("lit-mesh", grid is not None),
             color_formats=[HDR_FORMAT],

@@ -67,7 +67,9 @@ MATERIAL = Struct(
         ("emissive", "vec4f"),
         ("params", "vec4f"),
         ("alpha", "vec4f"),
-        ("uv_transform", "array<vec4f, 10>"),
+        ("specular", "vec4f"),
+        ("clearcoat", "vec4f"),
+        ("uv_transform", "array<vec4f, 20>"),
     ],
     wgsl=("ember.shaders", "common/mesh.wgsl"),
 )
@@ -97,6 +99,40 @@ class Batch:
     alpha_mask: bool
     double_sided: bool
     blend: bool
+    clearcoat: bool = False  # the material has a coat: the coated variant
+
+
+#: The material's texture slots in bind-group order, with the default texture
+#: of an unset slot. Slot i's texture is binding :func:`slot_binding` (i) and
+#: its sampler :func:`slot_sampler_binding` (i).
+MATERIAL_SLOTS: tuple[tuple[str, str], ...] = (
+    ("base_color_texture", "white_srgb"),
+    ("metallic_roughness_texture", "white"),
+    ("normal_texture", "normal"),
+    ("occlusion_texture", "white"),
+    ("emissive_texture", "white_srgb"),
+    ("specular_texture", "white"),
+    ("specular_color_texture", "white_srgb"),
+    ("clearcoat_texture", "white"),
+    ("clearcoat_roughness_texture", "white"),
+    ("clearcoat_normal_texture", "normal"),
+)
+# The first five slots keep bindings 1-5 (textures) and 6-10 (samplers); the
+# KHR_materials_specular and _clearcoat slots follow at 11-15 and 16-20. With
+# the lit frame group's five textures (shadow map, AO, environment) and the
+# visibility resolve's ID target, a fragment stage sees 16 sampled textures:
+# WebGPU's default maxSampledTexturesPerShaderStage.
+_FIRST_SLOTS = 5
+
+
+def slot_binding(i: int) -> int:
+    """The material bind group's binding of texture slot ``i``."""
+    return i + 1 if i < _FIRST_SLOTS else i + 1 + _FIRST_SLOTS
+
+
+def slot_sampler_binding(i: int) -> int:
+    """The material bind group's binding of texture slot ``i``'s sampler."""
+    return slot_binding(i) + _FIRST_SLOTS
 
 
 def _srgb_to_linear(x: np.ndarray) -> np.ndarray:
@@ -300,18 +336,17 @@ class Layouts:
             ],
         )
         mat = [{"binding": 0, "visibility": vf, "buffer": {"type": "uniform"}}]
-        for b in range(1, 6):
+        for i in range(len(MATERIAL_SLOTS)):
             mat.append(
                 {
-                    "binding": b,
+                    "binding": slot_binding(i),
                     "visibility": wgpu.ShaderStage.FRAGMENT,
                     "texture": {"sample_type": "float", "view_dimension": "2d"},
                 }
             )
-        for b in range(6, 11):
             mat.append(
                 {
-                    "binding": b,
+                    "binding": slot_sampler_binding(i),
                     "visibility": wgpu.ShaderStage.FRAGMENT,
                     "sampler": {"type": "filtering"},
                 }
@@ -377,14 +412,18 @@ def material_uniforms(m: Material) -> np.ndarray:
         1.0 if m.alpha_mode == "BLEND" else 0.0,
         1.0 if m.double_sided else 0.0,
     )
-    # Bit i: texture slot i (binding i + 1) is filtered anisotropically.
-    slots = (
-        m.base_color_texture,
-        m.metallic_roughness_texture,
-        m.normal_texture,
-        m.occlusion_texture,
-        m.emissive_texture,
+    # KHR_materials_specular: the F0 tint (rgb) and strength (w);
+    # KHR_materials_clearcoat: strength, roughness and the coat's normal scale
+    # (0 without its map, as the base's).
+    u["specular"][0, :3] = m.specular_color_factor
+    u["specular"][0, 3] = m.specular_factor
+    u["clearcoat"][0, :3] = (
+        m.clearcoat_factor,
+        m.clearcoat_roughness_factor,
+        m.clearcoat_normal_texture.scale if m.clearcoat_normal_texture else 0.0,
     )
+    # Bit i: texture slot i (MATERIAL_SLOTS) is filtered anisotropically.
+    slots = tuple(getattr(m, name) for name, _default in MATERIAL_SLOTS)
     u["alpha"][0, 3] = sum(
         1 << i
         for i, ref in enumerate(slots)
@@ -600,6 +639,7 @@ class SceneGpu:
                     m.alpha_mode == "MASK",
                     m.double_sided,
                     m.alpha_mode == "BLEND",
+                    m.has_clearcoat,
                 )
             )
             io += k
@@ -696,23 +736,16 @@ class SceneGpu:
             )
             self._material_buffers.append(ub)
             entries = [{"binding": 0, "resource": {"buffer": ub}}]
-            slots = (
-                (m.base_color_texture, "white_srgb"),
-                (m.metallic_roughness_texture, "white"),
-                (m.normal_texture, "normal"),
-                (m.occlusion_texture, "white"),
-                (m.emissive_texture, "white_srgb"),
-            )
-            for b, (ref, default) in enumerate(slots, start=1):
+            for i, (name, default) in enumerate(MATERIAL_SLOTS):
+                ref = getattr(m, name)
                 view = textures.view(ref.texture) if ref else textures.defaults[default]
-                entries.append({"binding": b, "resource": view})
-            for b, (ref, _default) in enumerate(slots, start=6):
                 smp = (
                     textures.sampler(ref.texture.sampler.key())
                     if ref
                     else textures.default_sampler
                 )
-                entries.append({"binding": b, "resource": smp})
+                entries.append({"binding": slot_binding(i), "resource": view})
+                entries.append({"binding": slot_sampler_binding(i), "resource": smp})
             self.material_bind_groups.append(
                 dev.create_bind_group(
                     layout=layouts.material, entries=entries, label=f"material-{m.name}"
@@ -979,9 +1012,14 @@ class SceneGpu:
     def _update_materials(self) -> None:
         from ..scene.model import revision
 
+        coated = {b.material_index: b.clearcoat for b in self.batches}
         for k, m in enumerate(self.materials):
             rev = revision(m, "material")
             if rev != self._material_revs[k]:
+                if m.has_clearcoat != coated.get(k, m.has_clearcoat):
+                    # A coat put on or taken off changes the material's
+                    # pipelines (the coated variant), not just its uniform.
+                    raise StructureChangedError
                 self._material_revs[k] = rev
                 self.ctx.device.queue.write_buffer(
                     self._material_buffers[k], 0, material_uniforms(m)

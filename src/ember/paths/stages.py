@@ -133,7 +133,8 @@ def add_neutral_ao(f) -> None:
 
 
 def _sky_pipeline(f):
-    env = environment_variant(f.view)
+    # The sky shades no surface: common/lighting.wgsl's coat lobe is left out.
+    env = {**environment_variant(f.view), "CLEARCOAT": False}
     return fullscreen_pipeline(
         f,
         tuple(env.items()),
@@ -224,6 +225,7 @@ def add_transparent(f) -> None:
                 alpha_mask=False,
                 double_sided=bt.double_sided,
                 blend=True,
+                clearcoat=bt.clearcoat,
             ),
         )
         rp.end()

@@ -4,7 +4,7 @@ pass that shades every covered pixel with every light.
 The G-buffer ("Comprehensible Rendering of 3-D Shapes", Saito and Takahashi,
 SIGGRAPH 1990) holds what the forward path's fragment shader reads from the
 material, so the resolve can rebuild the same ``Surface`` and shade it with
-the same BRDF, shadow and ambient functions. The targets, 20 bytes a pixel with
+the same BRDF, shadow and ambient functions. The targets, 28 bytes a pixel with
 depth:
 
 ======  ===============  ==========================================  ==========  ===
@@ -12,11 +12,14 @@ target  format           contents                                    bits       
 ======  ===============  ==========================================  ==========  ===
 gb0     rgba8unorm-srgb  base colour rgb (sRGB-encoded by the        8/8/8/8     4
                          target), material occlusion a
-gb1     rgb10a2unorm     shading normal (octahedral) rg, perceptual  10/10/10/2  4
-                         roughness b, coverage flag a (1 if drawn)
-gb2     rgba8unorm       metallic r, geometric normal (octahedral)   8/8/8/8     4
-                         gb for the shadow offset, a sqrt of the
-                         dielectric F0 (from the ior)
+gb1     rg32uint         x: shading normal (octahedral), perceptual  10/10/10/2  8
+                         roughness, coverage flag (1 if drawn);      10/10/10/2
+                         y: clearcoat normal (octahedral) and
+                         roughness, 2 spare bits
+gb2     rg32uint         x: metallic, geometric normal (octahedral)  8/8/8/8     8
+                         for the shadow offset, clearcoat strength;  8/8/8/8
+                         y: sqrt of the dielectric F0 rgb (ior and
+                         specular colour), dielectric F90
 gb3     rg11b10ufloat    emissive radiance rgb (HDR, >= 0)           11/11/10    4
 depth   depth32float     reversed Z (1 near, 0 far), written by the  32          4
                          pass: world position and the sky mask
@@ -43,15 +46,28 @@ Why these:
   degree error) reproduces that offset to hundredths of a shadow texel, which
   keeps shadow edges where forward draws them.
 * A dielectric's reflectance at normal incidence F0 follows from its index of
-  refraction (``KHR_materials_ior``; 0.04 at the default 1.5). gb2's alpha
-  holds its square root: 0.2 is a code of its own (51/255), so default
-  materials shade exactly as forward, and other values are within 2 % where
-  F0 is 0.04 or more.
+  refraction (``KHR_materials_ior``; 0.04 at the default 1.5), tinted by
+  ``KHR_materials_specular``'s colour, so it is RGB. gb2's second word holds
+  its square root in three 8-bit codes: 0.2 is a code of its own (51/255), so
+  default materials shade exactly as forward, and other values are within 2 %
+  where F0 is 0.04 or more. Its fourth code is the dielectric's F90 (the
+  specular strength; 1 by default, exact).
+* ``KHR_materials_clearcoat``'s coat has its own normal and roughness, which
+  gb1's second word stores as its first does the base's (0.24 degrees, 10
+  bits), and its strength is 8 bits of gb2's first word.
+* gb1 and gb2 are two 32-bit words each, packed in the shader
+  (``common/gbuffer.wgsl``): WebGPU's default maxColorAttachmentBytesPerSample
+  is 32 and it charges 8 of them for each of rgba8unorm, rgb10a2unorm,
+  rg11b10ufloat and rgba16float, so the four 4-byte targets of the plain
+  layout already used all 32; rg32uint is charged 8 as well and holds twice
+  their bits, which is where the extensions' eight values fit. The words are
+  rounded to the nearest code in the shader (10-bit by hand, 8-bit by
+  ``pack4x8unorm``), as the unorm targets were.
 * Emissive is HDR, so it is stored as floats: rg11b10ufloat has 6 (5 for
   blue) mantissa bits, a relative error of at most 2^-6 (1.6 %) when rounded
   to nearest, on emissive pixels only.
   Without the device feature ``rg11b10ufloat-renderable`` the target falls
-  back to rgba16float and the G-buffer is 24 bytes a pixel
+  back to rgba16float and the G-buffer is 32 bytes a pixel
   (:func:`gbuffer_bytes_per_pixel` with the context says which).
 * World position is not stored: it is reconstructed from depth with
   ``frame.inv_view_proj`` (``gbuffer_position`` in ``common/gbuffer.wgsl``).
@@ -85,6 +101,7 @@ from ..common import (
     depth_test,
     draw_opaque,
     mesh_pipeline,
+    scene_has_clearcoat,
     shading_key,
     shading_variant,
     warn_cascade_resolve,
@@ -111,15 +128,17 @@ GBUFFER_LAYOUT: tuple[tuple[str, str, str, int], ...] = (
     ("gb0", "rgba8unorm-srgb", "base colour rgb (sRGB), occlusion a", 4),
     (
         "gb1",
-        "rgb10a2unorm",
-        "octahedral shading normal rg (10:10), roughness b (10), coverage a (2)",
-        4,
+        "rg32uint",
+        "x: octahedral shading normal (10:10), roughness (10), coverage (2); "
+        "y: octahedral clearcoat normal (10:10), clearcoat roughness (10)",
+        8,
     ),
     (
         "gb2",
-        "rgba8unorm",
-        "metallic r, octahedral geometric normal gb (8:8), sqrt dielectric F0 a",
-        4,
+        "rg32uint",
+        "x: unorm8 metallic, octahedral geometric normal (8:8), clearcoat; "
+        "y: unorm8 sqrt dielectric F0 rgb, dielectric F90",
+        8,
     ),
     ("gb3", "rg11b10ufloat", "emissive radiance rgb (HDR)", 4),
     ("depth", DEPTH_FORMAT, "reversed-Z depth (world position, sky mask)", 4),
@@ -159,7 +178,7 @@ def gbuffer_bytes_per_pixel(ctx=None) -> int:
     Parameters
     ----------
     ctx : GpuContext, optional
-        The device whose formats count (20 with ``rg11b10ufloat``, 24 without);
+        The device whose formats count (28 with ``rg11b10ufloat``, 32 without);
         :data:`GBUFFER_LAYOUT` without one.
     """
     return sum(size for *_, size in gbuffer_layout(ctx))
@@ -194,13 +213,18 @@ class GBuffer:
         b.sample(self.depth)
 
 
-def gbuffer_pipeline(f, *, alpha_mask: bool, double_sided: bool):
-    """The mesh pipeline that writes the G-buffer (depth test greater, writes)."""
+def gbuffer_pipeline(f, *, alpha_mask: bool, double_sided: bool, clearcoat: bool):
+    """The mesh pipeline that writes the G-buffer (depth test greater, writes);
+    ``clearcoat`` samples the material's coat (otherwise its strength is 0)."""
     formats = _color_formats(f.gpu)
-    key = ("gbuffer", alpha_mask, double_sided, tuple(formats))
+    key = ("gbuffer", alpha_mask, double_sided, clearcoat, tuple(formats))
 
     def build():
-        code = load_wgsl(_PACKAGE, "gbuffer_pass.wgsl", {"ALPHA_MASK": alpha_mask})
+        code = load_wgsl(
+            _PACKAGE,
+            "gbuffer_pass.wgsl",
+            {"ALPHA_MASK": alpha_mask, "CLEARCOAT": clearcoat},
+        )
         return mesh_pipeline(
             f,
             label="gbuffer",
@@ -264,7 +288,10 @@ def add_gbuffer_pass(f) -> GBuffer:
             segment=0,
             bind0=f.frame_bind_group(),
             pipeline_for=lambda bt: gbuffer_pipeline(
-                f, alpha_mask=bt.alpha_mask, double_sided=bt.double_sided
+                f,
+                alpha_mask=bt.alpha_mask,
+                double_sided=bt.double_sided,
+                clearcoat=bt.clearcoat,
             ),
             key=("gbuffer", *formats),
             color_formats=formats,
@@ -280,7 +307,9 @@ def add_gbuffer_pass(f) -> GBuffer:
 
 def gbuffer_bind_group_layout(f):
     """Bind group layout of the G-buffer as the resolves read it: gb0..gb3 at
-    bindings 0-3 (unfilterable float) and depth at 4, fragment and compute."""
+    bindings 0-3 (unfilterable float, the packed rg32uint ones uint) and depth
+    at 4, fragment and compute."""
+    n = len(GBUFFER_LAYOUT) - 1
 
     def build():
         vis = wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE
@@ -288,12 +317,16 @@ def gbuffer_bind_group_layout(f):
             {
                 "binding": i,
                 "visibility": vis,
-                "texture": {"sample_type": "unfilterable-float"},
+                "texture": {
+                    "sample_type": "uint"
+                    if GBUFFER_LAYOUT[i][1].endswith("uint")
+                    else "unfilterable-float"
+                },
             }
-            for i in range(4)
+            for i in range(n)
         ]
         entries.append(
-            {"binding": 4, "visibility": vis, "texture": {"sample_type": "depth"}}
+            {"binding": n, "visibility": vis, "texture": {"sample_type": "depth"}}
         )
         return f.device.create_bind_group_layout(label="gbuffer", entries=entries)
 
@@ -325,11 +358,15 @@ def add_deferred_lighting_pass(f) -> None:
     warn_cascade_resolve(f, "deferred")
     gb = f.resources.gbuffer
 
+    coated = scene_has_clearcoat(f.scene)
+
     def pipeline():
         return fullscreen_pipeline(
             f,
-            shading_key(f.view),
-            code=lambda: load_wgsl(_PACKAGE, "resolve.wgsl", shading_variant(f.view)),
+            (*shading_key(f.view), coated),
+            code=lambda: load_wgsl(
+                _PACKAGE, "resolve.wgsl", shading_variant(f.view, clearcoat=coated)
+            ),
             label="deferred-resolve",
             entry="fs_resolve",
             targets=[HDR_FORMAT],

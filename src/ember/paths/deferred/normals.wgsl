@@ -7,7 +7,7 @@
 
 @fragment
 fn fs_normals(in: FullscreenOut) -> @location(0) vec4f {
-    let t1 = textureLoad(gb1, vec2i(in.position.xy), 0);
+    let t1 = textureLoad(gb1, vec2i(in.position.xy), 0).xy;
     if (!gbuffer_covered(t1)) {
         return vec4f(0.0);
     }

@@ -13,10 +13,8 @@
 @fragment
 fn fs_resolve(in: FullscreenOut) -> @location(0) vec4f {
     let p = vec2i(in.position.xy);
-    let t2 = textureLoad(gb2, p, 0);
-    let s = gbuffer_decode(textureLoad(gb0, p, 0), textureLoad(gb1, p, 0), t2,
-                           textureLoad(gb3, p, 0), textureLoad(gb_depth, p, 0),
-                           in.position.xy);
-    let c = shade_surface(s, gbuffer_geometric_normal(t2), in.position.xy, false);
+    let g = gbuffer_load(p);
+    let s = gbuffer_decode(g, textureLoad(gb_depth, p, 0), in.position.xy);
+    let c = shade_surface(s, gbuffer_geometric_normal(g.t2), in.position.xy, false);
     return vec4f(c, 1.0);
 }

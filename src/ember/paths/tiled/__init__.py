@@ -16,7 +16,13 @@ import wgpu
 from ...gpu.shaders import load_wgsl
 from ...graph import TextureDesc
 from .. import RenderPath
-from ..common import HDR_FORMAT, shading_key, shading_variant, warn_cascade_resolve
+from ..common import (
+    HDR_FORMAT,
+    scene_has_clearcoat,
+    shading_key,
+    shading_variant,
+    warn_cascade_resolve,
+)
 from ..deferred import add_geometry, gbuffer_bind_group, gbuffer_bind_group_layout
 from ..lightgrid import grid_bind_group, grid_layout
 from ..lightgrid.tiles import add_tile_culling
@@ -25,11 +31,15 @@ __all__ = ["PATH", "add_tiled_shading_pass"]
 
 
 def _shading_pipeline(f):
+    coated = scene_has_clearcoat(f.scene)
+
     def build():
         dev = f.device
         mod = f.cache.module(
             load_wgsl(
-                "ember.paths.tiled", "tiled_shading.wgsl", shading_variant(f.view)
+                "ember.paths.tiled",
+                "tiled_shading.wgsl",
+                shading_variant(f.view, clearcoat=coated),
             ),
             "tiled-shading",
         )
@@ -63,7 +73,7 @@ def _shading_pipeline(f):
         )
         return out_layout, pipe
 
-    return f.cache.get(("tiled-shading", shading_key(f.view)), build)
+    return f.cache.get(("tiled-shading", shading_key(f.view, coated)), build)
 
 
 def add_tiled_shading_pass(f) -> None:

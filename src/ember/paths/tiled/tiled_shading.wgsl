@@ -10,8 +10,8 @@
 
 // The G-buffer (ember.paths.deferred.gbuffer_bind_group_layout).
 @group(1) @binding(0) var gb0: texture_2d<f32>;
-@group(1) @binding(1) var gb1: texture_2d<f32>;
-@group(1) @binding(2) var gb2: texture_2d<f32>;
+@group(1) @binding(1) var gb1: texture_2d<u32>;
+@group(1) @binding(2) var gb2: texture_2d<u32>;
 @group(1) @binding(3) var gb3: texture_2d<f32>;
 @group(1) @binding(4) var gb_depth: texture_depth_2d;
 
@@ -36,11 +36,11 @@ fn cs_shade(
             if (depth <= 0.0) {
                 continue;
             }
-            let t2 = textureLoad(gb2, p, 0);
-            let s = gbuffer_decode(textureLoad(gb0, p, 0), textureLoad(gb1, p, 0),
-                                   t2, textureLoad(gb3, p, 0), depth, frag_xy);
+            let g = GBufferTexels(textureLoad(gb0, p, 0), textureLoad(gb1, p, 0).xy,
+                                  textureLoad(gb2, p, 0).xy, textureLoad(gb3, p, 0));
+            let s = gbuffer_decode(g, depth, frag_xy);
             // The workgroup's tile is the fragment's cell (one slice).
-            let c = shade_surface(s, gbuffer_geometric_normal(t2), frag_xy, false);
+            let c = shade_surface(s, gbuffer_geometric_normal(g.t2), frag_xy, false);
             textureStore(hdr_out, p, vec4f(c, 1.0));
         }
     }

@@ -438,14 +438,19 @@ def _classify_pipelines(f, mask_words: int):
     return f.cache.get(("visibility-classify", mask_words), build)
 
 
-def _resolve_pipeline(f):
+def _resolve_pipeline(f, clearcoat: bool):
+    """The resolve of the materials with a coat (``clearcoat``) or without."""
     return fullscreen_pipeline(
         f,
-        shading_key(f.view),
+        shading_key(f.view, clearcoat),
         code=lambda: load_wgsl(
             _PKG,
             "resolve.wgsl",
-            {"ALPHA_MASK": False, "GEOMETRY_GROUP": 2, **shading_variant(f.view)},
+            {
+                "ALPHA_MASK": False,
+                "GEOMETRY_GROUP": 2,
+                **shading_variant(f.view, clearcoat),
+            },
         ),
         label="visibility-resolve",
         layout=[
@@ -652,11 +657,16 @@ def add_resolve_pass(f, tiles) -> None:
                 depth_read_only=True,
                 stencil_read_only=True,
             )
-            enc.set_pipeline(_resolve_pipeline(f))
             enc.set_bind_group(0, lit)
             enc.set_bind_group(2, g2)
             enc.set_bind_group(3, g3)
+            last = None
+            coats = {b.material_index for b in sg.batches if b.clearcoat}
             for m in data.materials:
+                coated = m in coats
+                if coated is not last:
+                    enc.set_pipeline(_resolve_pipeline(f, coated))
+                    last = coated
                 enc.set_bind_group(1, groups[m])
                 enc.draw_indirect(dbuf, 16 * m)
             return enc.finish()

@@ -11,7 +11,8 @@
 // textureSampleGrad, so texture LOD matches a rasterized surface's.
 // Shading is the surface shading every path shares, with the pixel's cluster
 // list (group 3).
-// Template values: GEOMETRY_GROUP, ALPHA_MASK (unused here: false).
+// Template values: GEOMETRY_GROUP, ALPHA_MASK (unused here: false), CLEARCOAT
+// (bool: the material's coat is shaded; one pipeline per variant).
 #include <common/mesh.wgsl>
 #include <common/surface.wgsl>
 #include <common/light_grid.wgsl>
@@ -121,8 +122,13 @@ fn fs_resolve(in: TileOut) -> @location(0) vec4f {
     let m = sample_material_grad(r.v.uv, r.duv_dx, r.duv_dy);
     let n = material_normal_grad(r.v, r.front, r.duv_dx, r.duv_dy);
     let v = normalize(frame.camera_pos.xyz - r.v.world_pos);
-    let s = make_surface(r.v.world_pos, n, v, m.base_color, m.metallic, m.roughness,
-                         m.occlusion, m.emissive, m.alpha, m.dielectric_f0);
+    var s = make_surface(r.v.world_pos, n, v, m.base_color, m.metallic, m.roughness,
+                         m.occlusion, m.emissive, m.alpha, m.dielectric_f0,
+                         m.dielectric_f90);
+#if CLEARCOAT
+    let coat = sample_coat_grad(r.v, r.front, r.duv_dx, r.duv_dy);
+    s = with_coat(s, coat.factor, coat.roughness, coat.normal);
+#endif
     let c = shade_surface(s, geometric_normal(r.v, r.front), in.position.xy, false);
     return vec4f(c, 1.0);
 }

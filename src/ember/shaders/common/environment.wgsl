@@ -52,7 +52,10 @@ fn shade_environment(s: Surface) -> vec3f {
     // (Lagarde & de Rousiers 2014, sec. 4.9.3).
     let dominant = normalize(mix(n, r, (1.0 - a) * (sqrt(1.0 - a) + a)));
     let dfg = textureSampleLevel(env_dfg, env_sampler, vec2f(nov, s.roughness), 0.0).rg;
-    let albedo = mix(vec3f(dfg.x), vec3f(dfg.y), s.f0);
+    // The table holds r = integral of G Fc and g = integral of G over the lobe,
+    // so Schlick's F0 + (F90 - F0) Fc integrates to F0 g + (F90 - F0) r: the
+    // mix for F90 = 1, less (1 - F90) r (KHR_materials_specular's F90).
+    let albedo = mix(vec3f(dfg.x), vec3f(dfg.y), s.f0) - (1.0 - s.f90) * dfg.x;
 #if IBL_COMPENSATION
     let compensation = vec3f(1.0) + s.f0 * (1.0 / max(dfg.y, 1e-4) - 1.0);
 #else
@@ -64,7 +67,27 @@ fn shade_environment(s: Surface) -> vec3f {
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, env_dir(n), 0.0).rgb
         * frame.env_params.x;
     let diffuse = s.diffuse_color * irradiance * (vec3f(1.0) - spec_albedo) * s.occlusion;
+#if CLEARCOAT
+    return (diffuse + spec) * s.coat_transmit + env_coat(s);
+#else
     return diffuse + spec;
+#endif
+}
+
+// The coat's image-based lobe (KHR_materials_clearcoat): the prefiltered
+// radiance along the coat's reflection at its roughness, times the coat's
+// directional albedo from the DFG table (F0 0.04, F90 1), its strength and
+// specular occlusion; the layers below it are weighted by s.coat_transmit.
+fn env_coat(s: Surface) -> vec3f {
+    let n = s.coat_normal;
+    let nov = max(dot(n, s.view), 1e-4);
+    let a = s.coat_roughness * s.coat_roughness;
+    let r = reflect(-s.view, n);
+    let dominant = normalize(mix(n, r, (1.0 - a) * (sqrt(1.0 - a) + a)));
+    let dfg = textureSampleLevel(env_dfg, env_sampler, vec2f(nov, s.coat_roughness), 0.0).rg;
+    let albedo = mix(dfg.x, dfg.y, COAT_F0);
+    return env_radiance_at(dominant, s.coat_roughness) * albedo * s.coat
+        * specular_occlusion(nov, s.occlusion, s.coat_roughness);
 }
 
 // The background along world direction `dir`: the map at the background's mip

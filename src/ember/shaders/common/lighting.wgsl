@@ -4,12 +4,24 @@
 // sky hemisphere attenuated by ambient occlusion.
 // The ambient term is the view's environment map where it has one (IBL, a
 // pipeline variant: common/environment.wgsl), else the sky hemisphere.
+// Template values: IBL, CLEARCOAT (bool: the surfaces have a
+// KHR_materials_clearcoat coat, whose lobe is added to every light's).
 #include <common/brdf.wgsl>
 #include <common/frame.wgsl>
 #if IBL
 #include <common/environment.wgsl>
 #endif
 #include <common/local_shadow.wgsl>
+
+// The surface's reflection of unit irradiance from direction l: the base BRDF
+// under what the coat lets through, plus the coat's lobe in the coated variant.
+fn surface_direct(s: Surface, l: vec3f) -> vec3f {
+#if CLEARCOAT
+    return brdf_direct(s, l) * s.coat_transmit + coat_direct(s, l);
+#else
+    return brdf_direct(s, l);
+#endif
+}
 
 fn range_window(d2: f32, range: f32) -> f32 {
     if (range <= 0.0) {
@@ -44,7 +56,7 @@ fn shade_light(s: Surface, light: Light) -> vec3f {
     if (atten <= 0.0) {
         return vec3f(0.0);
     }
-    return brdf_direct(s, l) * light.color_kind.rgb * atten;
+    return surface_direct(s, l) * light.color_kind.rgb * atten;
 }
 
 fn sky_radiance(dir: vec3f) -> vec3f {
@@ -92,8 +104,20 @@ fn shade_ambient(s: Surface) -> vec3f {
     let r = reflect(-s.view, n);
     let sharp = sky_radiance(r);
     let spec_light = mix(sharp, irradiance, s.roughness * s.roughness);
-    let spec = spec_light * env_brdf_approx(s.f0, s.roughness, nov);
+    let spec = spec_light * env_brdf_approx(s.f0, s.f90, s.roughness, nov);
+#if CLEARCOAT
+    // The coat reflects the hemisphere along its own normal at its roughness.
+    let nc = s.coat_normal;
+    let coat_nov = max(dot(nc, s.view), 1e-4);
+    let coat_light = mix(sky_radiance(reflect(-s.view, nc)),
+                         mix(frame.ground_color.rgb, frame.sky_color.rgb, nc.y * 0.5 + 0.5),
+                         s.coat_roughness * s.coat_roughness);
+    let coat = coat_light * env_brdf_approx(vec3f(COAT_F0), 1.0, s.coat_roughness, coat_nov)
+        * s.coat;
+    return ((diffuse + spec) * s.coat_transmit + coat) * s.occlusion;
+#else
     return (diffuse + spec) * s.occlusion;
+#endif
 #endif
 }
 
@@ -101,5 +125,5 @@ fn shade_sun(s: Surface, shadow: f32) -> vec3f {
     if (frame.sun_dir.w < 0.5) {
         return vec3f(0.0);
     }
-    return brdf_direct(s, frame.sun_dir.xyz) * frame.sun_color.rgb * shadow;
+    return surface_direct(s, frame.sun_dir.xyz) * frame.sun_color.rgb * shadow;
 }

@@ -3,7 +3,8 @@
 // shaded by common/surface.wgsl. Opaque surfaces are drawn after a prepass,
 // where the depth equals it, so that each pixel is shaded once.
 // Template values: ALPHA_MASK (bool), LIGHT_GRID (bool: the local lights come
-// from the tile or cluster lists of bind group 3; otherwise every light).
+// from the tile or cluster lists of bind group 3; otherwise every light),
+// CLEARCOAT (bool: the material's KHR_materials_clearcoat coat is shaded).
 #include <common/mesh.wgsl>
 #include <common/surface.wgsl>
 #if LIGHT_GRID
@@ -20,8 +21,13 @@ fn shade_fragment(in: VertexOut, front: bool, transparent: bool) -> vec4f {
     let m = sample_material(in.uv);
     let n = material_normal(in, front);
     let v = normalize(frame.camera_pos.xyz - in.world_pos);
-    let s = make_surface(in.world_pos, n, v, m.base_color, m.metallic, m.roughness,
-                         m.occlusion, m.emissive, m.alpha, m.dielectric_f0);
+    var s = make_surface(in.world_pos, n, v, m.base_color, m.metallic, m.roughness,
+                         m.occlusion, m.emissive, m.alpha, m.dielectric_f0,
+                         m.dielectric_f90);
+#if CLEARCOAT
+    let coat = sample_coat(in, front);
+    s = with_coat(s, coat.factor, coat.roughness, coat.normal);
+#endif
     let c = shade_surface(s, geometric_normal(in, front), in.clip.xy, transparent);
     return vec4f(c, m.alpha);
 }

@@ -26,9 +26,11 @@ struct MaterialUniforms {
     alpha: vec4f,           // x: cutoff, y: 1 for BLEND, z: 1 when double-sided,
                             // w: bit mask of the texture slots (bit i: binding i + 1)
                             //    that the *_grad functions filter anisotropically
+    specular: vec4f,        // KHR_materials_specular: rgb colour factor, w factor
+    clearcoat: vec4f,       // KHR_materials_clearcoat: factor, roughness, normal scale
     // Per texture slot i, rows 2i and 2i + 1 of the KHR_texture_transform
     // affine map (xyz); row 2i's w picks the UV set (0: TEXCOORD_0, 1: _1).
-    uv_transform: array<vec4f, 10>,
+    uv_transform: array<vec4f, 20>,
 };
 
 @group(1) @binding(0) var<uniform> material: MaterialUniforms;
@@ -42,6 +44,19 @@ struct MaterialUniforms {
 @group(1) @binding(8) var normal_smp: sampler;
 @group(1) @binding(9) var occlusion_smp: sampler;
 @group(1) @binding(10) var emissive_smp: sampler;
+// Slots 5-9 (ember.paths.scene_gpu.MATERIAL_SLOTS): KHR_materials_specular's
+// strength (A) and colour (sRGB RGB), KHR_materials_clearcoat's strength (R),
+// roughness (G) and normal map.
+@group(1) @binding(11) var specular_tex: texture_2d<f32>;
+@group(1) @binding(12) var specular_color_tex: texture_2d<f32>;
+@group(1) @binding(13) var clearcoat_tex: texture_2d<f32>;
+@group(1) @binding(14) var clearcoat_roughness_tex: texture_2d<f32>;
+@group(1) @binding(15) var clearcoat_normal_tex: texture_2d<f32>;
+@group(1) @binding(16) var specular_smp: sampler;
+@group(1) @binding(17) var specular_color_smp: sampler;
+@group(1) @binding(18) var clearcoat_smp: sampler;
+@group(1) @binding(19) var clearcoat_roughness_smp: sampler;
+@group(1) @binding(20) var clearcoat_normal_smp: sampler;
 
 struct VertexIn {
     @location(0) position: vec3f,
@@ -181,7 +196,10 @@ struct MaterialSample {
     roughness: f32,
     occlusion: f32,
     emissive: vec3f,
-    dielectric_f0: f32,  // reflectance at normal incidence of the dielectric
+    // The dielectric's reflectance at normal incidence (from the ior, tinted
+    // and scaled by KHR_materials_specular) and at grazing angles.
+    dielectric_f0: vec3f,
+    dielectric_f90: f32,
 };
 
 // sample_material_grad with the quad's uv derivatives.
@@ -204,8 +222,41 @@ fn sample_material_grad(uv: vec4f, duv_dx: vec4f, duv_dy: vec4f) -> MaterialSamp
     m.metallic = material.params.x * mr.b;
     m.occlusion = 1.0 + material.params.w * (ao - 1.0);
     m.emissive = material.emissive.rgb * em;
-    m.dielectric_f0 = material.emissive.w;
+    // KHR_materials_specular: F0 = min(F0(ior) * colour, 1) * strength and
+    // F90 = strength (github.com/KhronosGroup/glTF, extensions/2.0/Khronos/
+    // KHR_materials_specular, "Implementation").
+    let strength = material.specular.w
+        * texture_grad(specular_tex, specular_smp, uv, duv_dx, duv_dy, 5u).a;
+    let tint = material.specular.rgb
+        * texture_grad(specular_color_tex, specular_color_smp, uv, duv_dx, duv_dy, 6u).rgb;
+    m.dielectric_f0 = min(vec3f(material.emissive.w) * tint, vec3f(1.0)) * strength;
+    m.dielectric_f90 = strength;
     return m;
+}
+
+// KHR_materials_clearcoat: the coat's strength, perceptual roughness and
+// normal. Only the coated pipelines (CLEARCOAT) call these.
+struct CoatSample {
+    factor: f32,
+    roughness: f32,
+    normal: vec3f,
+};
+
+fn sample_coat_grad(in: VertexOut, front: bool, duv_dx: vec4f, duv_dy: vec4f) -> CoatSample {
+    var c: CoatSample;
+    c.factor = material.clearcoat.x
+        * texture_grad(clearcoat_tex, clearcoat_smp, in.uv, duv_dx, duv_dy, 7u).r;
+    c.roughness = material.clearcoat.y
+        * texture_grad(clearcoat_roughness_tex, clearcoat_roughness_smp, in.uv, duv_dx,
+                       duv_dy, 8u).g;
+    let map = texture_grad(clearcoat_normal_tex, clearcoat_normal_smp, in.uv, duv_dx,
+                           duv_dy, 9u).xyz;
+    c.normal = tangent_normal(in, front, map, material.clearcoat.z);
+    return c;
+}
+
+fn sample_coat(in: VertexOut, front: bool) -> CoatSample {
+    return sample_coat_grad(in, front, dpdxFine(in.uv), dpdyFine(in.uv));
 }
 
 // Shading normal with the tangent-space normal map applied. On back faces of
@@ -213,6 +264,13 @@ fn sample_material_grad(uv: vec4f, duv_dx: vec4f, duv_dy: vec4f) -> MaterialSamp
 // sample viewer does, so the map tilts the reversed normal the mirrored way.
 fn material_normal_grad(in: VertexOut, front: bool, duv_dx: vec4f,
                         duv_dy: vec4f) -> vec3f {
+    let map = texture_grad(normal_tex, normal_smp, in.uv, duv_dx, duv_dy, 2u).xyz;
+    return tangent_normal(in, front, map, material.params.z);
+}
+
+// The interpolated normal tilted by the tangent-space normal map texel `map`
+// (unorm) at normal scale `scale`.
+fn tangent_normal(in: VertexOut, front: bool, map: vec3f, scale: f32) -> vec3f {
     var n = normalize(in.normal);
     var t = in.tangent.xyz - n * dot(n, in.tangent.xyz);
     let tl = length(t);
@@ -220,12 +278,11 @@ fn material_normal_grad(in: VertexOut, front: bool, duv_dx: vec4f,
         n = -n;
         t = -t;
     }
-    let sample = texture_grad(normal_tex, normal_smp, in.uv, duv_dx, duv_dy, 2u).xyz
-        * 2.0 - 1.0;
+    let sample = map * 2.0 - 1.0;
     if (tl > 1e-6) {
         t = t / tl;
         let b = cross(n, t) * in.tangent.w;
-        let ts = vec3f(sample.xy * material.params.z, sample.z);
+        let ts = vec3f(sample.xy * scale, sample.z);
         n = normalize(t * ts.x + b * ts.y + n * ts.z);
     }
     return n;

@@ -32,8 +32,10 @@ fn shade_surface(s_in: Surface, geometric_normal: vec3f, frag_xy: vec2f,
     }
     let shadow = sun_shadow(s.position, geometric_normal);
     local_shadow_normal = geometric_normal;
+    // Emission lies under the coat too (KHR_materials_clearcoat); coat_transmit
+    // is 1 without one.
     let color = shade_sun(s, shadow) + shade_local_lights(s, frag_xy, transparent)
-        + shade_ambient(s) + s.emissive;
+        + shade_ambient(s) + s.emissive * s.coat_transmit;
     // Pre-exposed: the HDR targets hold radiance times the view's fixed
     // exposure (frame.camera_pos.w), so physical units fit half floats.
     return color * shadow_cascade_tint(s.position) * frame.camera_pos.w;

@@ -250,31 +250,51 @@ def test_specular_textures_use_alpha_and_srgb_colour(path, gpu):
     np.testing.assert_allclose(got, f0 / (4 * np.pi) * 2.0 / 0.5**2, rtol=3e-3)
 
 
+@pytest.mark.parametrize("ambient", ["sky", "venice"])
 @pytest.mark.parametrize("path", PATHS)
-def test_specular_factor_zero_reflects_nothing(path, gpu):
-    # F0 = F90 = 0: black in direct light and under a bright sky, even at the
-    # grazing rim. The colour alone leaves F90 at 1: the sky shows at grazing
-    # angles, so the ambient term really takes F90.
+def test_specular_factor_zero_reflects_nothing(path, ambient, request, gpu):
+    # F0 = F90 = 0: black in direct light and in the ambient (a bright sky or
+    # the Venice map), even at grazing angles. The colour alone leaves F90 at
+    # 1: light shows at grazing angles, so the lights and the ambient really
+    # take F90.
     sky = (2.0, 2.0, 2.0)
+    view = {}
+    if ambient == "venice":
+        view["environment"] = request.getfixturevalue("venice")
     off = _head_on(path, _black(specular_factor=0.0), sky=sky)
     assert np.all(off == 0.0), off
     grazing = CameraSpec(
         look_at((0, -0.2, 0.05), (0, 0.2, 0)), Camera(yfov=0.3, znear=0.01), "g"
     )
+    # A lamp beyond the quad, where the grazing view's mirror direction goes.
+    lamp = Node(
+        name="lamp",
+        translation=(0, 0.6, 0.15),
+        light=Light(kind="point", intensity=1.0),
+    )
     for factor, color, lit in ((0.0, (1, 1, 1), False), (1.0, (0, 0, 0), True)):
         mat = _black(specular_factor=factor, specular_color_factor=color)
         mat.roughness_factor = 0.2  # the sky's reflection, not its irradiance
-        scene = dark_scene(mat)
-        scene.sky_color = scene.ground_color = sky
-        r = Renderer(16, 16, View(path=path, shadows=None, default_lights=False))
-        f = r.render(scene, grazing)
-        hdr = f.hdr[..., :3][np.isfinite(f.depth)]
-        assert hdr.size
-        if lit:
-            # Measured 0.64 on average (grazing view, sky radiance 2).
-            assert hdr.mean() > 0.3, hdr.mean()
-        else:
-            assert np.all(hdr == 0.0), hdr.max()
+        for lights in ([], [lamp]):
+            scene = dark_scene(mat, lights)
+            if not lights:
+                scene.sky_color = scene.ground_color = sky
+            r = Renderer(
+                16, 16, View(path=path, shadows=None, default_lights=False, **view)
+            )
+            f = r.render(scene, grazing)
+            hdr = f.hdr[..., :3][np.isfinite(f.depth)]
+            assert hdr.size
+            if lit:
+                # F90 = 1 at about 80 degrees: measured on average 0.64 (sky
+                # of radiance 2), 3.7 (the lamp), 0.17 (Venice) and 3.9 (Venice
+                # and the lamp) in every path; half of that is asked.
+                floor = {("sky", 0): 0.32, ("sky", 1): 1.85}.get(
+                    (ambient, len(lights)), 0.08 if not lights else 1.95
+                )
+                assert hdr.mean() > floor, (lights, hdr.mean())
+            else:
+                assert np.all(hdr == 0.0), (lights, hdr.max())
 
 
 def _coat_head_on(a2: float, coat_transmit: float) -> float:

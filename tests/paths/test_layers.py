@@ -213,11 +213,17 @@ def _black(**layers) -> Material:
     )
 
 
+@pytest.mark.parametrize(
+    ("color", "factor"),
+    [((0.5, 1.0, 2.0), 0.5), ((40.0, 10.0, 1.0), 1.0)],
+    ids=["scaled", "clamped"],
+)
 @pytest.mark.parametrize("path", PATHS)
-def test_specular_color_and_factor_scale_f0(path, gpu):
+def test_specular_color_and_factor_scale_f0(path, color, factor, gpu):
     # F0 = min(0.04 * colour, 1) * factor (KHR_materials_specular), in each
-    # channel; a rough black dielectric reflects F0 / (4 pi) * E head-on.
-    color, factor = np.array([0.5, 1.0, 2.0]), 0.5
+    # channel; a rough black dielectric reflects F0 / (4 pi) * E head-on. A
+    # colour of 40 reaches F0 1, and no more.
+    color = np.array(color)
     got = _head_on(path, _black(specular_color_factor=color, specular_factor=factor))
     f0 = np.minimum(0.04 * color, 1.0) * factor
     if path in GBUFFER_PATHS:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import ember
+from ember.bench.soak import resident_bytes
 from ember.environment import Environment
 from ember.errors import InputError
 from ember.paths.common import look_at
@@ -448,3 +449,25 @@ def test_every_path_agrees_on_the_layer_models(name, environment, venice, gpu):
         assert db >= MIN_PSNR_DB[(p, name, environment)]
         assert bad <= MAX_BAD.get((p, name), 0.001)
         assert right <= 0.001
+
+
+def test_layer_model_keeps_resident_memory_flat(gpu):
+    # ClearCoatTest's 19 materials, some with trilinear textures, in the
+    # deferred path: its G-buffer pass once chose anisotropic filtering with a
+    # branch on a material bit alone, which lavapipe inlined and compiled again
+    # at every material's bind, 15.8 MB a frame. Measured now: 0 after the
+    # first 40 frames (one step of 7 MB within them).
+    try:
+        assert resident_bytes() > 0
+    except InputError as exc:  # neither /proc/self/statm nor psutil
+        pytest.skip(str(exc))
+    scene, camera = _framed("clear_coat_test")
+    r = Renderer(64, 36, View(path="deferred", shadows=None))
+    mb = []
+    for _ in range(100):
+        r.render(scene, camera)
+        mb.append(resident_bytes() / 2**20)
+    growth = min(mb[80:]) - min(mb[40:60])
+    print(f"resident growth over 40 frames after warm-up: {growth:.1f} MiB")
+    # 8 MiB: above one such step; the leak added 630 MiB over these frames.
+    assert growth < 8.0

@@ -145,16 +145,20 @@ fn texture_grad(t: texture_2d<f32>, s: sampler, uv4: vec4f, dx4: vec4f, dy4: vec
     let uv = slot_uv(uv4, slot, 1.0);
     let dx = slot_uv(dx4, slot, 0.0);
     let dy = slot_uv(dy4, slot, 0.0);
-    if ((u32(material.alpha.w) & (1u << slot)) == 0u) {
-        return textureSampleGrad(t, s, uv, dx, dy);
-    }
+    // Isotropic slots take one tap with the derivatives as they are. The
+    // choice is a select into the loop's bound, never a branch on the
+    // material's bit alone: lavapipe inlines a uniform that alone decides a
+    // branch or loop bound, and compiles a fresh copy of the shader at each
+    // material's bind, growing resident memory by megabytes a frame.
+    let aniso = (u32(material.alpha.w) & (1u << slot)) != 0u;
     let size = vec2f(textureDimensions(t, 0));
     let px = length(dx * size);
     let py = length(dy * size);
-    let x_major = px >= py;
+    let x_major = px >= py || !aniso;
     let major = select(dy, dx, x_major);
     let minor = select(dx, dy, x_major);
-    let n = clamp(ceil(max(px, py) / max(min(px, py), 1e-6)), 1.0, MAX_ANISOTROPY);
+    let n = select(1.0, clamp(ceil(max(px, py) / max(min(px, py), 1e-6)), 1.0,
+                                   MAX_ANISOTROPY), aniso);
     var sum = vec4f(0.0);
     for (var i = 0.0; i < n; i += 1.0) {
         let o = major * ((i + 0.5) / n - 0.5);

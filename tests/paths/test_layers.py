@@ -78,9 +78,18 @@ def test_layer_textures_have_bindings_within_the_default_limit():
     samplers = [slot_sampler_binding(i) for i in range(len(MATERIAL_SLOTS))]
     assert textures == [1, 2, 3, 4, 5, 11, 12, 13, 14, 15]
     assert samplers == [6, 7, 8, 9, 10, 16, 17, 18, 19, 20]
-    # A fragment stage of the visibility resolve sees the lit frame group's 5
-    # textures, the material's and the ID target: WebGPU's default 16.
-    assert 5 + len(MATERIAL_SLOTS) + 1 <= 16
+
+
+def test_the_visibility_resolve_stays_within_the_device_sampled_texture_limit(gpu):
+    # A stage of the visibility resolve sees the lit frame group's textures,
+    # the material's and the ID target.
+    from ember.paths.scene_gpu import Layouts
+
+    lit = Layouts(gpu).frame_lit_entries
+    frame_textures = sum(1 for e in lit if "texture" in e)
+    needed = frame_textures + len(MATERIAL_SLOTS) + 1
+    assert needed == 17
+    assert needed <= gpu.device.limits["max-sampled-textures-per-shader-stage"]
 
 
 # -- glTF reading and writing --------------------------------------------------

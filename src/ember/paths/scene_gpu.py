@@ -119,9 +119,11 @@ MATERIAL_SLOTS: tuple[tuple[str, str], ...] = (
 )
 # The first five slots keep bindings 1-5 (textures) and 6-10 (samplers); the
 # KHR_materials_specular and _clearcoat slots follow at 11-15 and 16-20. With
-# the lit frame group's five textures (shadow map, AO, environment) and the
-# visibility resolve's ID target, a fragment stage sees 16 sampled textures:
-# WebGPU's default maxSampledTexturesPerShaderStage.
+# the lit frame group's six textures (shadow map, AO, the environment's three,
+# the local-light atlas) and the visibility resolve's ID target, a stage sees
+# 17 sampled textures: one over WebGPU's default
+# maxSampledTexturesPerShaderStage of 16, so the device asks for the
+# adapter's own limit (lavapipe: 37; desktop drivers report far more).
 _FIRST_SLOTS = 5
 
 
@@ -278,62 +280,63 @@ class Layouts:
             {"binding": 1, "visibility": vfc, "buffer": {"type": "read-only-storage"}},
         ]
         self.frame = dev.create_bind_group_layout(label="frame", entries=frame_entries)
+        #: The lit passes' group 0 entries (frame, lights, shadows, AO, the
+        #: environment, the local-light atlas).
+        self.frame_lit_entries = [
+            *frame_entries,
+            {
+                "binding": 2,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "texture": {"sample_type": "depth", "view_dimension": "2d-array"},
+            },
+            {
+                "binding": 3,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "sampler": {"type": "comparison"},
+            },
+            {
+                "binding": 4,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "texture": {
+                    "sample_type": "unfilterable-float",
+                    "view_dimension": "2d",
+                },
+            },
+            # The environment: prefiltered radiance, irradiance (cubes),
+            # the DFG table and their trilinear sampler.
+            *(
+                {
+                    "binding": b,
+                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                    "texture": {"sample_type": "float", "view_dimension": dim},
+                }
+                for b, dim in ((5, "cube"), (6, "cube"), (7, "2d"))
+            ),
+            {
+                "binding": 8,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "sampler": {"type": "filtering"},
+            },
+            # The local lights' shadow atlas, its tile records and sampler
+            # (common/local_shadow.wgsl).
+            {
+                "binding": 9,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "texture": {"sample_type": "depth", "view_dimension": "2d"},
+            },
+            {
+                "binding": 10,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "buffer": {"type": "read-only-storage"},
+            },
+            {
+                "binding": 11,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "sampler": {"type": "comparison"},
+            },
+        ]
         self.frame_lit = dev.create_bind_group_layout(
-            label="frame-lit",
-            entries=[
-                *frame_entries,
-                {
-                    "binding": 2,
-                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "texture": {"sample_type": "depth", "view_dimension": "2d-array"},
-                },
-                {
-                    "binding": 3,
-                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "sampler": {"type": "comparison"},
-                },
-                {
-                    "binding": 4,
-                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "texture": {
-                        "sample_type": "unfilterable-float",
-                        "view_dimension": "2d",
-                    },
-                },
-                # The environment: prefiltered radiance, irradiance (cubes),
-                # the DFG table and their trilinear sampler.
-                *(
-                    {
-                        "binding": b,
-                        "visibility": wgpu.ShaderStage.FRAGMENT
-                        | wgpu.ShaderStage.COMPUTE,
-                        "texture": {"sample_type": "float", "view_dimension": dim},
-                    }
-                    for b, dim in ((5, "cube"), (6, "cube"), (7, "2d"))
-                ),
-                {
-                    "binding": 8,
-                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "sampler": {"type": "filtering"},
-                },
-                # The local lights' shadow atlas, its tile records and sampler
-                # (common/local_shadow.wgsl).
-                {
-                    "binding": 9,
-                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "texture": {"sample_type": "depth", "view_dimension": "2d"},
-                },
-                {
-                    "binding": 10,
-                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "buffer": {"type": "read-only-storage"},
-                },
-                {
-                    "binding": 11,
-                    "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
-                    "sampler": {"type": "comparison"},
-                },
-            ],
+            label="frame-lit", entries=self.frame_lit_entries
         )
         mat = [{"binding": 0, "visibility": vf, "buffer": {"type": "uniform"}}]
         for i in range(len(MATERIAL_SLOTS)):

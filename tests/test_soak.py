@@ -85,3 +85,39 @@ def test_bench_soak_names_a_bad_frame_count(tmp_path, capsys):
     assert code == 2
     assert "ember: error: soak: frames must be >= 2" in err
     assert not (tmp_path / "s.json").exists()
+
+
+@pytest.mark.parametrize("path", ["forward", "deferred", "clustered", "visibility"])
+def test_many_materials_keep_a_flat_resident_set(gpu, path):
+    # 98 materials, one bind of each a frame: a branch on a material's uniform
+    # made lavapipe compile a shader copy at every bind (17 MB a frame on the
+    # deferred path, measured), which the demo's few materials did not show.
+    from tests.conftest import asset
+
+    import ember
+    from ember.renderer import Renderer
+    from ember.view import View
+
+    try:
+        resident_bytes()
+    except InputError as exc:
+        pytest.skip(str(exc))
+    scene = ember.load(
+        asset("MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb")
+    )
+    import gc
+
+    gc.collect()  # the renderers of earlier tests let go of their memory
+    # Tiny frames: the copies are made per bind, not per pixel.
+    r = Renderer(32, 18, View(path=path, aovs=(), gpu_timing=False))
+    for _ in range(20):
+        r.render(scene)
+    rss = []
+    for _ in range(40):
+        r.render(scene)
+        rss.append(resident_bytes())
+    # The lowest reading of the last ten frames against that of the first
+    # ten: the resident set swings by a few MiB from frame to frame.
+    grown = (min(rss[-10:]) - min(rss[:10])) / 2**20
+    print(f"{path}: {grown:.2f} MiB over 30 frames")
+    assert grown < 8.0, f"{path}: resident set grew {grown:.1f} MiB over 30 frames"

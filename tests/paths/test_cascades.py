@@ -326,23 +326,3 @@ def test_cascades_blend_only_within_the_band(gpu):
     # Measured: 0 beyond the split, 0.118 in the band (0 without blending).
     assert diff[beyond].max() < 1e-3
     assert diff[band].max() > 0.05
-
-
-def test_screen_space_resolves_with_cascades_warn_once_on_a_software_adapter(
-    gpu, caplog
-):
-    import ember.paths.common as common
-
-    common._CASCADE_RESOLVE_WARNED.clear()
-    scene = _scene(True)
-    cam = CameraSpec(look_at(EYE, TARGET), Camera(yfov=YFOV), "t")
-    for path in ("deferred", "forward", "deferred"):
-        r = Renderer(32, 18, View(path=path, shadows=Shadows(cascades=2)))
-        with caplog.at_level("WARNING", logger="ember"):
-            r.render(scene, cam)
-    notes = [m for m in caplog.messages if "shadow cascades" in m]
-    if gpu.is_software:
-        assert len(notes) == 1 and "deferred path with 2 shadow cascades" in notes[0]
-    else:
-        assert notes == []
-    common._CASCADE_RESOLVE_WARNED.clear()

@@ -130,8 +130,14 @@ def soak_views() -> list:
                 # Image-based lighting from the procedural sky in every other
                 # phase (its own shading variant), the hemisphere in the rest.
                 environment=Environment(size=32) if i % 2 else None,
+                # 1-4 sun cascades, PCSS in two phases.
                 shadows=Shadows(
-                    resolution=256, pcf_radius=0.5 * (i % 3), atlas_size=512
+                    resolution=256,
+                    pcf_radius=0.5 * (i % 3),
+                    atlas_size=512,
+                    cascades=1 + i % 4,
+                    pcss=i % 3 == 2,
+                    pcf_kernel=5 if i % 3 == 2 else 3,
                 ),
                 tonemap=tonemaps[i % len(tonemaps)],
                 bloom=blooms[i % len(blooms)],

@@ -8,7 +8,6 @@ vectors) are in :mod:`ember.paths.stages`.
 
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass, field
 
@@ -18,7 +17,6 @@ from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
 from .scene_gpu import VERTEX_BUFFERS, SceneGpu
 
-log = logging.getLogger("ember")
 
 DEPTH_FORMAT = "depth32float"
 HDR_FORMAT = "rgba16float"
@@ -456,36 +454,6 @@ def shading_variant(view, clearcoat: bool = False) -> dict[str, object]:
         "SHADOW_PCSS": bool(sh.pcss),
         "SHADOW_DEBUG": bool(sh.debug_cascades),
     }
-
-
-#: Paths already warned about cascades in their screen-space resolve.
-_CASCADE_RESOLVE_WARNED: set[str] = set()
-
-
-def warn_cascade_resolve(f, path: str) -> None:
-    """Log once per path that its screen-space resolve with more than one
-    shadow cascade grows lavapipe's resident memory.
-
-    Measured on lavapipe: the deferred resolve and the tiled shading pass with
-    2-4 cascades make the driver compile and keep a copy of the shader every
-    frame (about 2 MB a frame); one cascade, and the forward, forward_plus,
-    clustered and visibility paths at any count, stay flat.
-    """
-    sh = f.view.shadows
-    if sh is None or sh.cascades == 1 or path in _CASCADE_RESOLVE_WARNED:
-        return
-    if not f.services.gpu.is_software:
-        return
-    _CASCADE_RESOLVE_WARNED.add(path)
-    log.warning(
-        "the %s path with %d shadow cascades on a software adapter (%s) "
-        "grows resident memory about 2 MB a frame (the driver compiles its "
-        "resolve again each frame); one cascade, or the forward, forward_plus, "
-        "clustered or visibility path, stays flat",
-        path,
-        sh.cascades,
-        f.services.gpu.name,
-    )
 
 
 def shading_key(view, clearcoat: bool = False) -> tuple:

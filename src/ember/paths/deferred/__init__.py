@@ -104,7 +104,6 @@ from ..common import (
     scene_has_clearcoat,
     shading_key,
     shading_variant,
-    warn_cascade_resolve,
 )
 
 __all__ = [
@@ -355,7 +354,6 @@ def add_deferred_lighting_pass(f) -> None:
     resolve's triangle lies on the far plane and passes only where a surface
     is in front of it, so sky pixels cost nothing here.
     """
-    warn_cascade_resolve(f, "deferred")
     gb = f.resources.gbuffer
 
     coated = scene_has_clearcoat(f.scene)

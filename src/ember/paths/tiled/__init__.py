@@ -21,7 +21,6 @@ from ..common import (
     scene_has_clearcoat,
     shading_key,
     shading_variant,
-    warn_cascade_resolve,
 )
 from ..deferred import add_geometry, gbuffer_bind_group, gbuffer_bind_group_layout
 from ..lightgrid import grid_bind_group, grid_layout
@@ -80,7 +79,6 @@ def add_tiled_shading_pass(f) -> None:
     """Shade the G-buffer tile by tile from the tiles' opaque light lists into
     a new ``rgba16float`` HDR colour (a storage texture); pixels where the
     depth is 0 are left for the sky stage."""
-    warn_cascade_resolve(f, "tiled")
     r = f.resources
     gb, grid = r.gbuffer, r.light_grid
     spec = grid.spec

@@ -22,11 +22,13 @@ struct LightGridParams {
 fn light_cell(frag_xy: vec2f, view_z: f32, transparent: bool) -> u32 {
     let tx = min(u32(frag_xy.x / grid.tile.x), grid.dims.x - 1u);
     let ty = min(u32(frag_xy.y / grid.tile.y), grid.dims.y - 1u);
-    var slice = 0u;
-    if (grid.dims.z > 1u) {
-        let s = floor(log(max(view_z, grid.tile.z) / grid.tile.z) * grid.tile.w);
-        slice = u32(clamp(s, 0.0, f32(grid.dims.z - 1u)));
-    }
+    // Selects and loop bounds that are not uniforms alone: lavapipe compiles
+    // a shader again at every bind where a branch or a loop's end tests
+    // uniforms only (and keeps each copy), once per material drawn.
+    let near = max(grid.tile.z, 1e-6);
+    let s = floor(log(max(view_z, near) / near) * grid.tile.w);
+    let slice = select(0u, u32(clamp(s, 0.0, f32(max(grid.dims.z, 1u) - 1u))),
+                       grid.dims.z > 1u);
     var cell = (slice * grid.dims.y + ty) * grid.dims.x + tx;
     if (transparent) {
         cell += grid.lists.x;
@@ -37,7 +39,8 @@ fn light_cell(frag_xy: vec2f, view_z: f32, transparent: bool) -> u32 {
 // The unbounded lights, which no grid culls.
 fn shade_global_lights(s: Surface) -> vec3f {
     var sum = vec3f(0.0);
-    for (var i = 0u; i < frame.counts.y; i++) {
+    let n = min(frame.counts.y, arrayLength(&lights));
+    for (var i = 0u; i < n; i++) {
         sum += shade_light(s, lights[i]);
     }
     return sum;

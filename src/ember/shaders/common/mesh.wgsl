@@ -185,7 +185,7 @@ fn alpha_test(uv: vec4f) {
 // double-sided materials (glTF 2.0: back faces use the reversed normal).
 fn geometric_normal(in: VertexOut, front: bool) -> vec3f {
     let n = normalize(in.normal);
-    return select(n, -n, !front && material.alpha.z > 0.5);
+    return select(n, -n, !front & (material.alpha.z > 0.5));
 }
 
 // material_normal_grad with the quad's uv derivatives.
@@ -278,10 +278,11 @@ fn tangent_normal(in: VertexOut, front: bool, map: vec3f, scale: f32) -> vec3f {
     var n = normalize(in.normal);
     var t = in.tangent.xyz - n * dot(n, in.tangent.xyz);
     let tl = length(t);
-    if (!front && material.alpha.z > 0.5) {
-        n = -n;
-        t = -t;
-    }
+    // A select, not a branch on the material's flag: lavapipe recompiles a
+    // shader at every bind for branches that test a uniform alone.
+    let flip = !front & (material.alpha.z > 0.5);
+    n = select(n, -n, flip);
+    t = select(t, -t, flip);
     let sample = map * 2.0 - 1.0;
     if (tl > 1e-6) {
         t = t / tl;

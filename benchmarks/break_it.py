@@ -249,7 +249,7 @@ BREAKS: tuple[Break, ...] = (
         (
             (
                 "src/ember/shaders/common/lights_all.wgsl",
-                "let n = frame.counts.x;",
+                "let n = min(frame.counts.x, arrayLength(&lights));",
                 "let n = min(frame.counts.x, 224u);",
             ),
         ),

@@ -1,4 +1,5 @@
 // The G-buffer as the deferred resolves read it (bind group 1), in layout order.
+#include <common/gbuffer.wgsl>
 @group(1) @binding(0) var gb0: texture_2d<f32>;
 @group(1) @binding(1) var gb1: texture_2d<u32>;
 @group(1) @binding(2) var gb2: texture_2d<u32>;

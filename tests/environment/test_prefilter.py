@@ -114,6 +114,11 @@ def test_synthetic_sky_against_the_references(gpu):
         # sun is a few degrees wide (4096 stratified samples: about 0.3%)
         mc = ref.prefiltered_radiance(img, dirs[:24], rough, samples=4096)
         assert _relative(mc, want[:24])[0] < 0.01
+        # and the GPU's mips against the Monte-Carlo integral itself, as the
+        # issue states the proof (4096 samples a direction): mean under 2%
+        mc_mean, mc_worst = _relative(got[:24], mc)
+        print(f"  against Monte Carlo (4096): mean {mc_mean:.4f} max {mc_worst:.4f}")
+        assert mc_mean < 0.02
     want = ref.irradiance(img, dirs)
     got = sample_cube(gpu, maps.irradiance_view, dirs, 0.0)[:, :3]
     mean, worst = _relative(got, want)

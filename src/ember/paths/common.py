@@ -527,15 +527,18 @@ def lit_mesh_pipeline(
     return f.cache.get(key, build)
 
 
-def record_draws(rp, sg: SceneGpu, draws: list[Draw], pipeline_for) -> int:
+def record_draws(
+    rp, sg: SceneGpu, draws: list[Draw], pipeline_for, instances=None
+) -> int:
     """Record ``draws`` into render pass ``rp``; returns the draw-call count.
 
     State changes are skipped when consecutive draws share them, so a steady
     frame costs one Python call per draw plus one per material change.
+    ``instances`` is group 2 (default: the scene's instance bind group).
     """
     rp.set_vertex_buffer(0, sg.vertex_buffer)
     rp.set_index_buffer(sg.index_buffer, "uint32")
-    rp.set_bind_group(2, sg.instances_bind_group)
+    rp.set_bind_group(2, sg.instances_bind_group if instances is None else instances)
     last_pipe = last_mat = None
     batches = sg.batches
     groups = sg.material_bind_groups

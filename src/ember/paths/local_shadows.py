@@ -54,7 +54,7 @@ from ..errors import InputError
 from ..gpu.layout import Struct
 from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
-from .common import SHADOW_FORMAT, draws_for, look_at, mesh_pipeline
+from .common import SHADOW_FORMAT, draws_for, look_at, mesh_pipeline, record_draws
 from .culling import PLANE_COMBOS
 
 log = logging.getLogger("ember")
@@ -513,35 +513,20 @@ def add_local_shadows(f) -> None:
             },
         )
         rp.set_bind_group(0, f.frame_bind_group())
-        rp.set_bind_group(2, inst)
         rp.set_bind_group(3, casters)
-        rp.set_vertex_buffer(0, sg.vertex_buffer)
-        rp.set_index_buffer(sg.index_buffer, "uint32")
-        batches = sg.batches
-        groups = sg.material_bind_groups
-        last_pipe = last_mat = None
         tile = plan.tile
         for (_, x, y), draws in zip(plan.tiles, per_tile, strict=True):
             if not draws:
                 continue
             rp.set_viewport(x, y, tile, tile, 0.0, 1.0)
             rp.set_scissor_rect(x, y, tile, tile)
-            for d in draws:
-                bt = batches[d.batch]
-                pipe = _caster_pipeline(f, alpha_mask=bt.alpha_mask)
-                if pipe is not last_pipe:
-                    rp.set_pipeline(pipe)
-                    last_pipe = pipe
-                if bt.material_index != last_mat:
-                    rp.set_bind_group(1, groups[bt.material_index])
-                    last_mat = bt.material_index
-                rp.draw_indexed(
-                    bt.index_count,
-                    d.instance_count,
-                    bt.first_index,
-                    bt.base_vertex,
-                    d.first_instance,
-                )
+            record_draws(
+                rp,
+                sg,
+                draws,
+                lambda bt: _caster_pipeline(f, alpha_mask=bt.alpha_mask),
+                instances=inst,
+            )
         rp.end()
 
     tex = f.add_pass("local_shadow_atlas", setup, execute)

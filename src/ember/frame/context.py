@@ -47,6 +47,7 @@ class RenderServices:
     """
 
     def __init__(self, gpu: GpuContext) -> None:
+        from ..environment.prefilter import gpu_state
         from ..paths.scene_gpu import GpuTextures, Layouts
         from .uniforms import FRAME_UNIFORMS
 
@@ -84,31 +85,24 @@ class RenderServices:
                 address_mode_u="clamp-to-edge",
                 address_mode_v="clamp-to-edge",
             ),
-            # Trilinear, for the environment's roughness mips and the DFG table.
-            "environment": dev.create_sampler(
-                label="environment",
-                mag_filter="linear",
-                min_filter="linear",
-                mipmap_filter="linear",
-                address_mode_u="clamp-to-edge",
-                address_mode_v="clamp-to-edge",
-                address_mode_w="clamp-to-edge",
-            ),
+            # Trilinear, for the environment's roughness mips and the DFG
+            # table: the environment preprocessing's own.
+            "environment": gpu_state(gpu).sampler,
         }
-        self.no_shadow = dev.create_texture(
-            label="no-shadow",
-            size=(1, 1, 1),
-            format="depth32float",
-            usage=wgpu.TextureUsage.TEXTURE_BINDING,
-        ).create_view(dimension="2d-array")
+
+        def placeholder(label, fmt, layers=1, **view):
+            """A 1x1 texture bound where a frame has nothing of the kind."""
+            return dev.create_texture(
+                label=label,
+                size=(1, 1, layers),
+                format=fmt,
+                usage=wgpu.TextureUsage.TEXTURE_BINDING,
+            ).create_view(**view)
+
+        self.no_shadow = placeholder("no-shadow", "depth32float", dimension="2d-array")
         # The local lights' atlas and records where a frame has none (never
         # read: every light's index is -1).
-        self.no_atlas = dev.create_texture(
-            label="no-local-shadow-atlas",
-            size=(1, 1, 1),
-            format="depth32float",
-            usage=wgpu.TextureUsage.TEXTURE_BINDING,
-        ).create_view()
+        self.no_atlas = placeholder("no-local-shadow-atlas", "depth32float")
         self.no_local_shadows = dev.create_buffer(
             label="no-local-shadows", size=96, usage=wgpu.BufferUsage.STORAGE
         )
@@ -128,19 +122,10 @@ class RenderServices:
         self.no_ao_view = self.no_ao.create_view()
         # Bound where a view has no environment map (the hemisphere variant
         # never samples them): a black 1x1 cube and table.
-        no_env = dev.create_texture(
-            label="no-environment",
-            size=(1, 1, 6),
-            format="rgba16float",
-            usage=wgpu.TextureUsage.TEXTURE_BINDING,
+        self.no_env_cube = placeholder(
+            "no-environment", "rgba16float", layers=6, dimension="cube"
         )
-        self.no_env_cube = no_env.create_view(dimension="cube")
-        self.no_env_dfg = dev.create_texture(
-            label="no-dfg",
-            size=(1, 1, 1),
-            format="rgba16float",
-            usage=wgpu.TextureUsage.TEXTURE_BINDING,
-        ).create_view()
+        self.no_env_dfg = placeholder("no-dfg", "rgba16float")
         self._environment: tuple[Any, Any] | None = None
         self._bind_groups: OrderedDict = OrderedDict()
         self._uniforms: dict[str, Any] = {}

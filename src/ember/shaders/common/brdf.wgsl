@@ -90,36 +90,33 @@ fn with_coat(s_in: Surface, factor: f32, roughness: f32, normal: vec3f) -> Surfa
     return s;
 }
 
-// The coat's specular lobe for unit irradiance from direction l (scaled by
-// n_c.l and by the coat's strength): GGX with its own normal and roughness.
-fn coat_direct(s: Surface, l: vec3f) -> vec3f {
-    let n = s.coat_normal;
-    let v = s.view;
+// One GGX specular lobe (normal n, perceptual roughness, Schlick Fresnel from
+// f0 to f90) for unit irradiance from direction l, scaled by n.l: the base's
+// and the clear coat's share it.
+fn ggx_lobe(n: vec3f, v: vec3f, l: vec3f, roughness: f32, f0: vec3f,
+            f90: f32) -> vec3f {
     let h = normalize(l + v);
     let nov = max(abs(dot(n, v)), 1e-4);
     let nol = clamp(dot(n, l), 0.0, 1.0);
     let noh = clamp(dot(n, h), 0.0, 1.0);
     let voh = clamp(dot(v, h), 0.0, 1.0);
-    let a = s.coat_roughness * s.coat_roughness;
-    let spec = d_ggx(noh, a) * v_smith_ggx_correlated(nov, nol, a)
-        * f_schlick(vec3f(COAT_F0), 1.0, voh).x;
-    return vec3f(spec * nol * s.coat);
+    let a = roughness * roughness;
+    return d_ggx(noh, a) * v_smith_ggx_correlated(nov, nol, a)
+        * f_schlick(f0, f90, voh) * nol;
+}
+
+// The coat's specular lobe for unit irradiance from direction l (scaled by
+// n_c.l and by the coat's strength): GGX with its own normal and roughness.
+fn coat_direct(s: Surface, l: vec3f) -> vec3f {
+    return ggx_lobe(s.coat_normal, s.view, l, s.coat_roughness, vec3f(COAT_F0), 1.0)
+        * s.coat;
 }
 
 // Outgoing radiance for unit irradiance from direction l (scaled by n.l).
 fn brdf_direct(s: Surface, l: vec3f) -> vec3f {
-    let n = s.normal;
-    let v = s.view;
-    let h = normalize(l + v);
-    let nov = max(abs(dot(n, v)), 1e-4);
-    let nol = clamp(dot(n, l), 0.0, 1.0);
-    let noh = clamp(dot(n, h), 0.0, 1.0);
-    let voh = clamp(dot(v, h), 0.0, 1.0);
-    let a = s.roughness * s.roughness;
-    let spec = d_ggx(noh, a) * v_smith_ggx_correlated(nov, nol, a)
-        * f_schlick(s.f0, s.f90, voh);
-    let diff = s.diffuse_color / PI;
-    return (diff + spec) * nol;
+    let nol = clamp(dot(s.normal, l), 0.0, 1.0);
+    return ggx_lobe(s.normal, s.view, l, s.roughness, s.f0, s.f90)
+        + s.diffuse_color / PI * nol;
 }
 
 fn env_brdf_approx(f0: vec3f, f90: f32, roughness: f32, nov: f32) -> vec3f {

@@ -127,6 +127,12 @@ def test_moving_sun_reuses_pipelines_and_texture(gpu):
     sky = Sky(turbidity=2.5)
 
     def counts():
+        # Earlier tests' objects are collected first: the counts are the
+        # whole process's, and a collection during the renders would make
+        # them fall (seen in the full suite).
+        import gc
+
+        gc.collect()
         c = diagnostics.object_counts.get_dict()
         return {
             k: c[k]["count"]

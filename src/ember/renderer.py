@@ -496,8 +496,11 @@ class Renderer:
         hdr = None
         if "hdr" in aovs:
             # The HDR colour is pre-exposed; the AOV is radiance.
-            pre = np.float32(pre_exposure(self.view))
-            hdr = svc.read("hdr").astype(np.float32) / pre
+            if self.view.auto_exposure is not None:
+                pre = self.exposure_state["pre"]
+            else:
+                pre = pre_exposure(self.view)
+            hdr = svc.read("hdr").astype(np.float32) / np.float32(pre)
         depth = normal = motion = None
         if "depth" in aovs:
             depth = _linear_depth(svc.read("depth"), info["camera"].camera)

@@ -270,7 +270,9 @@ class View:
     auto_exposure
         :class:`~ember.effects.exposure.AutoExposure` to expose each frame from
         its luminance histogram, adapting across frames (``exposure`` then
-        compensates it); None (default) for the fixed ``exposure``.
+        compensates it); None (default) for the fixed ``exposure``. The lit
+        passes write each frame pre-exposed by the previous frame's adapted
+        exposure, on the GPU.
     bloom
         :class:`~ember.effects.bloom.Bloom`, or None (default) for none.
     environment

@@ -125,6 +125,7 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
     placed = _by_point(passes)
 
     with f.stage("prepare"):
+        _add_pre_exposure(f, post)
         if f.prep.gpu_culling:
             stages.add_gpu_culling_stage(f)
             add_visible_count_readback(f)
@@ -163,6 +164,18 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
     with f.stage("output"):
         add_outputs(f, aovs, target)
     return r.display
+
+
+def _add_pre_exposure(f, post: Post) -> None:
+    """Under automatic exposure, once a frame has been metered, the lit passes
+    write radiance exposed by the previous frame's scale (copied on the GPU)."""
+    if post.auto_exposure is None or "auto_exposure" not in f.history:
+        return
+    state = f.history.get("auto_exposure", lambda: None)
+    if state.frames > 0:
+        from ..effects.exposure import add_pre_exposure_copy
+
+        add_pre_exposure_copy(f, state)
 
 
 def build_post(f, post: Post, color, placed=None):

@@ -180,34 +180,52 @@ def manual_exposure_ev(view) -> float:
     return ev
 
 
-def pre_exposure(view) -> float:
+def pre_exposure(view, lights=()) -> float:
     """The factor the lit passes write radiance with (pre-exposure, as
-    Filament does): the view's fixed exposure, so that the rgba16float HDR
-    targets hold exposed values and radiance in physical units (a sun of
-    100,000 lux, highlights far above 65504) does not saturate them. 1 under
-    automatic exposure, which meters the frame itself and is applied at
-    tone mapping."""
-    if view.auto_exposure is not None:
+    Filament and Unreal do), so that the rgba16float HDR targets hold exposed
+    values and radiance in physical units (a sun of 100,000 lux, highlights
+    far above 65504) does not saturate them.
+
+    A fixed exposure is its own pre-exposure. Under automatic exposure the
+    previous frame's adapted scale is copied in on the GPU
+    (:func:`~ember.effects.exposure.add_pre_exposure_copy`); this is the
+    first frame's, before anything is metered: the exposure of a mid-grey
+    (18%) surface facing the brightest directional light of ``lights``
+    (:class:`~ember.scene.model.Light`), within the automatic exposure's EV100
+    limits, or 1 without one.
+    """
+    auto = view.auto_exposure
+    if auto is None:
+        return 2.0 ** manual_exposure_ev(view)
+    lux = max(
+        (
+            lt.intensity
+            * (0.2126 * lt.color[0] + 0.7152 * lt.color[1] + 0.0722 * lt.color[2])
+            for lt in lights
+            if lt.kind == "directional"
+        ),
+        default=0.0,
+    )
+    if not lux > 0.0:
         return 1.0
-    return 2.0 ** manual_exposure_ev(view)
+    from ..effects.exposure import K, exposure_scale
+
+    ev = math.log2(0.18 * lux / math.pi * 100.0 / K) - view.exposure
+    return exposure_scale(min(max(ev, auto.min_ev100), auto.max_ev100))
 
 
 def post_from_view(view, lut=None) -> Post:
     """The :class:`Post` of a :class:`~ember.View` (``lut`` is its LUT, read).
 
-    A fixed exposure is already in the HDR colour (:func:`pre_exposure`), so
-    the chain applies none, and bloom's threshold, in scene units, is exposed
-    with it; automatic exposure's compensation (``exposure``) is applied at
-    tone mapping."""
+    The HDR colour is pre-exposed (:func:`pre_exposure`): a fixed exposure is
+    already in it, so the chain applies none; automatic exposure's
+    compensation (``exposure``) is applied at tone mapping. Bloom's threshold
+    stays in scene units: its bright pass scales it by the frame's
+    pre-exposure on the GPU."""
     from ..effects.tonemap import Tonemap
 
-    pre = pre_exposure(view)
     ev = view.exposure if view.auto_exposure is not None else 0.0
     bloom = view.bloom
-    if bloom is not None and pre != 1.0:
-        bloom = dataclasses.replace(
-            bloom, threshold=min(bloom.threshold * pre, 65504.0)
-        )
     tonemap = view.tonemap
     if isinstance(tonemap, str):
         tonemap = Tonemap(operator=tonemap)

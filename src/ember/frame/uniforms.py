@@ -122,7 +122,10 @@ def frame_uniforms(
     )
     cam = w["camera_pos"]
     cam[:3] = prep.camera_pos
-    cam[3] = pre_exposure(settings)
+    lights = [lt for lt, _ in sg.lights]
+    if sg.sun is not None:
+        lights.append(sg.sun[0])
+    cam[3] = pre_exposure(settings, lights)
     if sg.sun is not None:
         light, world = sg.sun
         d = world[:3, 2]  # toward the sun: the light shines down -Z

@@ -392,6 +392,9 @@ def _fullscreen_pass(
     """One full-screen pass writing a new ``size`` texture from ``a`` (and ``b``)."""
     w, h = size
     bindings = {0: a, 2: params}
+    if entry in ("fs_downsample", "fs_prefilter", "fs_composite"):
+        # the bright pass exposes its threshold by the frame's pre-exposure
+        bindings[4] = f.frame_uniforms
     if sampler:
         bindings[1] = f.sampler("linear")
     if b is not None:
@@ -657,6 +660,7 @@ def _add_fft(f, src, settings: Bloom, name: str, fmt: str):
                     {"binding": 0, "resource": ctx.view(src)},
                     {"binding": 1, "resource": {"buffer": buf}},
                     {"binding": 2, "resource": {"buffer": u}},
+                    {"binding": 5, "resource": f.frame_uniforms},
                 ],
             ),
         )

@@ -19,6 +19,7 @@
 // a branch on the tent flag leaked about 1 MB of compiled code per frame.
 #include <common/fullscreen.wgsl>
 #include <common/color.wgsl>
+#include <common/frame_types.wgsl>
 #include "bright.wgsl"
 
 struct BloomParams {
@@ -33,9 +34,13 @@ struct BloomParams {
 @group(0) @binding(1) var lin: sampler;
 @group(0) @binding(2) var<uniform> params: BloomParams;
 @group(0) @binding(3) var tex_b: texture_2d<f32>;
+// For bright_pass: camera_pos.w is the pre-exposure the HDR colour
+// holds, so the threshold (in scene units) is exposed with it.
+@group(0) @binding(4) var<uniform> frame: FrameUniforms;
 
 fn bright_pass(c: vec3f) -> vec3f {
-    return soft_threshold(c, params.bright.x, params.bright.y);
+    let pre = frame.camera_pos.w;
+    return soft_threshold(c, params.bright.x * pre, params.bright.y * pre);
 }
 
 fn sample_a(uv: vec2f, off: vec2f) -> vec3f {

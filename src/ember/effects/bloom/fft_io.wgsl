@@ -2,6 +2,7 @@
 // image into a zero-padded complex buffer, multiply by the kernel's spectrum
 // (convolution theorem), and resolve the real part into a texture.
 #include <common/color.wgsl>
+#include <common/frame_types.wgsl>
 #include "bright.wgsl"
 
 struct C3 {
@@ -21,9 +22,13 @@ struct FftParams {
 @group(0) @binding(2) var<uniform> params: FftParams;
 @group(0) @binding(3) var<storage, read> spectrum: array<C3>;
 @group(0) @binding(4) var dst: texture_storage_2d<{{FORMAT}}, write>;
+// cs_pack's: the pre-exposure the HDR colour holds (camera_pos.w), which
+// exposes the threshold (in scene units) with it.
+@group(0) @binding(5) var<uniform> frame: FrameUniforms;
 
 fn bright_pass(c: vec3f) -> vec3f {
-    return soft_threshold(c, params.bright.x, params.bright.y);
+    let pre = frame.camera_pos.w;
+    return soft_threshold(c, params.bright.x * pre, params.bright.y * pre);
 }
 
 @compute @workgroup_size(8, 8)

@@ -6,6 +6,13 @@ EV100 is the exposure value at ISO 100; a scene-linear colour is scaled by
 Frostbite to Physically Based Rendering", 2014). The automatic exposure's
 state (the adapted EV100) lives in a buffer that survives from frame to frame,
 imported into each frame's graph.
+
+The HDR colour a renderer meters is pre-exposed (Filament's and Unreal's
+pre-exposure): its lit passes wrote radiance times the frame's pre-exposure,
+which under automatic exposure is the previous frame's adapted scale, copied
+into the frame uniforms on the GPU (:func:`add_pre_exposure_copy`). The meter
+divides it back out, so the EV100 it finds is the scene's; the state records
+it (``pre``), and the display transform multiplies by ``scale / pre``.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ __all__ = [
     "Exposure",
     "ExposureState",
     "add_auto_exposure",
+    "add_pre_exposure_copy",
     "ev100_from_camera",
     "exposure_scale",
     "reference_auto_ev100",
@@ -64,8 +72,9 @@ class AutoExposure:
     Attributes
     ----------
     min_log2, max_log2
-        Luminance range of the histogram in log2 cd/m^2 (relative units),
-        -20 to 20. Defaults -10 and 10.
+        Luminance range of the histogram in log2 cd/m^2, -20 to 20. Defaults
+        -10 and 16: from a dim interior in scene units to daylight in physical
+        units (a grey card in a 100,000 lux sun is about 2^12.5 cd/m^2).
     low_percent, high_percent
         The window of pixels averaged, as percentiles of all pixels, 0-100 with
         low < high. Defaults 60 and 95 (ignores the darkest 60% and the 5%
@@ -78,7 +87,7 @@ class AutoExposure:
     """
 
     min_log2: float = -10.0
-    max_log2: float = 10.0
+    max_log2: float = 16.0
     low_percent: float = 60.0
     high_percent: float = 95.0
     speed_up: float = 3.0
@@ -168,7 +177,13 @@ EXPOSURE_PARAMS = Struct(
 #: ``ExposureState`` of ``exposure.wgsl``: what survives from frame to frame.
 EXPOSURE_STATE = Struct(
     "ExposureState",
-    [("ev100", "f32"), ("scale", "f32"), ("target_ev100", "f32"), ("frames", "f32")],
+    [
+        ("ev100", "f32"),
+        ("scale", "f32"),
+        ("target_ev100", "f32"),
+        ("frames", "f32"),
+        ("pre", "f32"),
+    ],
     uniform=False,
     wgsl=("ember.effects.exposure", "exposure.wgsl"),
 )
@@ -176,8 +191,10 @@ EXPOSURE_STATE = Struct(
 
 class ExposureState:
     """The adapted exposure that lives across frames (:data:`EXPOSURE_STATE`
-    on the GPU: EV100, scale, target EV100, frames seen). Frames keep it in
-    their :class:`~ember.frame.History` under ``"auto_exposure"``."""
+    on the GPU: EV100, scale, target EV100, frames seen, and the pre-exposure
+    of the last frame metered). Frames keep it in their
+    :class:`~ember.frame.History` under ``"auto_exposure"``; ``frames`` counts
+    the frames whose metering has been recorded, on the CPU."""
 
     def __init__(self, device) -> None:
         dev = device
@@ -191,7 +208,8 @@ class ExposureState:
         self.frames = 0
 
     def read(self, gpu) -> dict:
-        """``{"ev100", "scale", "target_ev100", "frames"}`` (waits for the GPU)."""
+        """``{"ev100", "scale", "target_ev100", "frames", "pre"}`` (waits for
+        the GPU)."""
         from ...gpu.resources import read_buffer
 
         raw = read_buffer(gpu, self.buffer, EXPOSURE_STATE.size)
@@ -201,6 +219,7 @@ class ExposureState:
             "scale": float(v["scale"]),
             "target_ev100": float(v["target_ev100"]),
             "frames": int(v["frames"]),
+            "pre": float(v["pre"]),
         }
 
 
@@ -208,7 +227,7 @@ def _pipelines(f):
     return f.cache.compute_set(
         "exposure",
         load_wgsl("ember.effects.exposure", "exposure.wgsl", {"BINS": BINS}),
-        ["texture", "uniform", "storage", "storage"],
+        ["texture", "uniform", "storage", "storage", "uniform"],
         ("clear", "histogram", "adapt"),
     )
 
@@ -269,6 +288,7 @@ def add_auto_exposure(
                     {"binding": 1, "resource": {"buffer": ubo}},
                     {"binding": 2, "resource": {"buffer": ctx.buffer(hist)}},
                     {"binding": 3, "resource": {"buffer": ctx.buffer(st)}},
+                    {"binding": 4, "resource": f.frame_uniforms},
                 ],
             ),
         )
@@ -285,6 +305,32 @@ def add_auto_exposure(
 
     _hist, out = f.add_pass("auto_exposure", setup, execute, kind="compute")
     return out
+
+
+def add_pre_exposure_copy(f, state: ExposureState) -> None:
+    """Copy ``state``'s adapted scale into this frame's pre-exposure (the
+    frame uniforms' ``camera_pos.w``) on the GPU, before any pass reads it.
+
+    The lit passes then write radiance exposed by the previous frame's
+    automatic exposure, which keeps physical units (a sun of 100,000 lux, its
+    disc in the billions of cd/m2) inside the rgba16float targets without a
+    readback; the meter divides it back out. Add it first, before the lit
+    passes, once ``state`` has metered a frame.
+    """
+    from ...frame.uniforms import FRAME_UNIFORMS
+
+    src = EXPOSURE_STATE["scale"].offset
+    dst = FRAME_UNIFORMS["camera_pos"].offset + 12
+
+    def setup(b):
+        b.side_effect()
+
+    def execute(ctx, _):
+        ctx.encoder.copy_buffer_to_buffer(
+            state.buffer, src, f.services.frame_ubo, dst, 4
+        )
+
+    f.add_pass("pre_exposure", setup, execute, kind="transfer")
 
 
 def reference_auto_ev100(

@@ -10,7 +10,13 @@
 // Unreal Engine and Bevy; EV100 and the exposure scale 1 / (1.2 * 2^EV100)
 // follow Lagarde & de Rousiers, "Moving Frostbite to Physically Based
 // Rendering" (SIGGRAPH 2014), with the calibration constant K = 12.5.
+//
+// The HDR colour arrives pre-exposed: the lit passes wrote radiance times the
+// frame's camera_pos.w (under automatic exposure, the previous frame's scale,
+// copied there on the GPU). The histogram divides it back out, and the state
+// keeps it (pre) for the display transform, which applies scale / pre.
 #include <common/color.wgsl>
+#include <common/frame_types.wgsl>
 
 const BINS = {{BINS}}u;
 
@@ -21,18 +27,19 @@ struct ExposureParams {
     limits: vec4f,   // min EV100, max EV100, 1 = first frame (no adaptation), unused
 };
 
-// state: x = adapted EV100, y = exposure scale, z = target EV100, w = frames seen
 struct ExposureState {
-    ev100: f32,
-    scale: f32,
-    target_ev100: f32,
-    frames: f32,
+    ev100: f32,         // the adapted EV100
+    scale: f32,         // its exposure scale 1 / (1.2 * 2^ev100)
+    target_ev100: f32,  // this frame's metered EV100
+    frames: f32,        // frames seen
+    pre: f32,           // the pre-exposure this frame's HDR colour was written with
 };
 
 @group(0) @binding(0) var hdr: texture_2d<f32>;
 @group(0) @binding(1) var<uniform> params: ExposureParams;
 @group(0) @binding(2) var<storage, read_write> histogram: array<atomic<u32>, BINS>;
 @group(0) @binding(3) var<storage, read_write> state: ExposureState;
+@group(0) @binding(4) var<uniform> frame: FrameUniforms;
 
 var<workgroup> local_bins: array<atomic<u32>, BINS>;
 
@@ -65,7 +72,7 @@ fn cs_histogram(@builtin(global_invocation_id) gid: vec3u,
     let size = textureDimensions(hdr, 0);
     if (gid.x < size.x && gid.y < size.y) {
         let c = textureLoad(hdr, vec2i(gid.xy), 0).rgb;
-        atomicAdd(&local_bins[bin_of(luminance(c))], 1u);
+        atomicAdd(&local_bins[bin_of(luminance(c) / frame.camera_pos.w)], 1u);
     }
     workgroupBarrier();
     for (var i = lid; i < BINS; i += 256u) {
@@ -122,4 +129,5 @@ fn cs_adapt() {
     state.scale = 1.0 / (1.2 * exp2(ev));
     state.target_ev100 = target_ev;
     state.frames = state.frames + 1.0;
+    state.pre = frame.camera_pos.w;
 }

@@ -31,8 +31,9 @@ struct TonemapUniforms {
 @group(0) @binding(0) var hdr: texture_2d<f32>;
 @group(0) @binding(1) var<uniform> params: TonemapUniforms;
 #if AUTO_EXPOSURE
-// The automatic exposure's state (ember.effects.exposure): [1] is the scale.
-@group(0) @binding(2) var<storage, read> exposure_state: array<f32, 4>;
+// The automatic exposure's state (ember.effects.exposure): [1] is the scale,
+// [4] the pre-exposure the HDR colour already holds.
+@group(0) @binding(2) var<storage, read> exposure_state: array<f32, 5>;
 #endif
 
 // 0 linear, 1 reinhard, 2 reinhard_extended, 3 hable, 4 aces_narkowicz,
@@ -327,7 +328,7 @@ fn fs_tonemap(in: FullscreenOut) -> @location(0) vec4f {
     let safe = select(texel.rgb, vec3f(0.0), exp_bits == vec3u(0x7f800000u));
     var k = params.p0.x;
 #if AUTO_EXPOSURE
-    k *= exposure_state[1];
+    k *= exposure_state[1] / exposure_state[4];
 #endif
     let c = max(safe, vec3f(0.0)) * k;
     if (OUTPUT == 2) {

@@ -136,14 +136,24 @@ def test_venice_specular_mips_match_the_ground_truth(gpu, venice):
     img, maps = venice
     assert maps.mip_count == 6  # mip m is roughness m / 5: 0.2 ... 1.0 exactly
     dirs = ref.fibonacci_directions(128)
-    means = {}
+    means, mc_means = {}, {}
     for rough in (0.2, 0.4, 0.6, 0.8, 1.0):
         want = ref.prefiltered_radiance_sum(img, dirs, rough)
         got = sample_cube(gpu, maps.radiance_view, dirs, maps.lod(rough))[:, :3]
         means[rough], worst = _relative(got, want)
-        print(f"venice roughness {rough:.1f}: mean {means[rough]:.4f} max {worst:.4f}")
-    # measured 0.2-1.0% (1.0% at roughness 1, where the 8 x 8 mip is coarsest)
-    assert max(means.values()) < 0.02
+        # the proof as the issue states it: the CPU Monte-Carlo GGX integral
+        # of the same map, 4096 samples per direction
+        mc = ref.prefiltered_radiance(img, dirs, rough, samples=4096)
+        mc_means[rough], mc_worst = _relative(got, mc)
+        print(
+            f"venice roughness {rough:.1f}: texel sum mean {means[rough]:.4f} "
+            f"max {worst:.4f}; Monte Carlo (4096) mean {mc_means[rough]:.4f} "
+            f"max {mc_worst:.4f}"
+        )
+    # measured 0.2-1.0% against either (1.0% at roughness 1, where the 8 x 8
+    # mip is coarsest)
+    assert max(means.values()) < 0.015
+    assert max(mc_means.values()) < 0.015
 
 
 def test_venice_between_mips_is_trilinear(gpu, venice):
@@ -206,18 +216,22 @@ def test_a_sun_smaller_than_a_cube_texel_keeps_its_energy(gpu):
 
 
 def test_venice_monte_carlo_converges_to_the_texel_sum(venice):
-    # the texel sum is the value the Monte-Carlo integral converges to; at
-    # roughness 0.2 the lobe is narrow enough that 4096 samples see the sun
-    # often and agree closely (measured 0.2-0.3%); at roughness 1 the sun is a
-    # rare event for random samples and the integral's noise is printed only
+    # the texel sum is the value the Monte-Carlo integral converges to. Lobe
+    # samples alone hit the small, bright sun rarely (about 6% off at
+    # roughness 1 with 4096); sampling texels by luminance as well, combined
+    # by multiple importance sampling, measured 0.2-0.6% mean at every level
     img, _ = venice
     dirs = ref.fibonacci_directions(48)
-    for rough in (0.2, 1.0):
+    for rough in (0.2, 0.4, 0.6, 0.8, 1.0):
         mc = ref.prefiltered_radiance(img, dirs, rough, samples=4096)
         mean, worst = _relative(mc, ref.prefiltered_radiance_sum(img, dirs, rough))
         print(
             f"venice Monte Carlo (4096) vs texel sum, roughness {rough}: mean "
             f"{mean:.4f} max {worst:.4f}"
         )
-        if rough == 0.2:
-            assert mean < 0.01
+        assert mean < 0.01
+    # and more samples get closer: the integral converges, not just agrees
+    coarse = ref.prefiltered_radiance(img, dirs[:16], 1.0, samples=256, seed=1)
+    fine = ref.prefiltered_radiance(img, dirs[:16], 1.0, samples=16384, seed=1)
+    want = ref.prefiltered_radiance_sum(img, dirs[:16], 1.0)
+    assert _relative(fine, want)[0] < 0.5 * _relative(coarse, want)[0]

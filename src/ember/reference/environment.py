@@ -2,9 +2,9 @@
 
 :func:`prefiltered_radiance` is the Monte-Carlo GGX integral that the radiance
 mips approximate, under the same split-sum assumption N = V = R ("Real Shading
-in Unreal Engine 4", Karis 2013) but with plain random samples and bilinear
-reads of the full-resolution equirect instead of filtered importance sampling
-of a cube. :func:`irradiance` sums every texel of the map. :func:`dfg` is the
+in Unreal Engine 4", Karis 2013), but from the full-resolution equirect with
+lobe and luminance sampling combined by multiple importance sampling, instead
+of filtered importance sampling of a cube. :func:`irradiance` sums every texel of the map. :func:`dfg` is the
 directional albedo table by Gauss-Legendre quadrature over the half vector.
 :func:`sh9_irradiance` is the 9-coefficient spherical-harmonic irradiance
 (Ramamoorthi and Hanrahan 2001) that the irradiance cube was measured against.
@@ -14,7 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..environment.equirect import direction_to_equirect, texel_directions
+from ..environment.equirect import (
+    direction_to_equirect,
+    equirect_direction,
+    texel_directions,
+)
 
 __all__ = [
     "bilinear_equirect",
@@ -65,6 +69,30 @@ def _frame(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return tx, np.cross(n, tx)
 
 
+def _luminance_sampler(img: np.ndarray):
+    """Texel probabilities proportional to luminance times solid angle, their
+    cumulative sum, each texel's solid angle and the rows' cosine edges."""
+    h, w = img.shape[:2]
+    _, omega = texel_directions(h, w)
+    lum = img @ np.array([0.2126, 0.7152, 0.0722])
+    weight = (np.maximum(lum, 0.0) * omega).ravel()
+    total = weight.sum()
+    if not total > 0.0:
+        return None
+    prob = weight / total
+    cdf = np.cumsum(prob)
+    cdf[-1] = 1.0
+    edges = np.cos(np.arange(h + 1) * np.pi / h)
+    return prob, cdf, omega.ravel(), edges
+
+
+def _texel_of(directions, h: int, w: int) -> np.ndarray:
+    u, v = direction_to_equirect(directions)
+    i = np.clip((v * h).astype(np.int64), 0, h - 1)
+    j = np.clip((u * w).astype(np.int64), 0, w - 1)
+    return i * w + j
+
+
 def prefiltered_radiance(
     equirect: np.ndarray,
     directions,
@@ -72,38 +100,83 @@ def prefiltered_radiance(
     samples: int = 4096,
     seed: int = 0,
 ) -> np.ndarray:
-    """The GGX-prefiltered radiance along each of ``directions`` ``(N, 3)``:
-    the NoL-weighted mean of the map over ``samples`` (rounded up to a square)
-    GGX-distributed half vectors (alpha = roughness^2) around N = V, drawn
-    from jittered strata, ``(N, 3)``."""
+    """The GGX-prefiltered radiance along each of ``directions`` ``(N, 3)``, by
+    Monte Carlo: the NoL-weighted mean of the map over the GGX lobe (alpha =
+    roughness^2) around N = V, the split-sum lobe that the radiance mips
+    approximate, from ``samples`` random directions per direction, ``(N, 3)``.
+
+    Half the samples are GGX half vectors from jittered strata (Walter et al.
+    2007, eq. 35-36), half are texels drawn in proportion to their luminance
+    times solid angle, each at a uniform point of its solid angle; the two
+    are combined by multiple importance sampling with the balance heuristic
+    (Veach and Guibas 1995). Lobe sampling alone misses a small, bright sun:
+    on the 1k Venice map at roughness 1 it lands on it about once in 400,000
+    samples, and its error at 4096 samples was about 6%. The map is read as
+    one constant per texel, the function :func:`prefiltered_radiance_sum`
+    integrates exactly, so the two agree as the samples grow. The ratio of
+    the two sums (radiance-weighted over weight) is the lobe's mean.
+    """
+    img = np.asarray(equirect, np.float64)[..., :3]
+    h, w = img.shape[:2]
     n = np.asarray(directions, np.float64).reshape(-1, 3)
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
     if roughness <= 0.0:
         return bilinear_equirect(equirect, n)
     a = roughness * roughness
+    a2 = a * a
     rng = np.random.default_rng(seed)
-    out = np.empty((len(n), 3))
-    tx, ty = _frame(n)
-    # jittered strata of the unit square: a bright sun covered by a few strata
-    # is hit in proportion to its area, not by chance
-    k = int(np.ceil(np.sqrt(samples)))
+    flat = img.reshape(-1, 3)
+    env = _luminance_sampler(img)
+    n_env = samples // 2 if env is not None else 0
+    n_ggx = samples - n_env
+    k = int(np.ceil(np.sqrt(n_ggx)))
     grid = np.stack(np.meshgrid(np.arange(k), np.arange(k)), -1).reshape(-1, 2)
+    n_ggx = len(grid)
+    tx, ty = _frame(n)
+    out = np.empty((len(n), 3))
+
+    def pdf_ggx(nol):
+        # pdf of L for N = V: D(N.H) (N.H) / (4 V.H) = D(N.H) / 4
+        noh2 = 0.5 * (1.0 + nol)
+        return a2 / (np.pi * (noh2 * (a2 - 1.0) + 1.0) ** 2) * 0.25
+
+    def pdf_env(ll):
+        if env is None:
+            return np.zeros(len(ll))
+        t = _texel_of(ll, h, w)
+        return env[0][t] / env[2][t]
+
     for i in range(len(n)):
         xi = (grid + rng.random(grid.shape)) / k
         phi = 2.0 * np.pi * xi[:, 0]
-        # GGX half-vector sampling (Walter et al. 2007, eq. 35-36)
-        cos_t = np.sqrt((1.0 - xi[:, 1]) / (1.0 + (a * a - 1.0) * xi[:, 1]))
+        cos_t = np.sqrt((1.0 - xi[:, 1]) / (1.0 + (a2 - 1.0) * xi[:, 1]))
         sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
-        h = (
+        hv = (
             (sin_t * np.cos(phi))[:, None] * tx[i]
             + (sin_t * np.sin(phi))[:, None] * ty[i]
             + cos_t[:, None] * n[i]
         )
-        ll = 2.0 * cos_t[:, None] * h - n[i]
+        dirs = [2.0 * cos_t[:, None] * hv - n[i]]
+        if n_env:
+            prob, cdf, _, edges = env
+            # stratified draws along the cumulative distribution
+            r = (np.arange(n_env) + rng.random(n_env)) / n_env
+            t = np.minimum(np.searchsorted(cdf, r, side="right"), len(cdf) - 1)
+            row, col = np.divmod(t, w)
+            y = edges[row] + (edges[row + 1] - edges[row]) * rng.random(n_env)
+            u = (col + rng.random(n_env)) / w
+            v = np.arccos(np.clip(y, -1.0, 1.0)) / np.pi
+            dirs.append(equirect_direction(u, v))
+        ll = np.concatenate(dirs)
+        ll /= np.linalg.norm(ll, axis=1, keepdims=True)
         nol = ll @ n[i]
-        keep = nol > 0
-        radiance = bilinear_equirect(equirect, ll[keep])
-        out[i] = (radiance * nol[keep, None]).sum(0) / nol[keep].sum()
+        keep = nol > 0.0
+        ll, nol = ll[keep], nol[keep]
+        pg = pdf_ggx(nol)
+        # integrand weight pdf_ggx * NoL, over the balance heuristic's mixture
+        wgt = pg * nol / (n_ggx * pg + n_env * pdf_env(ll))
+        radiance = flat[_texel_of(ll, h, w)]
+        out[i] = (radiance * wgt[:, None]).sum(0) / wgt.sum()
     return out
 
 
@@ -117,9 +190,8 @@ def prefiltered_radiance_sum(
     D(N.H) / 4, so the weight depends on N.L alone. For roughness >= 0.2 on a
     map of 1024 x 512 or finer (the lobe then spans at least a dozen texels).
 
-    A small, bright sun is a rare event for random samples (on the 1k Venice
-    sunset map the sun is hit by about one sample in 400,000 at roughness 1),
-    so the Monte-Carlo integral is a noisy reference there; this sum is not.
+    The lobe is taken as constant over each texel, which is where it and the
+    Monte-Carlo integral part at low roughness.
     """
     img = np.asarray(equirect, np.float64)
     h, w = img.shape[:2]

@@ -4,10 +4,11 @@
 mips approximate, under the same split-sum assumption N = V = R ("Real Shading
 in Unreal Engine 4", Karis 2013), but from the full-resolution equirect with
 lobe and luminance sampling combined by multiple importance sampling, instead
-of filtered importance sampling of a cube. :func:`irradiance` sums every texel of the map. :func:`dfg` is the
-directional albedo table by Gauss-Legendre quadrature over the half vector.
-:func:`sh9_irradiance` is the 9-coefficient spherical-harmonic irradiance
-(Ramamoorthi and Hanrahan 2001) that the irradiance cube was measured against.
+of filtered importance sampling of a cube. :func:`irradiance` sums every
+texel of the map. :func:`dfg` is the directional albedo table by
+Gauss-Legendre quadrature over the half vector. :func:`sh9_irradiance` is
+the 9-coefficient spherical-harmonic irradiance (Ramamoorthi and Hanrahan
+2001) that the irradiance cube was measured against.
 """
 
 from __future__ import annotations
@@ -158,7 +159,7 @@ def prefiltered_radiance(
         )
         dirs = [2.0 * cos_t[:, None] * hv - n[i]]
         if n_env:
-            prob, cdf, _, edges = env
+            _, cdf, _, edges = env
             # stratified draws along the cumulative distribution
             r = (np.arange(n_env) + rng.random(n_env)) / n_env
             t = np.minimum(np.searchsorted(cdf, r, side="right"), len(cdf) - 1)

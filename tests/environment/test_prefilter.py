@@ -235,3 +235,23 @@ def test_venice_monte_carlo_converges_to_the_texel_sum(venice):
     fine = ref.prefiltered_radiance(img, dirs[:16], 1.0, samples=16384, seed=1)
     want = ref.prefiltered_radiance_sum(img, dirs[:16], 1.0)
     assert _relative(fine, want)[0] < 0.5 * _relative(coarse, want)[0]
+
+
+def test_a_large_filter_shows_its_progress_and_filters_the_same(
+    gpu, monkeypatch, capfd
+):
+    # from PROGRESS_FROM_SIZE the filter goes one face of one mip at a time,
+    # waiting for each, under a progress bar; the result is the same
+    from ember.environment import prefilter
+
+    img = synthetic_sky(256)
+    whole = prefilter_environment(gpu, img, size=32, cache=False)
+    capfd.readouterr()
+    monkeypatch.setattr(prefilter, "PROGRESS_FROM_SIZE", 32)
+    split = prefilter_environment(gpu, img, size=32, cache=False)
+    assert "environment prefilter 32" in capfd.readouterr().err
+    dirs = ref.fibonacci_directions(256)
+    for lod in range(whole.mip_count):
+        a = sample_cube(gpu, whole.radiance_view, dirs, float(lod))
+        b = sample_cube(gpu, split.radiance_view, dirs, float(lod))
+        np.testing.assert_array_equal(a, b)

@@ -78,7 +78,9 @@ CUBE_PARAMS = Struct(
     "CubeParams", [("size", "vec4u")], wgsl=(_PKG, "equirect_to_cube.wgsl")
 )
 PREFILTER_PARAMS = Struct(
-    "PrefilterParams", [("lobe", "vec4f")], wgsl=(_PKG, "prefilter.wgsl")
+    "PrefilterParams",
+    [("lobe", "vec4f"), ("face", "vec4u")],
+    wgsl=(_PKG, "prefilter.wgsl"),
 )
 
 
@@ -331,8 +333,62 @@ def array_key(a: np.ndarray, size: int) -> str:
     return f"{h.hexdigest()[:40]}-s{size}-i{IRRADIANCE_SIZE}-v{ALGORITHM_VERSION}"
 
 
-def _record_filters(ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps):
-    """Record every pass that turns an equirect texture into ``maps``."""
+#: Cube sizes from which a prefilter shows its progress on the terminal: on a
+#: software adapter a 512 cube takes about 5 s, 1024 about 20 s, 2048 over a
+#: minute (most of it the first radiance mips).
+PROGRESS_FROM_SIZE = 512
+
+
+def _radiance_work(size: int, mip_count: int) -> list[int]:
+    """Texel-samples of each radiance mip's filter (mips 1 ..)."""
+    return [
+        6 * (size >> m) ** 2 * PREFILTER_SAMPLES.get(m, PREFILTER_SAMPLES_ROUGH)
+        for m in range(1, mip_count)
+    ]
+
+
+class _Progress:
+    """Submits the filter mip by mip and waits for each, with a bar."""
+
+    def __init__(self, ctx, maps: EnvironmentMaps) -> None:
+        from tqdm import tqdm
+
+        self.ctx = ctx
+        self.work = _radiance_work(maps.size, maps.mip_count)
+        self.bar = tqdm(
+            total=sum(self.work),
+            desc=f"environment prefilter {maps.size}",
+            unit=" samples",
+            unit_scale=True,
+            leave=False,
+            mininterval=0.5,
+        )
+
+    def step(self, encoder, mip: int, part: float = 1.0):
+        """Submit ``encoder``, wait for the GPU and advance by ``part`` of
+        ``mip``'s work; returns a new encoder."""
+        dev = self.ctx.device
+        fence = dev.create_buffer(
+            size=4, usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ
+        )
+        encoder.clear_buffer(fence, 0, 4)
+        dev.queue.submit([encoder.finish()])
+        fence.map_sync(wgpu.MapMode.READ)  # done once every earlier submit is
+        fence.unmap()
+        fence.destroy()
+        self.bar.update(self.work[mip - 1] * part)
+        return dev.create_command_encoder(label="environment-prefilter")
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _record_filters(
+    ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps, progress=None
+):
+    """Record every pass that turns an equirect texture into ``maps``; with a
+    ``progress`` (:class:`_Progress`), submit each radiance mip as it goes.
+    Returns the encoder holding what is left to submit."""
     st = gpu_state(ctx)
     dev = ctx.device
     size = maps.size
@@ -400,7 +456,6 @@ def _record_filters(ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps):
     )
     src_cube = src.create_view(dimension="cube")
     omega_p = 4.0 * math.pi / (6.0 * size * size)
-    cp = encoder.begin_compute_pass(label="environment-prefilter")
     for m in range(1, maps.mip_count):
         n = PREFILTER_SAMPLES.get(m, PREFILTER_SAMPLES_ROUGH)
         layout, pipes = st.cache.compute_set(
@@ -416,25 +471,32 @@ def _record_filters(ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps):
         )
         s = size >> m
         rough = m / (maps.mip_count - 1)
-        ubo = dev.create_buffer_with_data(
-            data=PREFILTER_PARAMS.pack(
-                lobe=(rough, omega_p, LOD_BIAS, src_mips - 1)
-            ).tobytes(),
-            usage=wgpu.BufferUsage.UNIFORM,
-        )
-        bg = dev.create_bind_group(
-            layout=layout,
-            entries=[
-                {"binding": 0, "resource": src_cube},
-                {"binding": 1, "resource": st.sampler},
-                {"binding": 2, "resource": _mip_view(maps.radiance, m)},
-                {"binding": 3, "resource": {"buffer": ubo}},
-            ],
-        )
-        cp.set_pipeline(pipes["main"])
-        cp.set_bind_group(0, bg)
-        cp.dispatch_workgroups(_groups(s), _groups(s), 6)
-    cp.end()
+        # one dispatch of all six faces, or one a face when showing progress
+        batches = [(0, 6)] if progress is None else [(f, 1) for f in range(6)]
+        for first, faces in batches:
+            ubo = dev.create_buffer_with_data(
+                data=PREFILTER_PARAMS.pack(
+                    lobe=(rough, omega_p, LOD_BIAS, src_mips - 1),
+                    face=(first, 0, 0, 0),
+                ).tobytes(),
+                usage=wgpu.BufferUsage.UNIFORM,
+            )
+            bg = dev.create_bind_group(
+                layout=layout,
+                entries=[
+                    {"binding": 0, "resource": src_cube},
+                    {"binding": 1, "resource": st.sampler},
+                    {"binding": 2, "resource": _mip_view(maps.radiance, m)},
+                    {"binding": 3, "resource": {"buffer": ubo}},
+                ],
+            )
+            cp = encoder.begin_compute_pass(label=f"environment-prefilter-{m}")
+            cp.set_pipeline(pipes["main"])
+            cp.set_bind_group(0, bg)
+            cp.dispatch_workgroups(_groups(s), _groups(s), faces)
+            cp.end()
+            if progress is not None:
+                encoder = progress.step(encoder, m, faces / 6)
 
     # 4. irradiance from one small mip of the source chain
     src_face = min(IRRADIANCE_SOURCE, size)
@@ -457,6 +519,7 @@ def _record_filters(ctx, encoder, equirect_tex, eq_size, maps: EnvironmentMaps):
     cp.set_bind_group(0, bg)
     cp.dispatch_workgroups(_groups(IRRADIANCE_SIZE), _groups(IRRADIANCE_SIZE), 6)
     cp.end()
+    return encoder
 
 
 def prefilter_environment(
@@ -518,8 +581,13 @@ def prefilter_environment(
     else:
         maps.source_key = key
     enc = ctx.device.create_command_encoder(label="environment-prefilter")
-    _record_filters(ctx, enc, tex, eq_size, maps)
-    ctx.device.queue.submit([enc.finish()])
+    progress = _Progress(ctx, maps) if size >= PROGRESS_FROM_SIZE else None
+    try:
+        enc = _record_filters(ctx, enc, tex, eq_size, maps, progress)
+        ctx.device.queue.submit([enc.finish()])
+    finally:
+        if progress is not None:
+            progress.close()
     stats.prefilter_runs += 1
     if owned:
         # a map from a file is filtered once: its upload and source chain go

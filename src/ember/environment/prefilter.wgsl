@@ -18,6 +18,9 @@ struct PrefilterParams {
     // perceptual roughness, solid angle of a mip-0 source texel, lod bias, last
     // source mip
     lobe: vec4f,
+    // x: the cube face of the dispatch's first layer (a filter split into one
+    // dispatch per face to show its progress)
+    face: vec4u,
 };
 
 @group(0) @binding(0) var src: texture_cube<f32>;
@@ -31,7 +34,8 @@ fn cs_main(@builtin(global_invocation_id) id: vec3u) {
     if (id.x >= size || id.y >= size) {
         return;
     }
-    let n = normalize(cube_direction(id.z, texel_st(id.xy, vec2f(0.5), size)));
+    let face = id.z + params.face.x;
+    let n = normalize(cube_direction(face, texel_st(id.xy, vec2f(0.5), size)));
     let up = select(vec3f(0.0, 0.0, 1.0), vec3f(1.0, 0.0, 0.0), abs(n.z) > 0.999);
     let tx = normalize(cross(up, n));
     let ty = cross(n, tx);
@@ -56,5 +60,5 @@ fn cs_main(@builtin(global_invocation_id) id: vec3u) {
             weight += nol;
         }
     }
-    textureStore(dst, id.xy, id.z, vec4f(sum / max(weight, 1e-6), 1.0));
+    textureStore(dst, id.xy, face, vec4f(sum / max(weight, 1e-6), 1.0));
 }

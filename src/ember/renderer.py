@@ -48,6 +48,9 @@ class Frame:
     motion
         ``(H, W, 2)`` float32 screen motion since the previous frame in uv
         units (this frame's uv minus the previous frame's), or None.
+    ao
+        ``(H, W)`` float32 ambient occlusion (1 = open) of the view's AO
+        method, or None; a half-resolution buffer is repeated to full size.
     passes
         ``[{"name", "kind", "stage", "merged_into", "gpu_ms", "cpu_ms"}]`` in
         execution order; ``gpu_ms`` is None without timestamp queries, and for a
@@ -78,6 +81,7 @@ class Frame:
     size: tuple[int, int]
     stats: dict = field(default_factory=dict)
     motion: np.ndarray | None = None
+    ao: np.ndarray | None = None
 
     def save(self, path, *, overwrite: bool = False) -> None:
         """Write the display image as PNG (refuses to overwrite unless asked)."""
@@ -508,6 +512,15 @@ class Renderer:
             normal = svc.read("normal")[..., :3].astype(np.float32)
         if "motion" in aovs:
             motion = svc.read("motion")[..., :2].astype(np.float32)
+        ao = None
+        if "ao" in aovs:
+            raw = np.asarray(svc.read("ao"))
+            if raw.ndim == 3:
+                raw = raw[..., 0]
+            raw = raw.reshape(raw.shape[0] if raw.ndim == 2 else 1, -1)
+            if raw.dtype == np.uint8:  # the neutral 1x1 r8unorm texture
+                raw = raw / np.float32(255.0)
+            ao = _full_size(raw.astype(np.float32), self.height, self.width)
         st = fg.stats
         passes = [
             {
@@ -539,6 +552,7 @@ class Renderer:
             depth=depth,
             normal=normal,
             motion=motion,
+            ao=ao,
             passes=passes,
             graph=st.as_dict(),
             cpu_ms=cpu_ms,
@@ -553,6 +567,16 @@ class Renderer:
                 **extra_stats,
             },
         )
+
+
+def _full_size(a: np.ndarray, height: int, width: int) -> np.ndarray:
+    """``a`` repeated up to ``(height, width)`` (a half-resolution buffer's
+    texels cover 2x2 pixels, the last row or column clipped)."""
+    h, w = a.shape[:2]
+    if (h, w) == (height, width):
+        return a
+    ry, rx = -(-height // h), -(-width // w)
+    return np.repeat(np.repeat(a, ry, axis=0), rx, axis=1)[:height, :width]
 
 
 def _linear_depth(z: np.ndarray, cam: Camera) -> np.ndarray:

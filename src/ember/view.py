@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from typing import TYPE_CHECKING
 
+from .ao import AmbientOcclusion
 from .errors import InputError
 from .settings import check_number
 
@@ -35,7 +36,7 @@ __all__ = ["AOVS", "DEFAULT_AOVS", "PATHS", "Clusters", "Shadows", "Tiles", "Vie
 PATHS = ("forward", "deferred", "tiled", "forward_plus", "clustered", "visibility")
 
 #: Arbitrary output variables a frame can return beside the image.
-AOVS = ("depth", "normal", "hdr", "motion")
+AOVS = ("depth", "normal", "hdr", "motion", "ao")
 
 #: The outputs read back unless a view says otherwise.
 DEFAULT_AOVS = ("depth", "normal", "hdr")
@@ -275,6 +276,10 @@ class View:
         exposure, on the GPU.
     bloom
         :class:`~ember.effects.bloom.Bloom`, or None (default) for none.
+    ao
+        Ambient occlusion: one method's settings from :mod:`ember.ao`
+        (``Gtao(radius=0.5)``, ``Ssao()``, ...), or None (default) for none.
+        It attenuates ambient and environment light only.
     environment
         Image-based lighting and background from an environment map
         (:class:`~ember.environment.Environment`), or None (default) for the
@@ -308,6 +313,7 @@ class View:
     auto_exposure: AutoExposure | None = None
     bloom: Bloom | None = None
     environment: Environment | None = None
+    ao: AmbientOcclusion | None = None
     lut: str | Lut3D | None = None
     grading: Grading = field(default_factory=_default_grading)
     passes: tuple = ()
@@ -358,6 +364,7 @@ class View:
             ("bloom", Bloom),
             ("camera_exposure", Exposure),
             ("environment", Environment),
+            ("ao", AmbientOcclusion),
         ):
             v = getattr(self, fname)
             if v is not None and not isinstance(v, cls):

@@ -137,7 +137,7 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
         # Offered: the pass is added when a later stage first reads it.
         r.offer("motion", lambda: stages.add_motion_vectors(f))
     with f.stage("screen_space"):
-        stages.add_neutral_ao(f)
+        stages.add_screen_space_ao(f)
 
     scene_stages = (
         ("lighting", path.add_lighting),
@@ -220,6 +220,8 @@ def add_outputs(f, aovs, target=None) -> None:
         add_readback(f, r.hdr, "hdr")
     if "motion" in aovs:
         add_readback(f, r.motion, "motion")
+    if "ao" in aovs:
+        add_readback(f, r.ao_output, "ao")
     if target is None:
         add_readback(f, r.display, "display")
         f.graph.mark_output(r.display)

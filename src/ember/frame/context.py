@@ -111,7 +111,9 @@ class RenderServices:
             label="no-ao",
             size=(1, 1, 1),
             format="r8unorm",
-            usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
+            usage=wgpu.TextureUsage.TEXTURE_BINDING
+            | wgpu.TextureUsage.COPY_DST
+            | wgpu.TextureUsage.COPY_SRC,
         )
         dev.queue.write_texture(
             {"texture": self.no_ao, "mip_level": 0, "origin": (0, 0, 0)},

@@ -37,6 +37,7 @@ RESOURCE_NAMES = (
     "gbuffer",
     "visibility",
     "ao",
+    "ao_output",
     "light_grid",
     "hdr",
     "display",
@@ -100,6 +101,9 @@ class FrameResources:
         Ambient occlusion, 1 = unoccluded, read by the lighting stage. A 1x1
         texture of 1.0 when no AO method is on; otherwise the screen-space
         stage's result (any size: lighting scales its coordinates).
+    ao_output
+        What the ``ao`` output shows: ``ao`` itself, or for baked AO (which
+        lives in the materials) the baked term drawn on screen.
     light_grid
         The tile or cluster light lists of the paths that cull lights
         (:class:`~ember.paths.lightgrid.LightGridHandles`), else None.

@@ -280,6 +280,7 @@ def _bytes_per_texel(fmt: str) -> tuple[int, np.dtype, int]:
         "r32float": (4, np.float32, 1),
         "rg16float": (4, np.float16, 2),
         "r16float": (2, np.float16, 1),
+        "r8unorm": (1, np.uint8, 1),
         "r32uint": (4, np.uint32, 1),
         "rg32uint": (8, np.uint32, 2),
         "depth32float": (4, np.float32, 1),

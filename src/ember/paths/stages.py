@@ -31,6 +31,7 @@ __all__ = [
     "add_gpu_culling_stage",
     "add_local_shadows",
     "add_mesh_normals",
+    "add_screen_space_ao",
     "add_motion_vectors",
     "add_neutral_ao",
     "add_shadows",
@@ -121,6 +122,25 @@ def add_local_shadows(f) -> None:
     from .local_shadows import add_local_shadows as add
 
     add(f)
+
+
+def add_screen_space_ao(f) -> None:
+    """The screen-space stage: the view's AO method (:mod:`ember.ao`) from the
+    depth and normals, or the neutral 1.0 without one. Baked AO is in the
+    materials, so lighting gets the neutral term and the ``ao`` output the
+    baked one."""
+    settings = f.view.ao if f.view is not None else None
+    add_neutral_ao(f)
+    r = f.resources
+    if settings is None:
+        r.ao_output = r.ao
+        return
+    from ..ao import add_ao
+
+    out = add_ao(f, settings, r.depth, r.normals)
+    if settings.method != "baked":
+        r.ao = out
+    r.ao_output = out
 
 
 def add_neutral_ao(f) -> None:

@@ -1,0 +1,158 @@
+"""Passes every screen-space AO method shares: its own full-screen pass over
+the depth and normals (:func:`add_ao_pass`), the depth-aware blur and the
+half-to-full upsample (:func:`finish`).
+
+A method's WGSL includes ``common.wgsl`` (bindings 0-2: depth, normals, frame
+uniforms) and declares its uniforms at binding 3 and any further inputs after
+it; its fragment entry writes the AO (1 = open) to the red channel of an
+``r16float`` target of :func:`ao_size`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ..frame.passes import add_fullscreen_pass, fullscreen_pipeline
+from ..gpu.layout import Struct
+from ..gpu.shaders import load_wgsl
+from ..graph import TextureDesc
+
+__all__ = [
+    "AO_FORMAT",
+    "add_ao_pass",
+    "add_denoise",
+    "add_upsample",
+    "ao_size",
+    "finish",
+]
+
+_PKG = "ember.ao"
+
+#: The AO buffer's format (1 = open, in red).
+AO_FORMAT = "r16float"
+
+#: Taps each side of the centre in the blur, and its Gaussian sigma (texels).
+BLUR_RADIUS = 4
+BLUR_SIGMA = 2.5
+#: Depth difference, relative to the view depth, at which a blur or upsample
+#: tap's weight falls by 1/e; and the power of the normals' cosine.
+DEPTH_TOLERANCE = 0.02
+NORMAL_POWER = 8.0
+
+DENOISE_PARAMS = Struct(
+    "DenoiseParams",
+    [("blur", "vec4f"), ("edge", "vec4f")],
+    wgsl=(_PKG, "denoise.wgsl"),
+)
+
+
+def ao_size(f, settings) -> tuple[int, int]:
+    """The AO buffer's size: the frame's, or half of it (rounded up)."""
+    if settings.resolution == "half":
+        return (f.width + 1) // 2, (f.height + 1) // 2
+    return f.width, f.height
+
+
+def add_ao_pass(
+    f,
+    name: str,
+    *,
+    file: str,
+    params: np.ndarray,
+    depth,
+    normals,
+    size: tuple[int, int],
+    values: Mapping[str, Any] | None = None,
+    extra: Mapping[int, Any] | None = None,
+    entry: str = "fs_main",
+    use_normals: bool = True,
+):
+    """One full-screen AO pass of ``file`` (in ``ember.ao``) into a new
+    :data:`AO_FORMAT` target of ``size``; ``values`` are its template values
+    (pipeline variants), ``params`` its uniforms at binding 3, ``extra``
+    further bindings. ``use_normals=False`` for shaders that never read them
+    (the automatic layout then has no binding 1)."""
+    vals = dict(values or {})
+    key = (file, entry, tuple(sorted(vals.items())))
+    pipe = fullscreen_pipeline(
+        f,
+        key,
+        code=lambda: load_wgsl(_PKG, file, vals),
+        targets=[AO_FORMAT],
+        label=name,
+        entry=entry,
+    )
+    bindings: dict[int, Any] = {0: depth, 2: f.frame_uniforms, 3: params}
+    if use_normals:
+        bindings[1] = normals
+    bindings.update(extra or {})
+    w, h = size
+    return add_fullscreen_pass(
+        f,
+        name,
+        pipeline=pipe,
+        output=TextureDesc(width=w, height=h, format=AO_FORMAT),
+        bindings=bindings,
+    )
+
+
+def _scale(f, ao) -> float:
+    d = f.desc(ao)
+    return f.width / d.width
+
+
+def add_denoise(f, ao, depth, normals, *, name: str = "ao", radius: int = BLUR_RADIUS):
+    """The separable depth- and normal-aware blur of ``ao`` (two passes)."""
+    d = f.desc(ao)
+    out = ao
+    for axis, step in (("h", (1.0, 0.0)), ("v", (0.0, 1.0))):
+        params = DENOISE_PARAMS.pack(
+            blur=(*step, 0.0, BLUR_SIGMA * radius / BLUR_RADIUS),
+            edge=(DEPTH_TOLERANCE, NORMAL_POWER, _scale(f, ao), 0.0),
+        )
+        out = add_ao_pass(
+            f,
+            f"{name}_blur_{axis}",
+            file="denoise.wgsl",
+            entry="fs_blur",
+            params=params,
+            depth=depth,
+            normals=normals,
+            size=(d.width, d.height),
+            values={"RADIUS": int(radius)},
+            extra={4: out},
+        )
+    return out
+
+
+def add_upsample(f, ao, depth, normals, *, name: str = "ao"):
+    """``ao`` at the frame's full size, by depth-aware bilinear upsampling."""
+    params = DENOISE_PARAMS.pack(
+        blur=(0.0, 0.0, 0.0, 1.0),
+        edge=(DEPTH_TOLERANCE, NORMAL_POWER, _scale(f, ao), 0.0),
+    )
+    return add_ao_pass(
+        f,
+        f"{name}_upsample",
+        file="denoise.wgsl",
+        entry="fs_upsample",
+        params=params,
+        depth=depth,
+        normals=normals,
+        size=(f.width, f.height),
+        values={"RADIUS": BLUR_RADIUS},
+        extra={4: ao},
+    )
+
+
+def finish(f, settings, ao, depth, normals, *, name: str = "ao"):
+    """The blur (when ``settings.denoise``) and, for a half-resolution
+    buffer, the upsample: the AO the lighting reads."""
+    if settings.denoise:
+        ao = add_denoise(f, ao, depth, normals, name=name)
+    if f.desc(ao).width != f.width or f.desc(ao).height != f.height:
+        ao = add_upsample(f, ao, depth, normals, name=name)
+    return ao

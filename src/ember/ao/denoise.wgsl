@@ -1,0 +1,101 @@
+// The AO methods' shared spatial filters, at the AO buffer's resolution:
+//   fs_blur      a separable depth- and normal-aware Gaussian (a bilateral
+//                filter, Tomasi and Manduchi 1998): each tap's weight falls
+//                with its view-depth difference relative to the centre's and
+//                with the angle between normals, so occlusion does not bleed
+//                across silhouettes;
+//   fs_upsample  a half-resolution buffer to full size: the four nearest
+//                texels, bilinear weights times depth similarity (joint
+//                bilateral upsampling, Kopf et al. 2007).
+#include <common/fullscreen.wgsl>
+#include "common.wgsl"
+
+// Taps on each side of the centre: a pipeline constant, as a loop bound from a
+// uniform would have lavapipe compile the shader again at every bind.
+const RADIUS: i32 = {{RADIUS}};
+
+struct DenoiseParams {
+    // xy: step in AO texels (1,0) or (0,1), z: unused, w: Gaussian sigma
+    blur: vec4f,
+    // x: relative depth tolerance, y: normal power, z: full pixels per AO texel
+    edge: vec4f,
+};
+
+@group(0) @binding(3) var<uniform> params: DenoiseParams;
+@group(0) @binding(4) var ao_in: texture_2d<f32>;
+
+fn ao_texel_to_full(t: vec2i) -> vec2i {
+    let s = params.edge.z;
+    return vec2i(floor((vec2f(t) + 0.5) * s));
+}
+
+fn edge_weight(z0: f32, n0: vec3f, p: vec2i) -> f32 {
+    let z = ao_view_position_at(p).z;
+    let dz = abs(z - z0) / max(abs(z0), 1e-4);
+    let n = ao_view_normal(p);
+    let wn = pow(max(dot(n, n0), 0.0), params.edge.y);
+    return exp(-dz * dz / (params.edge.x * params.edge.x)) * wn;
+}
+
+@fragment
+fn fs_blur(in: FullscreenOut) -> @location(0) vec4f {
+    let t = vec2i(in.position.xy);
+    let dims = vec2i(textureDimensions(ao_in));
+    let c = ao_texel_to_full(t);
+    let d0 = ao_load_depth(c);
+    let centre = textureLoad(ao_in, t, 0).r;
+    if (ao_is_sky(d0)) {
+        return vec4f(1.0, 0.0, 0.0, 1.0);
+    }
+    let z0 = ao_view_position_at(c).z;
+    let n0 = ao_view_normal(c);
+    let r = RADIUS;
+    let step = vec2i(params.blur.xy);
+    let inv2s2 = 0.5 / (params.blur.w * params.blur.w);
+    var sum = centre;
+    var weight = 1.0;
+    for (var i = -r; i <= r; i++) {
+        let q = clamp(t + step * i, vec2i(0), dims - 1);
+        let pq = ao_texel_to_full(q);
+        let dq = ao_load_depth(pq);
+        let w = exp(-f32(i * i) * inv2s2) * edge_weight(z0, n0, pq)
+            * select(1.0, 0.0, ao_is_sky(dq) || i == 0);
+        sum += w * textureLoad(ao_in, q, 0).r;
+        weight += w;
+    }
+    return vec4f(sum / weight, 0.0, 0.0, 1.0);
+}
+
+@fragment
+fn fs_upsample(in: FullscreenOut) -> @location(0) vec4f {
+    let p = vec2i(in.position.xy);
+    let d0 = ao_load_depth(p);
+    if (ao_is_sky(d0)) {
+        return vec4f(1.0, 0.0, 0.0, 1.0);
+    }
+    let s = params.edge.z;
+    let dims = vec2i(textureDimensions(ao_in));
+    let h = (vec2f(p) + 0.5) / s - 0.5;
+    let base = vec2i(floor(h));
+    let f = h - vec2f(base);
+    let z0 = ao_view_position_at(p).z;
+    let n0 = ao_view_normal(p);
+    var sum = 0.0;
+    var weight = 0.0;
+    var nearest = 1.0;
+    var best = -1.0;
+    for (var j = 0; j < 4; j++) {
+        let o = vec2i(j & 1, j >> 1u);
+        let q = clamp(base + o, vec2i(0), dims - 1);
+        let bw = select(1.0 - f.x, f.x, o.x == 1) * select(1.0 - f.y, f.y, o.y == 1);
+        let e = edge_weight(z0, n0, ao_texel_to_full(q));
+        let v = textureLoad(ao_in, q, 0).r;
+        sum += bw * e * v;
+        weight += bw * e;
+        // the most similar texel, for when every weight vanishes
+        let better = e > best;
+        nearest = select(nearest, v, better);
+        best = select(best, e, better);
+    }
+    return vec4f(select(nearest, sum / weight, weight > 1e-4), 0.0, 0.0, 1.0);
+}

@@ -173,6 +173,24 @@ def _pass_from_table(t, i: int, origin: str, base_dir: Path | None):
         raise InputError(f"{origin}: {where}: {exc}") from None
 
 
+def _ao_from_table(value, dotted: str, origin: str):
+    """``[ao]`` with ``method = "gtao"`` and that method's fields, or false."""
+    from .ao import METHODS
+
+    if value is False:
+        return None
+    if not isinstance(value, dict):
+        raise InputError(f"{origin}: '{dotted}' must be a table [{dotted}] or false")
+    data = dict(value)
+    method = data.pop("method", None)
+    if method not in METHODS:
+        raise InputError(
+            f"{origin}: '{dotted}.method' must be one of {', '.join(METHODS)}, "
+            f"got {method!r}"
+        )
+    return _build(METHODS[method], data, dotted, origin)
+
+
 def _build(cls, data: dict, where: str, origin: str, base_dir: Path | None = None):
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     kwargs = {}
@@ -186,6 +204,9 @@ def _build(cls, data: dict, where: str, origin: str, base_dir: Path | None = Non
         )
     for key, value in data.items():
         dotted = f"{where}.{key}" if where else key
+        if cls is View and key == "ao":
+            kwargs[key] = _ao_from_table(value, dotted, origin)
+            continue
         if cls is View and key == "tonemap" and isinstance(value, dict):
             kwargs[key] = _build(Tonemap, value, dotted, origin, base_dir)
             continue
@@ -244,11 +265,18 @@ def view_from_dict(
         for f in dataclasses.fields(View):
             v = getattr(base, f.name)
             merged[f.name] = dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
-            if v is None and f.name in _NESTED:
+            if f.name == "ao" and v is not None:
+                merged["ao"]["method"] = v.method
+            if v is None and (f.name in _NESTED or f.name == "ao"):
                 merged[f.name] = False
         for k, v in data.items():
-            if isinstance(v, dict) and isinstance(merged.get(k), dict):
-                merged[k] = {**merged[k], **v}
+            old = merged.get(k)
+            if k == "ao" and isinstance(v, dict) and isinstance(old, dict):
+                # another method starts from its own defaults
+                if v.get("method", old["method"]) != old["method"]:
+                    old = {}
+            if isinstance(v, dict) and isinstance(old, dict):
+                merged[k] = {**old, **v}
             else:
                 merged[k] = v
         data = merged

@@ -220,7 +220,8 @@ def write_png16(
     cicp: tuple[int, int, int, int] | None,
     overwrite: bool = False,
 ) -> None:
-    """Write ``(H, W, 3)`` values in [0, 1] as a 48-bit RGB PNG.
+    """Write ``(H, W, 3)`` values in [0, 1] as a 48-bit RGB PNG, or ``(H, W)``
+    (or ``(H, W, 1)``) as a 16-bit grey one.
 
     Parameters
     ----------
@@ -230,17 +231,22 @@ def write_png16(
     """
     p = check_writable(path, overwrite=overwrite, what="image", suffixes=(".png",))
     a = np.asarray(image, np.float64)
-    if a.ndim != 3 or a.shape[2] < 3:
-        raise InputError(f"{p}: expected an (H, W, 3) image, got {a.shape}")
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] >= 3)):
+        raise InputError(f"{p}: expected an (H, W) or (H, W, 3) image, got {a.shape}")
+    channels = 1 if a.ndim == 2 else 3
     h, w = a.shape[:2]
-    v = np.round(np.clip(np.nan_to_num(a[..., :3]), 0.0, 1.0) * 65535.0)
-    rows = v.astype(">u2").reshape(h, w * 3)
-    raw = np.empty((h, 1 + 6 * w), np.uint8)
+    a = a if channels == 1 else a[..., :3]
+    v = np.round(np.clip(np.nan_to_num(a), 0.0, 1.0) * 65535.0)
+    rows = v.astype(">u2").reshape(h, w * channels)
+    raw = np.empty((h, 1 + 2 * channels * w), np.uint8)
     raw[:, 0] = 0  # filter: none
-    raw[:, 1:] = rows.view(np.uint8).reshape(h, 6 * w)
+    raw[:, 1:] = rows.view(np.uint8).reshape(h, 2 * channels * w)
+    colour_type = 0 if channels == 1 else 2
     parts = [
         _PNG_SIGNATURE,
-        _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0)),
+        _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, colour_type, 0, 0, 0)),
     ]
     if cicp is not None:
         parts.append(_chunk(b"cICP", bytes(cicp)))
@@ -368,17 +374,60 @@ def read_exr(path) -> np.ndarray:
 
 
 def write_exr(path, image: np.ndarray, *, overwrite: bool = False) -> None:
-    """Write scene-linear RGB as a half-float OpenEXR file."""
+    """Write scene-linear RGB as a half-float OpenEXR file, or ``(H, W)`` data
+    (depth, AO) as one full-float ``Y`` channel."""
     exr = _openexr()
     p = check_writable(path, overwrite=overwrite, what="image", suffixes=(".exr",))
-    rgb = np.ascontiguousarray(
-        np.asarray(image, np.float32)[..., :3].astype(np.float16)
-    )
+    a = np.asarray(image, np.float32)
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    if a.ndim == 2:
+        channels = {"Y": np.ascontiguousarray(a)}
+    else:
+        channels = {"RGB": np.ascontiguousarray(a[..., :3].astype(np.float16))}
     header = {"compression": exr.ZIP_COMPRESSION, "type": exr.scanlineimage}
     from .io import atomic_path
 
     with atomic_path(p) as tmp:
-        exr.File(header, {"RGB": rgb}).write(str(tmp))
+        exr.File(header, channels).write(str(tmp))
+
+
+def write_aov(path, name: str, data: np.ndarray, *, overwrite: bool = False) -> str:
+    """Write one output of a frame linearly (never sRGB-encoded): a ``.exr``
+    holds the values themselves; a ``.png`` 16 bits a channel, grey for one
+    channel. In PNG, ``ao`` is as is (1 = open), ``normal`` and ``motion`` map
+    [-1, 1] to [0, 1] (motion's blue is 0.5), ``depth`` is divided by the
+    frame's farthest finite depth. Returns a note on the encoding."""
+    a = np.asarray(data, np.float32)
+    exr = str(path).lower().endswith(".exr")
+    if name == "depth":
+        finite = a[np.isfinite(a)]
+        far = float(finite.max()) if finite.size else 1.0
+        if exr:
+            write_exr(path, a, overwrite=overwrite)
+            return "view depth in scene units (inf: nothing drawn)"
+        write_png16(
+            path, np.where(np.isfinite(a), a / far, 1.0), cicp=None, overwrite=overwrite
+        )
+        return f"view depth / {far:.6g} (1: the farthest surface or nothing drawn)"
+    if name in ("normal", "motion"):
+        rgb = (
+            a[..., :3]
+            if a.shape[-1] >= 3
+            else np.concatenate(
+                [a[..., :2], np.zeros((*a.shape[:2], 1), np.float32)], -1
+            )
+        )
+        if exr:
+            write_exr(path, rgb, overwrite=overwrite)
+            return "raw values"
+        write_png16(path, rgb * 0.5 + 0.5, cicp=None, overwrite=overwrite)
+        return "[-1, 1] as [0, 1]"
+    if exr:
+        write_exr(path, a, overwrite=overwrite)
+        return "raw values"
+    write_png16(path, a, cicp=None, overwrite=overwrite)
+    return "16-bit linear"
 
 
 # -- dispatch ---------------------------------------------------------------------

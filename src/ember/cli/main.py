@@ -110,6 +110,9 @@ def _view(args):
         from ..effects.exposure import AutoExposure
 
         changes["auto_exposure"] = AutoExposure()
+    ao = _ao_setting(view, getattr(args, "ao", None), getattr(args, "ao_radius", None))
+    if ao is not view.ao:
+        changes["ao"] = ao
     env_file = getattr(args, "env", None)
     env_intensity = getattr(args, "env_intensity", None)
     if env_file is not None or env_intensity is not None:
@@ -119,6 +122,31 @@ def _view(args):
 
         view = dataclasses.replace(view, **changes)
     return view
+
+
+def _ao_setting(view, method, radius):
+    """The view's AO after ``--ao`` and ``--ao-radius``."""
+    import dataclasses
+
+    from ..ao import ao_from_name
+
+    if method == "none":
+        if radius is not None:
+            raise InputError("--ao-radius: there is no AO method (--ao none)")
+        return None
+    fields = {} if radius is None else {"radius": radius}
+    try:
+        if method is not None:
+            if view.ao is not None and view.ao.method == method:
+                return dataclasses.replace(view.ao, **fields)
+            return ao_from_name(method, **fields)
+        if radius is not None:
+            if view.ao is None:
+                raise InputError("needs an AO method: give --ao METHOD")
+            return dataclasses.replace(view.ao, **fields)
+    except InputError as exc:
+        raise InputError(f"--ao-radius: {exc}") from None
+    return view.ao
 
 
 def _config_sets(path, key: str) -> bool:
@@ -205,6 +233,20 @@ def _add_view_args(p) -> None:
         metavar="X",
         help="multiplier of the environment's radiance (default 1)",
     )
+    from ..ao import METHODS
+
+    p.add_argument(
+        "--ao",
+        choices=(*METHODS, "none"),
+        metavar="METHOD",
+        help=f"ambient occlusion: {', '.join(METHODS)} or none (default none)",
+    )
+    p.add_argument(
+        "--ao-radius",
+        type=float,
+        metavar="R",
+        help="the AO method's world-space radius in metres (default 0.5)",
+    )
 
 
 def _add_bloom_arg(p, default) -> None:
@@ -270,27 +312,40 @@ def cmd_render(args) -> int:
     from ..io import write_atomic
 
     out = Path(args.output)
+    aov = getattr(args, "aov", None)
     _check_outputs(
         args,
         {
-            "-o": (out, "image", (".png",)),
+            "-o": (out, "image", (".png",) if aov is None else (".png", ".exr")),
             "--stats-json": (args.stats_json, "stats", (".json",)),
         },
     )
     w, h = parse_size(args.size)
     view = _view(args)
+    if aov is not None and aov not in view.aovs:
+        import dataclasses
+
+        view = dataclasses.replace(view, aovs=(*view.aovs, aov))
     scene = _load_scene(args)
     view = _default_environment(args, view, scene)
     from ..renderer import Renderer
 
     renderer = Renderer(w, h, view, strict=args.strict)
     frame = renderer.render(scene, args.camera)
-    frame.save(out, overwrite=args.force)
+    note = ""
+    if aov is None:
+        frame.save(out, overwrite=args.force)
+    else:
+        from ..imageio import write_aov
+
+        note = f", {aov}: " + write_aov(
+            out, aov, getattr(frame, aov), overwrite=args.force
+        )
     gpu = sum(p["gpu_ms"] or 0.0 for p in frame.passes)
     print(
         f"{out}: {w}x{h}, {frame.stats['objects']} objects, "
         f"{frame.stats['triangles']} triangles, camera {frame.stats['camera']!r}, "
-        f"GPU {gpu:.1f} ms on {frame.adapter}"
+        f"GPU {gpu:.1f} ms on {frame.adapter}{note}"
     )
     if args.stats_json:
         write_atomic(args.stats_json, json.dumps(frame.stats_json(), indent=2) + "\n")
@@ -395,6 +450,12 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render a scene to a PNG")
     _add_scene_args(r)
     r.add_argument("-o", "--output", default="ember.png", help="output PNG")
+    r.add_argument(
+        "--aov",
+        choices=("depth", "normal", "ao", "motion"),
+        help="write this output instead of the image, linearly: 16-bit PNG (grey "
+        "for depth and ao) or EXR when -o ends in .exr",
+    )
     r.add_argument("--force", action="store_true", help="overwrite existing files")
     r.add_argument("--stats-json", metavar="PATH", help="write frame stats as JSON")
     r.add_argument(

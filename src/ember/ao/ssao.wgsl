@@ -42,7 +42,8 @@ fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
     let bias = params.ao.y;
     // SSAO+ starts a bias above the surface, so that samples near its tangent
     // plane do not fall under the depth of the neighbouring pixels
-    let p = ao_view_position_at(full) + select(vec3f(0.0), n * bias, HEMISPHERE);
+    let p0 = ao_view_position_at(full);
+    let p = p0 + select(vec3f(0.0), n * bias, HEMISPHERE);
     let xi = ao_noise2(t);
     let angle = 2.0 * AO_PI * xi.x;
     let ca = cos(angle);
@@ -68,11 +69,18 @@ fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
         let inside = all(uv >= vec2f(0.0)) && all(uv <= vec2f(1.0));
         let q = vec2i(floor(uv * ao_frame_size()));
         let sd = ao_load_depth(q);
-        let scene = ao_view_position(uv, sd);
-        // occluded: the visible surface is in front of the sample point ...
-        let in_front = scene.z > s.z + bias && !ao_is_sky(sd);
+        // the visible surface at that pixel, at the pixel's centre, where its
+        // depth was written
+        let scene = ao_view_position_at(q);
+        // occluded: that surface is in front of the sample point ...
+        var in_front = scene.z > s.z + bias && !ao_is_sky(sd);
+        if (HEMISPHERE) {
+            // ... and above the pixel's tangent plane (a plane never occludes
+            // itself, however grazing the view)
+            in_front = in_front && dot(scene - p0, n) > bias;
+        }
         // ... and within the radius of the pixel (a hard range check)
-        let near = abs(p.z - scene.z) < radius;
+        let near = length(scene - p0) < radius;
         open += select(1.0, 0.0, in_front && near && inside);
     }
     var ao = open / f32(SAMPLES);

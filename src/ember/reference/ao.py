@@ -166,7 +166,9 @@ def reference_ao(
     ok = hit & (nlen > 0.5)
     if depth is not None:
         z = np.asarray(depth, np.float64).reshape(-1)
-        ok &= np.isfinite(z) & (np.abs(z - t_solid) <= DEPTH_TOLERANCE * t_solid)
+        both = np.isfinite(z) & np.isfinite(t_solid)
+        gap = np.abs(np.where(both, z, 0.0) - np.where(both, t_solid, 0.0))
+        ok &= both & (gap <= DEPTH_TOLERANCE * np.where(both, t_solid, 0.0))
     p = origins + np.where(np.isfinite(t_solid), t_solid, 0.0)[:, None] * dirs
     n = n / np.maximum(nlen, 1e-12)[:, None]
     ng = ng / np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-12)

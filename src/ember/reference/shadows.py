@@ -463,8 +463,8 @@ def _classify(
 
 
 def add_compare_command(sub, add_scene_args, add_verbose) -> None:
-    """Register ``ember compare`` (``shadows``, and ``furnace`` from
-    :mod:`ember.reference.furnace`)."""
+    """Register ``ember compare`` (``shadows``; ``furnace`` from
+    :mod:`ember.reference.furnace`; ``ao`` from :mod:`ember.ao.compare`)."""
     from ..options import ArgumentParser
 
     c = sub.add_parser("compare", help="compare the renderer with a CPU ground truth")
@@ -491,6 +491,9 @@ def add_compare_command(sub, add_scene_args, add_verbose) -> None:
     from .furnace import add_furnace_command
 
     add_furnace_command(csub, add_verbose)
+    from ..ao.compare import add_compare_ao_command
+
+    add_compare_ao_command(csub, add_scene_args, add_verbose)
 
 
 def cmd_compare_shadows(args) -> int:

@@ -38,9 +38,9 @@ AO_FORMAT = "r16float"
 BLUR_RADIUS = 4
 BLUR_SIGMA = 2.5
 #: Depth difference, relative to the view depth, at which a blur or upsample
-#: tap's weight falls by 1/e; and the power of the normals' cosine.
+#: tap's weight falls by 1/e; the power of the normals' cosine is 8 (in
+#: denoise.wgsl).
 DEPTH_TOLERANCE = 0.02
-NORMAL_POWER = 8.0
 
 DENOISE_PARAMS = Struct(
     "DenoiseParams",
@@ -111,7 +111,7 @@ def add_denoise(f, ao, depth, normals, *, name: str = "ao", radius: int = BLUR_R
     for axis, step in (("h", (1.0, 0.0)), ("v", (0.0, 1.0))):
         params = DENOISE_PARAMS.pack(
             blur=(*step, 0.0, BLUR_SIGMA * radius / BLUR_RADIUS),
-            edge=(DEPTH_TOLERANCE, NORMAL_POWER, _scale(f, ao), 0.0),
+            edge=(DEPTH_TOLERANCE, 0.0, _scale(f, ao), 0.0),
         )
         out = add_ao_pass(
             f,
@@ -132,7 +132,7 @@ def add_upsample(f, ao, depth, normals, *, name: str = "ao"):
     """``ao`` at the frame's full size, by depth-aware bilinear upsampling."""
     params = DENOISE_PARAMS.pack(
         blur=(0.0, 0.0, 0.0, 1.0),
-        edge=(DEPTH_TOLERANCE, NORMAL_POWER, _scale(f, ao), 0.0),
+        edge=(DEPTH_TOLERANCE, 0.0, _scale(f, ao), 0.0),
     )
     return add_ao_pass(
         f,

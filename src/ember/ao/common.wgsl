@@ -47,6 +47,20 @@ fn ao_view_position(uv: vec2f, depth: f32) -> vec3f {
     return vec3f(x, y, z);
 }
 
+// View-space z (negative) of a reversed-Z depth: the cheap part of
+// ao_view_position, for filters that only compare depths.
+fn ao_view_z(depth: f32) -> f32 {
+    return -frame.proj[3][2] / (depth + frame.proj[2][2]);
+}
+
+// World-space unit normal at a full-resolution pixel (zero where nothing was
+// drawn): for filters that only compare normals, no transform needed.
+fn ao_world_normal(p: vec2i) -> vec3f {
+    let last = vec2i(textureDimensions(ao_normals)) - 1;
+    let n = textureLoad(ao_normals, clamp(p, vec2i(0), last), 0).xyz;
+    return n * inverseSqrt(max(dot(n, n), 1e-12));
+}
+
 // View-space position at a full-resolution pixel centre.
 fn ao_view_position_at(p: vec2i) -> vec3f {
     let uv = (vec2f(p) + 0.5) / ao_frame_size();

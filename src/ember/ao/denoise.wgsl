@@ -17,7 +17,7 @@ const RADIUS: i32 = {{RADIUS}};
 struct DenoiseParams {
     // xy: step in AO texels (1,0) or (0,1), z: unused, w: Gaussian sigma
     blur: vec4f,
-    // x: relative depth tolerance, y: normal power, z: full pixels per AO texel
+    // x: relative depth tolerance, y: unused, z: full pixels per AO texel
     edge: vec4f,
 };
 
@@ -29,12 +29,16 @@ fn ao_texel_to_full(t: vec2i) -> vec2i {
     return vec2i(floor((vec2f(t) + 0.5) * s));
 }
 
+// The weight of a tap at full-resolution pixel p against the centre's view
+// depth z0 and world normal n0: Gaussian in the relative depth difference,
+// the normals' cosine to the 8th power (NORMAL_POWER in common.py).
 fn edge_weight(z0: f32, n0: vec3f, p: vec2i) -> f32 {
-    let z = ao_view_position_at(p).z;
-    let dz = abs(z - z0) / max(abs(z0), 1e-4);
-    let n = ao_view_normal(p);
-    let wn = pow(max(dot(n, n0), 0.0), params.edge.y);
-    return exp(-dz * dz / (params.edge.x * params.edge.x)) * wn;
+    let z = ao_view_z(ao_load_depth(p));
+    let dz = (z - z0) / (max(abs(z0), 1e-4) * params.edge.x);
+    let c = max(dot(ao_world_normal(p), n0), 0.0);
+    let c2 = c * c;
+    let c4 = c2 * c2;
+    return exp(-dz * dz) * c4 * c4;
 }
 
 @fragment
@@ -47,8 +51,8 @@ fn fs_blur(in: FullscreenOut) -> @location(0) vec4f {
     if (ao_is_sky(d0)) {
         return vec4f(1.0, 0.0, 0.0, 1.0);
     }
-    let z0 = ao_view_position_at(c).z;
-    let n0 = ao_view_normal(c);
+    let z0 = ao_view_z(d0);
+    let n0 = ao_world_normal(c);
     let r = RADIUS;
     let step = vec2i(params.blur.xy);
     let inv2s2 = 0.5 / (params.blur.w * params.blur.w);
@@ -78,8 +82,8 @@ fn fs_upsample(in: FullscreenOut) -> @location(0) vec4f {
     let h = (vec2f(p) + 0.5) / s - 0.5;
     let base = vec2i(floor(h));
     let f = h - vec2f(base);
-    let z0 = ao_view_position_at(p).z;
-    let n0 = ao_view_normal(p);
+    let z0 = ao_view_z(d0);
+    let n0 = ao_world_normal(p);
     var sum = 0.0;
     var weight = 0.0;
     var nearest = 1.0;

@@ -17,6 +17,7 @@ __all__ = ["BENCHMARKS", "pyplot", "results_dir", "run_cli"]
 
 #: ``ember bench`` names and their modules.
 BENCHMARKS = {
+    "ao": "ember.bench.ao",
     "frame": "ember.bench.frame",
     "lighting": "ember.bench.lighting",
     "lights": "ember.bench.lights",

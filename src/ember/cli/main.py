@@ -576,7 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks (see benchmarks/)")
     b.add_argument(
         "what",
-        choices=("frame", "lighting", "lights", "post", "soak", "tonemap-sheet"),
+        choices=("ao", "frame", "lighting", "lights", "post", "soak", "tonemap-sheet"),
         help="which benchmark (see `ember bench WHAT --help`)",
     )
     b.add_argument("rest", nargs=argparse.REMAINDER)

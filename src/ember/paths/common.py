@@ -416,12 +416,15 @@ _PREMULTIPLIED = {
 
 def environment_variant(view) -> dict[str, object]:
     """Whether ambient light comes from the view's environment map (image-based
-    lighting, ``common/environment.wgsl``) or the scene's sky hemisphere: a
-    pipeline variant of every shader that includes ``common/lighting.wgsl``."""
+    lighting, ``common/environment.wgsl``) or the scene's sky hemisphere, and
+    whether its diffuse occlusion takes GTAO's multi-bounce fit: pipeline
+    variants of every shader that includes ``common/lighting.wgsl``."""
+    ao = view.ao
+    bounce = {"AO_MULTI_BOUNCE": bool(getattr(ao, "multi_bounce", False))}
     env = view.environment
     if env is None:
-        return {"IBL": False}
-    return {"IBL": True, "IBL_COMPENSATION": bool(env.energy_compensation)}
+        return {"IBL": False, **bounce}
+    return {"IBL": True, "IBL_COMPENSATION": bool(env.energy_compensation), **bounce}
 
 
 def shading_variant(view, clearcoat: bool = False) -> dict[str, object]:

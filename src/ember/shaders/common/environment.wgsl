@@ -7,6 +7,7 @@
 // (2019), as "Physically Based Rendering in Filament" (sec. 5.3.4.7) applies
 // it. Diffuse is the cosine-convolved irradiance cube (E / pi a texel).
 #include <common/brdf.wgsl>
+#include <common/occlusion.wgsl>
 #include <common/frame.wgsl>
 
 @group(0) @binding(5) var env_radiance: texture_cube<f32>;
@@ -66,7 +67,8 @@ fn shade_environment(s: Surface) -> vec3f {
         * specular_occlusion(nov, s.occlusion, s.roughness);
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, env_dir(n), 0.0).rgb
         * frame.env_params.x;
-    let diffuse = s.diffuse_color * irradiance * (vec3f(1.0) - spec_albedo) * s.occlusion;
+    let diffuse = s.diffuse_color * irradiance * (vec3f(1.0) - spec_albedo)
+        * diffuse_occlusion(s);
 #if CLEARCOAT
     return (diffuse + spec) * s.coat_transmit + env_coat(s);
 #else

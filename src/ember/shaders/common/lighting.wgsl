@@ -5,8 +5,10 @@
 // The ambient term is the view's environment map where it has one (IBL, a
 // pipeline variant: common/environment.wgsl), else the sky hemisphere.
 // Template values: IBL, CLEARCOAT (bool: the surfaces have a
-// KHR_materials_clearcoat coat, whose lobe is added to every light's).
+// KHR_materials_clearcoat coat, whose lobe is added to every light's),
+// AO_MULTI_BOUNCE (bool: GTAO's multi-bounce fit on the diffuse ambient).
 #include <common/brdf.wgsl>
+#include <common/occlusion.wgsl>
 #include <common/frame.wgsl>
 #if IBL
 #include <common/environment.wgsl>
@@ -114,9 +116,10 @@ fn shade_ambient(s: Surface) -> vec3f {
                          s.coat_roughness * s.coat_roughness);
     let coat = coat_light * env_brdf_approx(vec3f(COAT_F0), 1.0, s.coat_roughness, coat_nov)
         * s.coat;
-    return ((diffuse + spec) * s.coat_transmit + coat) * s.occlusion;
+    return ((diffuse * diffuse_occlusion(s) + spec * s.occlusion) * s.coat_transmit
+        + coat * s.occlusion);
 #else
-    return (diffuse + spec) * s.occlusion;
+    return diffuse * diffuse_occlusion(s) + spec * s.occlusion;
 #endif
 #endif
 }

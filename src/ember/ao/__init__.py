@@ -129,16 +129,25 @@ class SsaoPlus(Ssao):
 class Hbao(AmbientOcclusion):
     """Horizon-based AO (Bavoil, Sainz and Dimitrov 2008): ``directions``
     screen-space directions of ``steps`` steps each, jittered and rotated per
-    pixel, the highest horizon along each, attenuated with distance."""
+    pixel, the highest horizon within the radius along each, and the
+    cosine-weighted open part of each direction's half-plane above it.
+    ``attenuation`` weights each rise of the horizon by the paper's
+    1 - r^2 / radius^2 (softer, but no longer the hard cutoff the ground
+    truth uses). Default False."""
 
     method: ClassVar[str] = "hbao"
     directions: int = 8
     steps: int = 6
+    attenuation: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._count("directions", 1, 64)
         self._count("steps", 1, 64)
+        if not isinstance(self.attenuation, bool):
+            raise InputError(
+                f"Hbao.attenuation must be true or false, got {self.attenuation!r}"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -17,6 +17,8 @@ cutoff gives 0.5 wherever it reaches the wall. Renders are 160x90.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -98,7 +100,7 @@ def floor_bins(frame, spec, edges):
     floor &= np.abs(p[..., 2]) < 0.6
     d = -p[..., 0]
     out = []
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+    for lo, hi in itertools.pairwise(edges):
         m = floor & (d >= lo) & (d < hi)
         assert m.sum() >= 20, f"too few floor pixels at {lo}-{hi} m: {m.sum()}"
         out.append((lo, float(frame.ao[m].mean()), float(corner_ao(d[m]).mean())))
@@ -198,17 +200,21 @@ def test_demo_scene_is_finite_occluded_and_steady(gpu):
         resident_bytes()
     except InputError as exc:
         pytest.skip(str(exc))
-    # 10 warm-up frames, then the resident set over 30: measured flat (0.0
-    # KiB a frame); a shader recompiled at every bind on lavapipe grows it by
-    # hundreds of KiB a frame, and 50 fails that
+    # 10 warm-up frames, then the resident set over 30. A shader recompiled at
+    # every bind on lavapipe grows it by hundreds of KiB every frame; after
+    # the file's other tests the allocator also grows once in a while (one
+    # step of 64 KiB to 1.7 MiB measured in some runs, none in others), so the
+    # growth is counted without the largest single step: measured 0 KiB a
+    # frame; 30 fails a leak of a tenth of the recompiling one.
     for _ in range(10):
         r.render(demo)
     kib = []
-    for _ in range(30):
+    for _ in range(31):
         r.render(demo)
         kib.append(resident_bytes() / 1024)
-    slope = np.polyfit(np.arange(len(kib)), kib, 1)[0]
-    assert slope < 50.0, slope
+    steps = np.diff(kib)
+    per_frame = (steps.sum() - steps.max()) / (len(steps) - 1)
+    assert per_frame < 30.0, (per_frame, steps)
 
 
 @pytest.mark.parametrize(

@@ -25,6 +25,7 @@ import pytest
 import ember
 from ember.ao import Hbao, ao_from_name
 from ember.bench.soak import resident_bytes
+from ember.cli.main import main
 from ember.config import view_from_dict
 from ember.errors import InputError
 from ember.paths.common import look_at
@@ -240,3 +241,31 @@ def test_by_name_and_from_a_table():
     assert ao_from_name("hbao", radius=0.25) == Hbao(radius=0.25)
     v = view_from_dict({"ao": {"method": "hbao", "directions": 4, "attenuation": True}})
     assert v.ao == Hbao(directions=4, attenuation=True)
+
+
+def test_command_line(gpu, tmp_path, capsys):
+    out = tmp_path / "ao.png"
+    args = ["render", "--size", "64x36", "--ao", "hbao", "--aov", "ao", "-o"]
+    assert main([*args, str(out)]) == 0
+    assert out.stat().st_size > 0
+    assert main([*args, str(tmp_path / "r.png"), "--ao-radius", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("ember: error: ") and "radius" in err[-1]
+    cfg = tmp_path / "look.toml"
+    cfg.write_text('[ao]\nmethod = "hbao"\ndirections = 0\n')
+    assert (
+        main(
+            [
+                "render",
+                "--size",
+                "64x36",
+                "--config",
+                str(cfg),
+                "-o",
+                str(tmp_path / "c.png"),
+            ]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("ember: error: ") and "directions" in err[-1]

@@ -50,19 +50,6 @@ fn hbao_open(x: f32, a: f32, b: f32) -> f32 {
     return 0.5 * (a * (0.5 * AO_PI - x - s * c) + b * c * c);
 }
 
-// The normal of the depth buffer at a pixel, from the nearer neighbour on each
-// axis (for a pixel the normals target left empty).
-fn hbao_depth_normal(c: vec2i, p: vec3f) -> vec3f {
-    let r = ao_view_position_at(c + vec2i(1, 0)) - p;
-    let l = p - ao_view_position_at(c - vec2i(1, 0));
-    let dn = ao_view_position_at(c + vec2i(0, 1)) - p;
-    let up = p - ao_view_position_at(c - vec2i(0, 1));
-    let dx = select(l, r, abs(r.z) < abs(l.z));
-    let dy = select(up, dn, abs(dn.z) < abs(up.z));
-    let n = normalize(cross(dx, dy));
-    return select(n, -n, dot(n, p) > 0.0);
-}
-
 // Sine of a sample's elevation in the direction's half-plane (d, v). A pixel
 // centre lies up to half a pixel off the screen ray, along e = d x v; on a
 // tilted surface that offset alone would raise or lower it against the
@@ -89,10 +76,8 @@ fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
     let size = ao_frame_size();
     let p = ao_view_position_at(full);
     let v = normalize(-p);
+    // (a pixel without a normal gets v itself from the tilt below)
     var n = ao_view_normal(full);
-    if (dot(n, n) < 0.25) {
-        n = hbao_depth_normal(full, p);
-    }
     let nv = dot(n, v);
     if (nv < MIN_NV) {
         n = normalize(n + v * (MIN_NV - nv));

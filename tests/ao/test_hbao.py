@@ -269,3 +269,27 @@ def test_command_line(gpu, tmp_path, capsys):
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("ember: error: ") and "directions" in err[-1]
+
+
+def test_demo_scene_against_the_ray_traced_reference(gpu):
+    # The bound is 0.07 (mean absolute error at 640x360, measured
+    # 0.014 there); at 160x90 with 256 rays a pixel HBAO measured 0.0188
+    # (seeds 0 and 1 of the reference alike to 1e-4). 0.03 leaves room for
+    # another adapter's rounding and fails a march without the radius cutoff
+    # (0.061). The weighting is the corner's to check: the demo is mostly
+    # open, and the solid-angle one measured 0.021 here.
+    pytest.importorskip("embreex")
+    from ember.reference.ao import reference_ao
+
+    demo = ember.demo_scene()
+    node, cam, world = demo.cameras()[0]
+    spec = CameraSpec(np.linalg.inv(world), cam, node.name)
+    view = View(ao=Hbao(radius=R), aovs=("ao", "normal", "depth"))
+    f = Renderer(W, H, view).render(demo, spec)
+    ref = reference_ao(
+        demo, spec, W, H, radius=R, normals=f.normal, depth=f.depth, progress=False
+    )
+    v = ref.valid
+    assert v.sum() > W * H // 2
+    mae = float(np.abs(f.ao[v] - ref.ao[v]).mean())
+    assert mae <= 0.03, mae

@@ -386,6 +386,50 @@ def cmd_demo_scene(args) -> int:
     return 0
 
 
+def cmd_bake_ao(args) -> int:
+    from ..ao import MAX_RADIUS
+    from ..ao import bake as bk
+    from ..io import check_readable
+    from ..scene.export import write_glb
+    from ..scene.gltf import load_gltf
+
+    out = Path(args.output)
+    _check_outputs(args, {"-o": (out, "scene", (".glb",))})
+    check_readable(args.scene)
+    checks = (
+        (
+            "--radius",
+            args.radius,
+            0.0 < args.radius <= MAX_RADIUS,
+            f"in (0, {MAX_RADIUS:g}] m",
+        ),
+        ("--rays", args.rays, 1 <= args.rays <= bk.MAX_RAYS, f"in 1..{bk.MAX_RAYS}"),
+        ("--seed", args.seed, args.seed >= 0, ">= 0"),
+        (
+            "--size",
+            args.size,
+            bk.MIN_SIZE <= args.size <= bk.MAX_SIZE,
+            f"in {bk.MIN_SIZE}..{bk.MAX_SIZE} texels",
+        ),
+    )
+    for flag, value, ok, want in checks:
+        if not ok:
+            raise InputError(f"{flag} must be {want}, got {value}")
+    bk.check_bakeable(args.scene)
+    # Placeholders for unreadable textures would be written into the output.
+    scene = load_gltf(args.scene, strict=True)
+    res = bk.bake_ao(
+        scene, radius=args.radius, rays=args.rays, seed=args.seed, size=args.size
+    )
+    write_glb(scene, out, overwrite=args.force)
+    print(
+        f"{out}: {res.primitives} primitives baked ({res.generated_uvs} with "
+        f"generated UVs), {res.texels:,} texels, {res.rays:,} rays, "
+        f"{res.seconds:.1f} s"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     p = _Parser(prog="ember", description="ember: real-time rendering on WebGPU")
@@ -520,7 +564,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("rest", nargs=argparse.REMAINDER)
     b.set_defaults(func=cmd_bench)
-    for command in (r, g, i, d, po, ln, li, lm, b):
+
+    ba = sub.add_parser(
+        "bake-ao", help="ray-trace ambient occlusion into a glTF's occlusion textures"
+    )
+    ba.add_argument("scene", help="input .glb or .gltf")
+    ba.add_argument("-o", "--output", required=True, help="output .glb")
+    ba.add_argument(
+        "--radius",
+        type=float,
+        default=0.5,
+        help="occlusion distance in m (default 0.5)",
+    )
+    ba.add_argument("--rays", type=int, default=256, help="rays a texel (default 256)")
+    ba.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    ba.add_argument(
+        "--size",
+        type=int,
+        default=512,
+        metavar="PX",
+        help="occlusion texture side per primitive (default 512)",
+    )
+    ba.add_argument("--force", action="store_true", help="overwrite the output")
+    ba.set_defaults(func=cmd_bake_ao)
+    for command in (r, g, i, d, po, ln, li, lm, b, ba):
         _add_verbose(command)
     from ..reference.shadows import add_compare_command
 

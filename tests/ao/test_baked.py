@@ -206,6 +206,15 @@ def test_instanced_mesh_is_baked_per_node():
     assert _floor_ao(s)[0, 0] < 0.5
 
 
+def test_node_scaled_to_nothing_is_left_with_a_warning(caplog):
+    s = _corner()
+    s.add(Node(name="flat", mesh=Mesh([shapes.plane()], "f"), scale=(0.0, 1.0, 1.0)))
+    with caplog.at_level("WARNING", logger="ember"):
+        res = bake_ao(s, radius=RADIUS, rays=4, size=16, progress=False)
+    assert res.primitives == 3
+    assert "node 'flat' is scaled to nothing" in caplog.text
+
+
 def test_existing_occlusion_is_replaced_with_a_warning(caplog):
     s = _corner()
     prim = s.nodes[0].mesh.primitives[0]

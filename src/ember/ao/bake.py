@@ -48,8 +48,9 @@ DEFAULT_SIZE = 512
 DEFAULT_RAYS = 256
 #: Most rays a texel.
 MAX_RAYS = 65536
-#: Texture sides allowed (WebGPU guarantees 8192 for a 2D texture).
-MIN_SIZE, MAX_SIZE = 8, 8192
+#: Texture sides allowed: rasterizing one primitive's texels holds 20 bytes
+#: a texel (335 MiB at 4096), and its RGBA texture 4 more.
+MIN_SIZE, MAX_SIZE = 8, 4096
 
 #: Texels past the edge of every UV island filled from their neighbours, so
 #: that bilinear filtering and the first mip level never read an empty
@@ -140,9 +141,9 @@ def _rasterize(uv: np.ndarray, width: int, height: int) -> _Raster:
     )
     ext = hi - lo + 1
     live = (ext > 0).all(axis=1) & (np.abs(det) > 1e-12)
-    tri = np.full(height * width, -1, np.int64)
-    bary = np.zeros((height * width, 3))
-    count = np.zeros(height * width, np.int64)
+    tri = np.full(height * width, -1, np.int32)
+    bary = np.zeros((height * width, 3), np.float32)
+    count = np.zeros(height * width, np.int32)
     ids = np.flatnonzero(live)
     if not len(ids):
         return _Raster(tri.reshape(height, width), bary.reshape(height, width, 3), 0)
@@ -433,6 +434,9 @@ def bake_ao(
         prim = mesh.primitives[k]
         mat = prim.material
         label = f"mesh {mesh.name!r} primitive {k}"
+        if abs(np.linalg.det(world[:3, :3])) < 1e-30:
+            log.warning("%s: node %r is scaled to nothing; not baked", label, node.name)
+            continue
         if mat.alpha_mode == "BLEND":
             log.info("%s: blended (material %r), not baked", label, mat.name)
             continue

@@ -142,6 +142,19 @@ def test_corner_darkens_and_matches_embree():
     assert (np.abs(got - want) <= sigma + 0.5 / 255).all(), (got, want)
 
 
+@pytest.mark.parametrize("mode", ["MASK", "BLEND"])
+def test_cut_out_and_blended_walls_let_light_by(mode):
+    s = _corner()
+    clear = Material(name="clear", base_color_factor=(1, 1, 1, 0.0), alpha_mode=mode)
+    for node in s.nodes[1:]:
+        node.mesh.primitives[0].material = clear
+    res = bake_ao(s, radius=RADIUS, rays=16, size=16, progress=False)
+    # Alpha 0 is below the cutoff; blended surfaces occlude nothing.
+    assert (_floor_ao(s) == 1.0).all()
+    # Cut-out walls are baked, blended ones not.
+    assert res.primitives == (3 if mode == "MASK" else 1)
+
+
 def test_same_seed_same_bytes():
     def bake(seed):
         s = _corner()

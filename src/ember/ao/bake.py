@@ -43,8 +43,9 @@ __all__ = [
 
 #: Texture side (texels) of each primitive's occlusion map by default.
 DEFAULT_SIZE = 512
-#: Rays a texel by default: with stratified directions the open fraction of a
-#: texel is within about 1/256 of its integral on smooth occlusion.
+#: Rays a texel by default: with these stratified directions the floor of a
+#: corner came within 0.01 of an 8192-ray estimate at every texel checked
+#: (0.3 of a 256-ray binomial standard deviation; tests/ao/test_baked.py).
 DEFAULT_RAYS = 256
 #: Most rays a texel.
 MAX_RAYS = 65536

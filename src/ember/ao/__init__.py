@@ -166,14 +166,18 @@ class Gtao(AmbientOcclusion):
 
 @dataclass(frozen=True, kw_only=True)
 class Vbao(AmbientOcclusion):
-    """Visibility-bitmask AO (Therrien, Levesque and Gilet 2023): per slice a
-    32-sector bitfield of occluded directions; every depth sample is a slab
-    ``thickness`` metres deep, so light passes behind thin objects."""
+    """Visibility-bitmask AO (Therrien, Levesque and Gilet 2023): ``slices``
+    slices a pixel with ``steps`` samples on each side, per slice a 32-sector
+    bitfield of occluded directions in equal parts of the cosine-weighted
+    measure; every depth sample is a slab ``thickness`` metres deep (> 0),
+    so light passes behind thinner objects. The default, 0.5, had the least
+    error against the ray-traced reference at the default radius on the demo
+    scene and DamagedHelmet (of 0.25, 0.35, 0.5, 1 and a height field)."""
 
     method: ClassVar[str] = "vbao"
     slices: int = 4
     steps: int = 8
-    thickness: float = 0.25
+    thickness: float = 0.5
 
     def __post_init__(self) -> None:
         super().__post_init__()

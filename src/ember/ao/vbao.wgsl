@@ -41,9 +41,10 @@ struct VbaoParams {
 @group(0) @binding(3) var<uniform> params: VbaoParams;
 
 // The cosine-weighted measure of the slice from the view vector to the angle
-// t, for a projected normal at the angle g (see the header): G(t).
-fn vbao_measure(t: f32, g: f32) -> f32 {
-    let v = 0.25 * (cos(g) - cos(2.0 * t - g)) + 0.5 * t * sin(g);
+// t, for a projected normal at the angle g (see the header): G(t), given
+// cos g and sin g.
+fn vbao_measure(t: f32, g: f32, cg: f32, sg: f32) -> f32 {
+    let v = 0.25 * (cg - cos(2.0 * t - g)) + 0.5 * t * sg;
     return select(-v, v, t >= 0.0);
 }
 
@@ -57,14 +58,41 @@ struct Slice {
     up: vec3f,
     across: vec3f,
     g: f32,
+    cg: f32,
+    sg: f32,
     g_lo: f32,
     w: f32,
 };
 
-// The slice angle of the in-slice point `q` at or above the horizon:
-// g + [-pi/2, pi/2], without the wrap an angle from V has behind the point.
-fn vbao_angle(q: vec3f, sl: Slice) -> f32 {
-    return sl.g + atan2(dot(q, sl.across), max(dot(q, sl.up), 0.0));
+// atan2(y, x) for x >= 0, in [-pi/2, pi/2], within 0.0015 rad: the
+// polynomial of Rajan, Wang, Inkol and Joyal ("Efficient approximations for
+// the arctangent function", IEEE Signal Processing Magazine, 2006) on the
+// smaller over the larger of |x| and |y|. A sector is at least 0.046 rad wide
+// (W / 32 of the measure, whose density is at most (1 + |sin g|) / 2), so the
+// error moves a sector bound by under 4% of a sector.
+fn vbao_atan2(y: f32, x: f32) -> f32 {
+    let ax = abs(x);
+    let ay = abs(y);
+    let z = min(ax, ay) / max(max(ax, ay), 1e-20);
+    var r = 0.78539816 * z - z * (z - 1.0) * (0.2447 + 0.0663 * z);
+    r = select(r, HALF_PI - r, ay > ax);
+    return select(r, -r, y < 0.0);
+}
+
+// The fraction of the slice's cosine-weighted measure from the bottom of its
+// hemisphere up to the direction of the in-slice point `q` (at or above the
+// horizon): (G(t) - G(g - pi/2)) / W. With the angle r = t - g from the
+// normal, cos(2t - g) = cos(2r + g) comes from q's coordinates without a
+// cosine call: cos 2r = (h^2 - a^2) / |q|^2 and sin 2r = 2 h a / |q|^2.
+fn vbao_fraction(q: vec3f, sl: Slice) -> f32 {
+    let h = max(dot(q, sl.up), 0.0);
+    let a = dot(q, sl.across);
+    let inv = 1.0 / max(h * h + a * a, 1e-20);
+    let c2 = (h * h - a * a) * inv;
+    let s2 = 2.0 * h * a * inv;
+    let t = sl.g + vbao_atan2(a, h);
+    let v = 0.25 * (sl.cg - (c2 * sl.cg - s2 * sl.sg)) + 0.5 * t * sl.sg;
+    return (select(-v, v, t >= 0.0) - sl.g_lo) / sl.w;
 }
 
 // `mask` with the sectors set that the segment from `e0` to `e1` (view-space
@@ -102,10 +130,11 @@ fn vbao_mark(mask: u32, e0: vec3f, e1: vec3f, r2: f32, sl: Slice) -> u32 {
     } else if (h1 < 0.0) {
         c1 = c1 + (c0 - c1) * (h1 / (h1 - h0));
     }
-    let a0 = vbao_angle(c0, sl);
-    let a1 = vbao_angle(c1, sl);
-    let f0 = (vbao_measure(min(a0, a1), sl.g) - sl.g_lo) / sl.w;
-    let f1 = (vbao_measure(max(a0, a1), sl.g) - sl.g_lo) / sl.w;
+    // the fraction grows with the angle: its ends are the sectors' bounds
+    let fa = vbao_fraction(c0, sl);
+    let fb = vbao_fraction(c1, sl);
+    let f0 = min(fa, fb);
+    let f1 = max(fa, fb);
     let b0 = u32(clamp(round(f0 * SECTORS), 0.0, SECTORS));
     let b1 = u32(clamp(round(f1 * SECTORS), 0.0, SECTORS));
     if (b1 <= b0) {
@@ -167,11 +196,15 @@ fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
         var sl: Slice;
         sl.axis = axis;
         sl.shear = shear;
-        sl.up = cos(g) * v + sin(g) * tangent;
-        sl.across = cos(g) * tangent - sin(g) * v;
+        let cg = cos(g);
+        let sg = sin(g);
+        sl.up = cg * v + sg * tangent;
+        sl.across = cg * tangent - sg * v;
         sl.g = g;
-        sl.g_lo = vbao_measure(g - HALF_PI, g);
-        sl.w = cos(g) + g * sin(g);
+        sl.cg = cg;
+        sl.sg = sg;
+        sl.g_lo = vbao_measure(g - HALF_PI, g, cg, sg);
+        sl.w = cg + g * sg;
         var mask = 0u;
         for (var s = 0; s < 2; s++) {
             let side = f32(2 * s - 1);

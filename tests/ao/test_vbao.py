@@ -321,3 +321,27 @@ def test_settings_are_checked():
         Vbao(slices=0)
     with pytest.raises(InputError, match="steps"):
         Vbao(steps=100)
+
+
+def test_demo_scene_against_the_ray_traced_reference(gpu):
+    from ember.reference.shadows import have_ray_caster
+
+    if not have_ray_caster():
+        pytest.skip("embreex (the reference extra) is not installed")
+    import ember
+    from ember.ao.compare import compare_ao
+
+    _, res = compare_ao(
+        ember.demo_scene(),
+        W,
+        H,
+        methods=["vbao", "ssao_plus"],
+        radius=RADIUS,
+        rays=128,
+        progress=False,
+    )
+    got = {r.method: r.mae for r in res}
+    # Measured 0.0165 (SSAO+ 0.0266) at 160x90 against 128 rays a pixel; at
+    # 640x360 and 256 rays 0.0113. The bound for the method is 0.035.
+    assert got["vbao"] < 0.025, got
+    assert got["vbao"] < got["ssao_plus"], got

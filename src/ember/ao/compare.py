@@ -28,6 +28,10 @@ __all__ = ["MethodResult", "compare_ao", "contact_sheet"]
 #: Frames rendered for a method that accumulates over time (a still camera).
 ACCUMULATE_FRAMES = 16
 
+#: Texels a side of each primitive's bake when ``baked`` is compared: the
+#: demo's 281 primitives at bake-ao's default 512 would take hours.
+BAKE_SIZE = 128
+
 
 @dataclass
 class MethodResult:
@@ -112,9 +116,13 @@ def compare_ao(
         settings = ao_from_name(name, radius=radius)
         target = scene
         if name == "baked":
+            import copy
+
             from .bake import bake_ao
 
-            target = bake_ao(scene, radius=radius, seed=seed, progress=progress)
+            # baked into a copy: the scene the other methods see is unchanged
+            target = copy.deepcopy(scene)
+            bake_ao(target, radius=radius, seed=seed, size=BAKE_SIZE, progress=progress)
         frame, _ = _render(
             target,
             width,

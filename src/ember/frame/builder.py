@@ -221,7 +221,7 @@ def add_outputs(f, aovs, target=None) -> None:
     if "motion" in aovs:
         add_readback(f, r.motion, "motion")
     if "ao" in aovs:
-        add_readback(f, r.ao_output, "ao")
+        add_readback(f, r.ao if r.ao_output is None else r.ao_output, "ao")
     if target is None:
         add_readback(f, r.display, "display")
         f.graph.mark_output(r.display)

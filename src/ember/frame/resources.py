@@ -102,8 +102,9 @@ class FrameResources:
         texture of 1.0 when no AO method is on; otherwise the screen-space
         stage's result (any size: lighting scales its coordinates).
     ao_output
-        What the ``ao`` output shows: ``ao`` itself, or for baked AO (which
-        lives in the materials) the baked term drawn on screen.
+        For baked AO (which lives in the materials, so ``ao`` stays neutral),
+        the baked term drawn on screen, which the ``ao`` output shows; None
+        otherwise (the output shows ``ao``).
     light_grid
         The tile or cluster light lists of the paths that cull lights
         (:class:`~ember.paths.lightgrid.LightGridHandles`), else None.

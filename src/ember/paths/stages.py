@@ -131,16 +131,16 @@ def add_screen_space_ao(f) -> None:
     baked one."""
     settings = f.view.ao if f.view is not None else None
     add_neutral_ao(f)
-    r = f.resources
     if settings is None:
-        r.ao_output = r.ao
         return
     from ..ao import add_ao
 
+    r = f.resources
     out = add_ao(f, settings, r.depth, r.normals)
-    if settings.method != "baked":
+    if settings.method == "baked":
+        r.ao_output = out
+    else:
         r.ao = out
-    r.ao_output = out
 
 
 def add_neutral_ao(f) -> None:

@@ -1,0 +1,309 @@
+"""Ray-traced AO: rays from the G-buffer against a BVH of the scene's
+triangles (:mod:`ember.ao.bvh`), then temporal accumulation and the shared
+blur.
+
+The BVH holds every opaque and alpha-masked triangle in world space (masked
+ones occlude as if opaque: the traversal reads no textures); blended ones are
+left out, as they are of the depth buffer. It is built once per scene upload
+and built again when a node moves (the instance transforms change), and it
+must fit the device's storage-buffer binding size, or the frame is refused
+with an :class:`~ember.errors.InputError` naming the sizes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+import weakref
+
+import numpy as np
+
+from ..errors import InputError
+from ..frame.passes import add_fullscreen_pass, fullscreen_pipeline
+from ..gpu.layout import Struct
+from ..gpu.shaders import load_wgsl
+from ..graph import TextureDesc
+from .bvh import Bvh, build_bvh
+from .common import AO_FORMAT, add_ao_pass, ao_size, finish
+
+__all__ = ["BvhBuffers", "add", "scene_bvh", "scene_triangles", "trace_rays"]
+
+log = logging.getLogger("ember")
+
+_PKG = "ember.ao"
+
+#: The ray origin's offset along the normal: this fraction of the distance to
+#: the camera (about 30 times a 32-bit float's resolution there, what the
+#: reconstruction from depth loses), and no less than ORIGIN_MIN metres.
+ORIGIN_SCALE = 4e-6
+ORIGIN_MIN = 1e-5
+#: The history's weight cap: the moving average spans about this many frames.
+ACCUMULATE_FRAMES = 16
+#: A history texel whose view depth differs from the reprojected point's by
+#: more than this fraction is another surface (a disocclusion).
+DEPTH_REJECT = 0.02
+#: The history: AO, frames seen, view depth (see rtao_accumulate.wgsl).
+HISTORY_FORMAT = "rgba16float"
+
+RTAO_PARAMS = Struct("RtaoParams", [("ao", "vec4f")], wgsl=(_PKG, "rtao.wgsl"))
+ACCUMULATE_PARAMS = Struct(
+    "AccumulateParams", [("acc", "vec4f")], wgsl=(_PKG, "rtao_accumulate.wgsl")
+)
+
+
+class BvhBuffers:
+    """A BVH uploaded as two storage buffers.
+
+    Attributes
+    ----------
+    bvh
+        The :class:`~ember.ao.bvh.Bvh`.
+    nodes, triangles
+        The wgpu buffers (``BvhNode`` and ``BvhTriangle`` arrays).
+    stack
+        The traversal stack's size (``STACK``): the depth plus one, rounded up.
+    """
+
+    def __init__(self, device, bvh: Bvh) -> None:
+        import wgpu
+
+        self.bvh = bvh
+        self.stack = int(-(-(bvh.depth + 2) // 4) * 4)
+        usage = wgpu.BufferUsage.STORAGE
+        self.nodes = device.create_buffer_with_data(
+            label="rtao-bvh-nodes", data=bvh.nodes.tobytes(), usage=usage
+        )
+        tris = bvh.triangles if len(bvh.triangles) else np.zeros((1, 12), np.float32)
+        self.triangles = device.create_buffer_with_data(
+            label="rtao-bvh-triangles", data=tris.tobytes(), usage=usage
+        )
+
+    def destroy(self) -> None:
+        self.nodes.destroy()
+        self.triangles.destroy()
+
+
+def scene_triangles(scene) -> np.ndarray:
+    """``(T, 3, 3)`` world-space triangles of ``scene``'s (a
+    :class:`~ember.scene.model.Scene`) opaque and alpha-masked primitives."""
+    parts = []
+    for _node, mesh, world in scene.mesh_instances():
+        for prim in mesh.primitives:
+            if prim.material is not None and prim.material.alpha_mode == "BLEND":
+                continue
+            pos = prim.positions.astype(np.float64) @ world[:3, :3].T + world[:3, 3]
+            parts.append(pos[np.asarray(prim.indices, np.int64).reshape(-1, 3)])
+    if not parts:
+        return np.zeros((0, 3, 3))
+    return np.concatenate(parts)
+
+
+def check_fits(name: str, bvh: Bvh, limits: dict) -> None:
+    """Raise :class:`InputError` when a buffer of ``bvh`` is larger than the
+    device binds (``max-storage-buffer-binding-size``, ``max-buffer-size``)."""
+    binding = int(limits.get("max-storage-buffer-binding-size", 128 << 20))
+    buffer = int(limits.get("max-buffer-size", 256 << 20))
+    limit = min(binding, buffer)
+    worst = max(bvh.node_bytes, bvh.triangle_bytes)
+    if worst > limit:
+        mib = 1 << 20
+        raise InputError(
+            f"scene {name!r}: ray-traced AO needs a BVH of {len(bvh.nodes)} nodes "
+            f"({bvh.node_bytes / mib:.1f} MiB) and {len(bvh.triangles)} triangles "
+            f"({bvh.triangle_bytes / mib:.1f} MiB), but this device binds at most "
+            f"{limit / mib:.1f} MiB a storage buffer (max-storage-buffer-binding-size "
+            f"{binding}, max-buffer-size {buffer}); use a screen-space AO method "
+            "such as gtao"
+        )
+
+
+def _transforms_key(scene_gpu) -> str:
+    """A digest of the uploaded instance transforms: it changes when a node
+    moves."""
+    models = np.ascontiguousarray(scene_gpu.instance_data["model"])
+    return hashlib.blake2b(models.tobytes(), digest_size=16).hexdigest()
+
+
+#: SceneGpu -> (transforms key, BvhBuffers); an upload's BVH goes with it.
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def scene_bvh(f) -> tuple[BvhBuffers, bool]:
+    """The frame's scene BVH, built when the scene was uploaded or moved
+    since the last call; returns ``(buffers, rebuilt)``."""
+    sg = f.scene
+    if sg is None:  # an image with no scene: nothing occludes
+        cached = _CACHE.get(f.services)
+        if cached is None:
+            cached = (None, BvhBuffers(f.device, build_bvh(np.zeros((0, 3, 3)))))
+            _CACHE[f.services] = cached
+        return cached[1], False
+    key = _transforms_key(sg)
+    cached = _CACHE.get(sg)
+    if cached is not None and cached[0] == key:
+        return cached[1], False
+    t0 = time.perf_counter()
+    tris = scene_triangles(sg.scene)
+    bvh = build_bvh(tris)
+    check_fits(sg.scene.name, bvh, f.gpu.limits)
+    if cached is not None:
+        cached[1].destroy()
+    buffers = BvhBuffers(f.device, bvh)
+    _CACHE[sg] = (key, buffers)
+    log.debug(
+        "rtao: BVH of %d triangles, %d nodes, depth %d in %.2f s",
+        len(tris),
+        len(bvh.nodes),
+        bvh.depth,
+        time.perf_counter() - t0,
+    )
+    return buffers, True
+
+
+def trace_rays(device, buffers: BvhBuffers, origins, directions, tmax) -> np.ndarray:
+    """Any-hit queries on the GPU: for each ray ``origins[i] + t *
+    directions[i]`` (unit), ``0 < t < tmax[i]``, whether it meets a triangle
+    of the BVH. Returns ``(N,)`` bool."""
+    import wgpu
+
+    o = np.asarray(origins, np.float32).reshape(-1, 3)
+    d = np.asarray(directions, np.float32).reshape(-1, 3)
+    n = len(o)
+    rays = np.zeros((max(n, 1), 8), np.float32)
+    rays[:n, :3] = o
+    rays[:n, 3] = np.broadcast_to(np.asarray(tmax, np.float32), (n,))
+    rays[:n, 4:7] = d
+    code = load_wgsl(
+        _PKG,
+        "rtao_rays.wgsl",
+        {"BVH_NODES": 0, "BVH_TRIANGLES": 1, "STACK": buffers.stack},
+    )
+    mod = device.create_shader_module(label="rtao-rays", code=code)
+    pipe = device.create_compute_pipeline(
+        label="rtao-rays",
+        layout="auto",
+        compute={"module": mod, "entry_point": "cs_main"},
+    )
+    ray_buf = device.create_buffer_with_data(
+        data=rays[:n].tobytes() if n else rays.tobytes(),
+        usage=wgpu.BufferUsage.STORAGE,
+    )
+    out = device.create_buffer(
+        size=4 * max(n, 1),
+        usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC,
+    )
+    bg = device.create_bind_group(
+        layout=pipe.get_bind_group_layout(0),
+        entries=[
+            {"binding": 0, "resource": {"buffer": buffers.nodes}},
+            {"binding": 1, "resource": {"buffer": buffers.triangles}},
+            {"binding": 2, "resource": {"buffer": ray_buf}},
+            {"binding": 3, "resource": {"buffer": out}},
+        ],
+    )
+    enc = device.create_command_encoder()
+    cp = enc.begin_compute_pass()
+    cp.set_pipeline(pipe)
+    cp.set_bind_group(0, bg)
+    cp.dispatch_workgroups(-(-max(n, 1) // 64), 1, 1)
+    cp.end()
+    device.queue.submit([enc.finish()])
+    hits = np.frombuffer(device.queue.read_buffer(out), np.uint32)[:n]
+    ray_buf.destroy()
+    out.destroy()
+    return hits.astype(bool)
+
+
+def _accumulate(f, settings, raw, depth, size, *, fresh: bool):
+    """Blend ``raw`` into the history (reprojected, rejected on depth); the
+    blended AO (r) with its frame count and depth, and the copy into the
+    history after it."""
+    w, h = size
+    desc = TextureDesc(width=w, height=h, format=HISTORY_FORMAT)
+    hist_handle, hist = f.history.import_texture(
+        f.graph, f"rtao-{settings.resolution}", desc
+    )
+    params = ACCUMULATE_PARAMS.pack(
+        acc=(f.width / w, float(hist.valid and not fresh), DEPTH_REJECT, 0.0)
+    )
+    values = {"FRAMES": ACCUMULATE_FRAMES}
+    pipe = fullscreen_pipeline(
+        f,
+        ("rtao_accumulate", tuple(values.items())),
+        code=lambda: load_wgsl(_PKG, "rtao_accumulate.wgsl", values),
+        targets=[HISTORY_FORMAT],
+        label="rtao_accumulate",
+        entry="fs_accumulate",
+    )
+    out = add_fullscreen_pass(
+        f,
+        "rtao_accumulate",
+        pipeline=pipe,
+        output=desc,
+        bindings={0: depth, 2: f.frame_uniforms, 3: params, 4: raw, 5: hist_handle},
+    )
+
+    def setup(b):
+        b.read(out, "copy_src")
+        return b.write(hist_handle, "copy_dst")
+
+    def execute(ctx, dst):
+        ctx.encoder.copy_texture_to_texture(
+            {"texture": ctx.texture(out)}, {"texture": ctx.texture(dst)}, (w, h, 1)
+        )
+        hist.valid = True
+
+    f.add_pass("rtao_history", setup, execute, kind="transfer")
+    return out
+
+
+def _resolve(f, acc, size):
+    """The accumulated AO alone, in :data:`AO_FORMAT`."""
+    values = {"FRAMES": ACCUMULATE_FRAMES}
+    pipe = fullscreen_pipeline(
+        f,
+        ("rtao_resolve",),
+        code=lambda: load_wgsl(_PKG, "rtao_accumulate.wgsl", values),
+        targets=[AO_FORMAT],
+        label="rtao_resolve",
+        entry="fs_resolve",
+    )
+    return add_fullscreen_pass(
+        f,
+        "rtao_resolve",
+        pipeline=pipe,
+        output=TextureDesc(width=size[0], height=size[1], format=AO_FORMAT),
+        bindings={4: acc},
+    )
+
+
+def add(f, settings, depth, normals):
+    """Ray-traced AO at the settings' resolution, accumulated, blurred and
+    upsampled: the AO texture handle."""
+    size = ao_size(f, settings)
+    buffers, rebuilt = scene_bvh(f)
+    params = RTAO_PARAMS.pack(
+        ao=(settings.radius, f.width / size[0], ORIGIN_SCALE, ORIGIN_MIN)
+    )
+    ao = add_ao_pass(
+        f,
+        "rtao",
+        file="rtao.wgsl",
+        params=params,
+        depth=depth,
+        normals=normals,
+        size=size,
+        values={
+            "RAYS": settings.rays,
+            "STACK": buffers.stack,
+            "BVH_NODES": 4,
+            "BVH_TRIANGLES": 5,
+        },
+        extra={4: {"buffer": buffers.nodes}, 5: {"buffer": buffers.triangles}},
+    )
+    if settings.accumulate:
+        ao = _accumulate(f, settings, ao, depth, size, fresh=rebuilt)
+        if not settings.denoise and size == (f.width, f.height):
+            ao = _resolve(f, ao, size)
+    return finish(f, settings, ao, depth, normals, name="rtao")

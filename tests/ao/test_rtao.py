@@ -285,3 +285,61 @@ def test_every_path_gives_the_same_ao():
         # neighbours: measured mean difference 1e-4, at most 0.09.
         d = np.abs(b - first[1])
         assert d.mean() < 1e-3 and d.max() < 0.2, (path, d.mean(), d.max())
+
+
+def view_points(cam: CameraSpec, depth: np.ndarray) -> np.ndarray:
+    """World positions of each pixel from the view depth (along -Z)."""
+    h, w = depth.shape
+    to_world = np.linalg.inv(cam.view)
+    j, i = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    t = np.tan(0.5 * YFOV)
+    dv = np.stack(
+        [(2 * j / w - 1) * t * w / h, (1 - 2 * i / h) * t, -np.ones_like(j)], -1
+    )
+    d = np.where(np.isfinite(depth), depth, 1.0)[..., None]
+    return (dv * d) @ to_world[:3, :3].T + to_world[:3, 3]
+
+
+def project(cam: CameraSpec, p: np.ndarray, w: int, h: int):
+    """Pixel (row, column) and view depth of world points ``p``."""
+    v = p @ cam.view[:3, :3].T + cam.view[:3, 3]
+    z = -v[..., 2]
+    t = np.tan(0.5 * YFOV)
+    x = v[..., 0] / (z * t * w / h)
+    y = v[..., 1] / (z * t)
+    col = np.floor(np.clip((x + 1) * 0.5 * w, -1, w)).astype(int)
+    row = np.floor(np.clip((1 - y) * 0.5 * h, -1, h)).astype(int)
+    return row, col, z
+
+
+def test_history_follows_the_camera_and_restarts_where_disoccluded():
+    scene = corner_scene()
+    pillar = shapes.box((0.2, 1.0, 0.2))
+    scene.add(Node(name="pillar", mesh=Mesh([pillar]), translation=(0.0, 0.5, 0.7)))
+    cam_a = CameraSpec(look_at((-0.9, 1.0, 1.8), (0, 0, 0.3)), Camera(yfov=YFOV), "a")
+    cam_b = CameraSpec(look_at((0.9, 1.0, 1.8), (0, 0, 0.3)), Camera(yfov=YFOV), "b")
+    r = Renderer(
+        W, H, View(ao=Rtao(radius=RADIUS, rays=1, denoise=False), aovs=("ao", "depth"))
+    )
+    for _ in range(8):
+        a = r.render(scene, cam_a)
+    b = r.render(scene, cam_b)
+    p = view_points(cam_b, b.depth)
+    row, col, z = project(cam_a, p, W, H)
+    seen = np.isfinite(b.depth) & (row >= 0) & (row < H) & (col >= 0) & (col < W)
+    depth_a = np.full(b.depth.shape, np.inf, np.float32)
+    depth_a[seen] = a.depth[row[seen], col[seen]]
+    # hidden in frame a behind something nearer (the pillar), by far more
+    # than the 2% the history tolerates
+    hidden = seen & (depth_a < 0.8 * z)
+    kept = seen & (np.abs(depth_a - z) < 0.005 * z)
+    assert hidden.sum() > 100 and kept.sum() > 2000
+    fresh = (b.ao == 0.0) | (b.ao == 1.0)
+    # one ray a pixel: a restarted history holds exactly 0 or 1, a kept one
+    # the mean of 9 frames. Every disoccluded pixel restarts; of the pixels
+    # seen in both frames, those in the corner's and pillar's shade average
+    # (measured: all 1680 hidden pixels fresh, all 1606 kept shaded ones
+    # averaged; reprojecting with this frame's matrix instead keeps 66%)
+    shaded = kept & (b.ao < 0.95)
+    assert fresh[hidden].all(), (~fresh[hidden]).sum()
+    assert shaded.sum() > 300 and (~fresh[shaded]).mean() > 0.9

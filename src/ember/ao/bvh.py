@@ -118,10 +118,16 @@ def _sah_splits(seg, c, tlo, thi, cmin, cmax):
     keys = ((seg[:, None] * 3 + np.arange(3)) * BINS + b).reshape(-1)
     n = k * 3 * BINS
     count = np.bincount(keys, minlength=n).reshape(k, 3, BINS)
+    # Each bin's bounds: the keys sorted, then one reduction a run of equal
+    # keys (several times faster than np.minimum.at on rows).
+    by = np.argsort(keys, kind="stable")
+    sk = keys[by]
+    runs = np.flatnonzero(np.concatenate(([True], sk[1:] != sk[:-1])))
+    src = by // 3  # the triangle of each sorted key
     blo = np.full((n, 3), np.inf)
     bhi = np.full((n, 3), -np.inf)
-    np.minimum.at(blo, keys, np.repeat(tlo, 3, axis=0))
-    np.maximum.at(bhi, keys, np.repeat(thi, 3, axis=0))
+    blo[sk[runs]] = np.minimum.reduceat(tlo[src], runs)
+    bhi[sk[runs]] = np.maximum.reduceat(thi[src], runs)
     blo = blo.reshape(k, 3, BINS, 3)
     bhi = bhi.reshape(k, 3, BINS, 3)
     # Sweep from the left and from the right (Wald 2007, section 3.2).

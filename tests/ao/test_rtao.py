@@ -215,16 +215,19 @@ def test_accumulation_converges_toward_the_exact_ao():
     assert min(still) > 0.8 * err[0], (still, err)
 
 
-def test_denoised_and_half_resolution_stay_close():
-    for res, bound in (("full", 0.015), ("half", 0.035)):
+def test_denoised_and_half_resolution_converge():
+    for res, bound in (("full", 0.02), ("half", 0.025)):
         r = Renderer(
             W, H, View(ao=Rtao(radius=RADIUS, rays=2, resolution=res), aovs=("ao",))
         )
         err = corner_errors(r, 12)
-        # measured 0.0082 (full) and 0.022 (half) after 12 frames, 2 rays a
-        # frame: what is left is the blur's and the upsample's bias at the
-        # wall's foot; about 1.6 times that allows for noise
+        # measured 0.021 -> 0.0121 (full) and 0.031 -> 0.0158 (half) over 12
+        # frames of 2 rays: the blur narrows as the history grows, so both
+        # its noise and its bias at the wall's foot keep falling; the bounds
+        # allow about 1.6 times that for noise, and a blur whose noise stays
+        # level (sigma over sqrt(n): 0.018 from frame 2 on) fails the ratio
         assert err[-1] < bound, (res, err)
+        assert err[-1] < 0.75 * err[0], (res, err)
 
 
 def test_a_moved_wall_rebuilds_the_bvh():

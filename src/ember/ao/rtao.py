@@ -25,7 +25,18 @@ from ..gpu.layout import Struct
 from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
 from .bvh import Bvh, build_bvh
-from .common import AO_FORMAT, add_ao_pass, ao_size, finish
+from .common import (
+    AO_FORMAT,
+    BLUR_RADIUS,
+    BLUR_SIGMA,
+    DENOISE_PARAMS,
+    DEPTH_TOLERANCE,
+    NORMAL_POWER,
+    add_ao_pass,
+    add_upsample,
+    ao_size,
+    finish,
+)
 
 __all__ = ["BvhBuffers", "add", "scene_bvh", "scene_triangles", "trace_rays"]
 
@@ -278,6 +289,39 @@ def _resolve(f, acc, size):
     )
 
 
+def _blur_accumulated(f, acc, depth, normals):
+    """The shared blur's two passes over the accumulated AO, each texel's
+    sigma divided by the square root of its frame count
+    (``rtao_denoise.wgsl``)."""
+    d = f.desc(acc)
+    values = {"RADIUS": BLUR_RADIUS}
+    out = acc
+    for axis, step, fmt in (
+        ("h", (1.0, 0.0), HISTORY_FORMAT),
+        ("v", (0.0, 1.0), AO_FORMAT),
+    ):
+        pipe = fullscreen_pipeline(
+            f,
+            ("rtao_blur", fmt),
+            code=lambda: load_wgsl(_PKG, "rtao_denoise.wgsl", values),
+            targets=[fmt],
+            label=f"rtao_blur_{axis}",
+            entry="fs_blur_accumulated",
+        )
+        params = DENOISE_PARAMS.pack(
+            blur=(*step, 0.0, BLUR_SIGMA),
+            edge=(DEPTH_TOLERANCE, NORMAL_POWER, f.width / d.width, 0.0),
+        )
+        out = add_fullscreen_pass(
+            f,
+            f"rtao_blur_{axis}",
+            pipeline=pipe,
+            output=TextureDesc(width=d.width, height=d.height, format=fmt),
+            bindings={0: depth, 1: normals, 2: f.frame_uniforms, 3: params, 4: out},
+        )
+    return out
+
+
 def add(f, settings, depth, normals):
     """Ray-traced AO at the settings' resolution, accumulated, blurred and
     upsampled: the AO texture handle."""
@@ -302,8 +346,13 @@ def add(f, settings, depth, normals):
         },
         extra={4: {"buffer": buffers.nodes}, 5: {"buffer": buffers.triangles}},
     )
-    if settings.accumulate:
-        ao = _accumulate(f, settings, ao, depth, size, fresh=rebuilt)
-        if not settings.denoise and size == (f.width, f.height):
-            ao = _resolve(f, ao, size)
-    return finish(f, settings, ao, depth, normals, name="rtao")
+    if not settings.accumulate:
+        return finish(f, settings, ao, depth, normals, name="rtao")
+    ao = _accumulate(f, settings, ao, depth, size, fresh=rebuilt)
+    if settings.denoise:
+        ao = _blur_accumulated(f, ao, depth, normals)
+    elif size == (f.width, f.height):
+        ao = _resolve(f, ao, size)
+    if size != (f.width, f.height):
+        ao = add_upsample(f, ao, depth, normals, name="rtao")
+    return ao

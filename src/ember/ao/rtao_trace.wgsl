@@ -67,12 +67,17 @@ fn bvh_triangle_hit(o: vec3f, d: vec3f, i: u32, tmax: f32) -> bool {
 }
 
 // Whether any triangle lies on the ray o + t d (d unit), 0 < t < tmax: the
-// first hit found ends the walk.
+// first hit found ends the walk. Children's boxes are tested before they are
+// pushed, so the stack holds only nodes the ray enters.
 fn bvh_occluded(o: vec3f, d: vec3f, tmax: f32) -> bool {
     // A zero direction component's reciprocal is huge rather than infinite,
     // so that 0 * (1 / d) stays finite in the slab test.
     let safe = select(d, vec3f(1e-30), abs(d) < vec3f(1e-30));
     let inv_d = 1.0 / safe;
+    let root = bvh_nodes[0];
+    if (!bvh_box_hit(o, inv_d, root.lo, root.hi, tmax)) {
+        return false;
+    }
     var stack: array<u32, BVH_STACK>;
     stack[0] = 0u;
     var sp = 1u;
@@ -83,19 +88,25 @@ fn bvh_occluded(o: vec3f, d: vec3f, tmax: f32) -> bool {
         sp -= 1u;
         let index = stack[sp];
         let node = bvh_nodes[index];
-        if (!bvh_box_hit(o, inv_d, node.lo, node.hi, tmax)) {
-            continue;
-        }
         if (node.count > 0u) {
             for (var i = node.link; i < node.link + node.count; i++) {
                 if (bvh_triangle_hit(o, d, i, tmax)) {
                     return true;
                 }
             }
-        } else if (sp + 2u <= BVH_STACK) {
+            continue;
+        }
+        let left = bvh_nodes[index + 1u];
+        let right = bvh_nodes[node.link];
+        let hit_left = bvh_box_hit(o, inv_d, left.lo, left.hi, tmax);
+        let hit_right = bvh_box_hit(o, inv_d, right.lo, right.hi, tmax);
+        if (hit_right && sp < BVH_STACK) {
             stack[sp] = node.link;
-            stack[sp + 1u] = index + 1u;
-            sp += 2u;
+            sp += 1u;
+        }
+        if (hit_left && sp < BVH_STACK) {
+            stack[sp] = index + 1u;
+            sp += 1u;
         }
     }
     return false;

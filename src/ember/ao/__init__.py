@@ -184,10 +184,13 @@ class Vbao(AmbientOcclusion):
 
 @dataclass(frozen=True, kw_only=True)
 class Rtao(AmbientOcclusion):
-    """Ray-traced AO: ``rays`` cosine-distributed rays a pixel from the
-    G-buffer against a BVH of the scene (built on the CPU with the surface
-    area heuristic), traversed in a compute shader, with temporal
-    accumulation (``accumulate``) and a denoiser."""
+    """Ray-traced AO: ``rays`` (1-4) cosine-distributed rays a pixel from the
+    G-buffer against a BVH of the scene's opaque and alpha-masked triangles
+    (masked ones occlude as if opaque), built on the CPU with the binned
+    surface area heuristic and traversed in a full-screen pass. With
+    ``accumulate`` each pixel averages its reprojected history over up to 16
+    frames (restarting where the depth shows a disocclusion, and when the
+    geometry moves), and ``denoise``'s blur narrows as that history grows."""
 
     method: ClassVar[str] = "rtao"
     rays: int = 2

@@ -129,16 +129,25 @@ class SsaoPlus(Ssao):
 class Hbao(AmbientOcclusion):
     """Horizon-based AO (Bavoil, Sainz and Dimitrov 2008): ``directions``
     screen-space directions of ``steps`` steps each, jittered and rotated per
-    pixel, the highest horizon along each, attenuated with distance."""
+    pixel, the highest horizon within the radius along each, and the
+    cosine-weighted open part of each direction's half-plane above it.
+    ``attenuation`` weights each rise of the horizon by the paper's
+    1 - r^2 / radius^2 (softer, but no longer the hard cutoff the ground
+    truth uses). Default False."""
 
     method: ClassVar[str] = "hbao"
     directions: int = 8
     steps: int = 6
+    attenuation: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._count("directions", 1, 64)
         self._count("steps", 1, 64)
+        if not isinstance(self.attenuation, bool):
+            raise InputError(
+                f"Hbao.attenuation must be true or false, got {self.attenuation!r}"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -166,14 +175,18 @@ class Gtao(AmbientOcclusion):
 
 @dataclass(frozen=True, kw_only=True)
 class Vbao(AmbientOcclusion):
-    """Visibility-bitmask AO (Therrien, Levesque and Gilet 2023): per slice a
-    32-sector bitfield of occluded directions; every depth sample is a slab
-    ``thickness`` metres deep, so light passes behind thin objects."""
+    """Visibility-bitmask AO (Therrien, Levesque and Gilet 2023): ``slices``
+    slices a pixel with ``steps`` samples on each side, per slice a 32-sector
+    bitfield of occluded directions in equal parts of the cosine-weighted
+    measure; every depth sample is a slab ``thickness`` metres deep (> 0),
+    so light passes behind thinner objects. The default, 0.5, had the least
+    error against the ray-traced reference at the default radius on the demo
+    scene and DamagedHelmet (of 0.25, 0.35, 0.5, 1 and a height field)."""
 
     method: ClassVar[str] = "vbao"
     slices: int = 4
     steps: int = 8
-    thickness: float = 0.25
+    thickness: float = 0.5
 
     def __post_init__(self) -> None:
         super().__post_init__()

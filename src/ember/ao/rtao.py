@@ -31,7 +31,6 @@ from .common import (
     BLUR_SIGMA,
     DENOISE_PARAMS,
     DEPTH_TOLERANCE,
-    NORMAL_POWER,
     add_ao_pass,
     add_upsample,
     ao_size,
@@ -310,7 +309,7 @@ def _blur_accumulated(f, acc, depth, normals):
         )
         params = DENOISE_PARAMS.pack(
             blur=(*step, 0.0, BLUR_SIGMA),
-            edge=(DEPTH_TOLERANCE, NORMAL_POWER, f.width / d.width, 0.0),
+            edge=(DEPTH_TOLERANCE, 0.0, f.width / d.width, 0.0),
         )
         out = add_fullscreen_pass(
             f,

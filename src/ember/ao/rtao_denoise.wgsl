@@ -24,8 +24,8 @@ fn fs_blur_accumulated(in: FullscreenOut) -> @location(0) vec4f {
     if (ao_is_sky(d0)) {
         return vec4f(1.0, 0.0, 0.0, 1.0);
     }
-    let z0 = ao_view_position_at(c).z;
-    let n0 = ao_view_normal(c);
+    let z0 = ao_view_z(d0);
+    let n0 = ao_world_normal(c);
     let step = vec2i(params.blur.xy);
     let sigma = params.blur.w * pow(max(centre.g, 1.0), SIGMA_POWER);
     let inv2s2 = 0.5 / (sigma * sigma);

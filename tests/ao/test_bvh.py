@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from ember.ao.bvh import LEAF_SIZE, build_bvh, sah_cost
+from ember.ao.bvh import LEAF_SIZE, build_bvh, refit, sah_cost
 
 
 def soup(n: int, seed: int = 3, spread: float = 10.0, size: float = 0.1):
@@ -91,3 +91,22 @@ def test_a_helmet_sized_mesh_builds_in_seconds():
     assert dt < 6.0, dt
     assert bvh.depth < 40
     assert np.all(bvh.nodes["count"] <= LEAF_SIZE)
+
+
+def test_refit_follows_moved_triangles():
+    tris = soup(3000)
+    bvh = build_bvh(tris)
+    moved = tris.copy()
+    # a third of them carried 3 m away, the rest jittered
+    rng = np.random.default_rng(5)
+    moved[:1000] += np.array([3.0, -1.0, 2.0])
+    moved += rng.normal(size=moved.shape) * 0.01
+    fit = refit(bvh, moved)
+    check_tree(fit, moved)
+    np.testing.assert_array_equal(fit.nodes["link"], bvh.nodes["link"])
+    # a built tree's boxes are the tightest: refitting to the same triangles
+    # changes nothing
+    same = refit(bvh, tris)
+    np.testing.assert_array_equal(same.nodes, bvh.nodes)
+    with pytest.raises(ValueError):
+        refit(bvh, tris[:10])

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from ember.ao import Rtao
-from ember.ao.bvh import build_bvh
+from ember.ao.bvh import build_bvh, refit
+from ember.ao import rtao
 from ember.ao.rtao import BvhBuffers, trace_rays
 from ember.errors import InputError
 from ember.paths.common import look_at
@@ -76,6 +77,18 @@ def test_gpu_traversal_agrees_with_brute_force(gpu):
     np.testing.assert_array_equal(got[clear], sure[clear])
     # both outcomes are well represented
     assert 0.2 < sure[clear].mean() < 0.8
+    # the same rays after a third of the triangles moved, the tree refitted
+    # in place
+    moved = tris.copy()
+    moved[: n_tris // 3] += np.array([0.5, -0.3, 0.2])
+    fit = refit(bvh, moved)
+    buffers.update(gpu.device, fit)
+    got = trace_rays(gpu.device, buffers, o, d, tmax)
+    tri64 = fit.triangles.reshape(-1, 3, 4)[..., :3].astype(np.float64)
+    sure, maybe = brute_force(o, d, tmax, tri64, 1e-4)
+    clear = sure == maybe
+    assert clear.mean() > 0.99
+    np.testing.assert_array_equal(got[clear], sure[clear])
     buffers.destroy()
 
 
@@ -230,7 +243,7 @@ def test_denoised_and_half_resolution_converge():
         assert err[-1] < 0.75 * err[0], (res, err)
 
 
-def test_a_moved_wall_rebuilds_the_bvh():
+def test_a_moved_wall_refits_the_bvh():
     r = Renderer(W, H, View(ao=Rtao(radius=RADIUS, rays=2), aovs=("ao",)))
     scene = corner_scene()
     p = floor_points(CORNER_CAM)
@@ -240,10 +253,17 @@ def test_a_moved_wall_rebuilds_the_bvh():
     assert fr.ao[near].mean() < 0.8
     # the wall pulled back 3 m (out of every ray's reach): the floor is open,
     # and no history of the old wall survives
+    before = rtao._CACHE[r._scene_gpu]
+    before_z = before[1].bvh.triangles[:, 2].copy()
     wall = next(n for n in scene.nodes if n.name == "wall")
     wall.translation = (0.0, 0.0, -3.0)
     fr = r.render(scene, CORNER_CAM)
     assert fr.ao[near].min() == 1.0
+    # refitted in place: the same buffers, the wall's triangles moved
+    after = rtao._CACHE[r._scene_gpu]
+    assert after[1] is before[1] and after[0] != before[0]
+    v0z = after[1].bvh.triangles[:, 2]
+    assert (v0z == -3.0).sum() == 2 and (before_z == 0.0).sum() == 2
 
 
 def test_a_bvh_too_large_for_the_device_is_refused(gpu, monkeypatch):

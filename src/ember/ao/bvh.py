@@ -10,6 +10,9 @@ Every node of one depth is split at once with array operations (a level of
 the tree is a handful of numpy calls however many nodes it holds), so a
 70 000-triangle mesh builds in a second or two.
 
+When only the triangles' positions change (nodes moving), :func:`refit`
+keeps the tree and recomputes its boxes bottom up, a few array operations.
+
 The tree is flattened depth first: an interior node's left child is the next
 node, its right child is named by the node; a leaf names its first triangle
 and holds at most :data:`LEAF_SIZE`. ``nodes`` and ``triangles`` are the
@@ -29,6 +32,7 @@ __all__ = [
     "TRIANGLE_BYTES",
     "Bvh",
     "build_bvh",
+    "refit",
     "sah_cost",
 ]
 
@@ -266,3 +270,48 @@ def sah_cost(bvh: Bvh) -> float:
         + COST_INTERSECT * (area[leaf] * n["count"][leaf]).sum()
     )
     return float(cost / root)
+
+
+def _levels(nodes: np.ndarray) -> list[np.ndarray]:
+    """The interior nodes by depth (the root's first)."""
+    n = len(nodes)
+    depth = np.zeros(n, np.int64)
+    interior = np.nonzero(nodes["count"] == 0)[0]
+    link = nodes["link"].astype(np.int64)
+    # parents precede their children in the depth-first order
+    for i in interior.tolist():
+        depth[i + 1] = depth[link[i]] = depth[i] + 1
+    if n == 1 or not len(interior):
+        return []
+    d = depth[interior]
+    return [interior[d == k] for k in range(int(d.max()) + 1)]
+
+
+def refit(bvh: Bvh, triangles: np.ndarray) -> Bvh:
+    """``bvh``'s tree over ``triangles`` moved (the same triangles, in the
+    order :func:`build_bvh` was given them): each leaf's box from its
+    triangles, then each interior box from its children's, deepest first."""
+    tris = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
+    if len(tris) != len(bvh.order):
+        raise ValueError(f"refit: {len(tris)} triangles, the tree has {len(bvh.order)}")
+    nodes = bvh.nodes.copy()
+    t = tris[bvh.order]
+    leaf = np.nonzero(nodes["count"] > 0)[0]
+    if len(leaf):
+        # the leaves' ranges partition the triangles: one reduction a range
+        start = nodes["link"][leaf].astype(np.int64)
+        by = np.argsort(start)
+        lo = np.minimum.reduceat(t.min(axis=1), start[by])
+        hi = np.maximum.reduceat(t.max(axis=1), start[by])
+        nodes["lo"][leaf[by]] = lo
+        nodes["hi"][leaf[by]] = hi
+    levels = _levels(nodes)
+    link = nodes["link"].astype(np.int64)
+    for rows in reversed(levels):
+        nodes["lo"][rows] = np.minimum(nodes["lo"][rows + 1], nodes["lo"][link[rows]])
+        nodes["hi"][rows] = np.maximum(nodes["hi"][rows + 1], nodes["hi"][link[rows]])
+    out = np.zeros_like(bvh.triangles)
+    v = t.astype(np.float32)
+    for j in range(3):
+        out[:, 4 * j : 4 * j + 3] = v[:, j]
+    return Bvh(nodes=nodes, triangles=out, order=bvh.order, depth=bvh.depth)

@@ -4,10 +4,12 @@ blur.
 
 The BVH holds every opaque and alpha-masked triangle in world space (masked
 ones occlude as if opaque: the traversal reads no textures); blended ones are
-left out, as they are of the depth buffer. It is built once per scene upload
-and built again when a node moves (the instance transforms change), and it
-must fit the device's storage-buffer binding size, or the frame is refused
-with an :class:`~ember.errors.InputError` naming the sizes.
+left out, as they are of the depth buffer. It is built once per scene upload;
+when a node moves (the instance transforms change) its boxes are refitted in
+place, and it is built again once the refitted tree's SAH cost exceeds
+:data:`REBUILD_COST` times the cost it was built with. It must fit the
+device's storage-buffer binding size, or the frame is refused with an
+:class:`~ember.errors.InputError` naming the sizes.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from ..frame.passes import add_fullscreen_pass, fullscreen_pipeline
 from ..gpu.layout import Struct
 from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
-from .bvh import Bvh, build_bvh
+from .bvh import Bvh, build_bvh, refit, sah_cost
 from .common import (
     AO_FORMAT,
     BLUR_RADIUS,
@@ -48,6 +50,8 @@ _PKG = "ember.ao"
 #: reconstruction from depth loses), and no less than ORIGIN_MIN metres.
 ORIGIN_SCALE = 4e-6
 ORIGIN_MIN = 1e-5
+#: Refitted trees are built again past this multiple of their built SAH cost.
+REBUILD_COST = 1.5
 #: The history's weight cap: the moving average spans about this many frames.
 ACCUMULATE_FRAMES = 16
 #: A history texel whose view depth differs from the reprojected point's by
@@ -73,14 +77,17 @@ class BvhBuffers:
         The wgpu buffers (``BvhNode`` and ``BvhTriangle`` arrays).
     stack
         The traversal stack's size (``STACK``): the depth plus one, rounded up.
+    built_cost
+        The SAH cost of the tree as built (refits keep it).
     """
 
     def __init__(self, device, bvh: Bvh) -> None:
         import wgpu
 
         self.bvh = bvh
+        self.built_cost = sah_cost(bvh)
         self.stack = int(-(-(bvh.depth + 2) // 4) * 4)
-        usage = wgpu.BufferUsage.STORAGE
+        usage = wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_DST
         self.nodes = device.create_buffer_with_data(
             label="rtao-bvh-nodes", data=bvh.nodes.tobytes(), usage=usage
         )
@@ -88,6 +95,13 @@ class BvhBuffers:
         self.triangles = device.create_buffer_with_data(
             label="rtao-bvh-triangles", data=tris.tobytes(), usage=usage
         )
+
+    def update(self, device, bvh: Bvh) -> None:
+        """Write ``bvh``, a refit of this tree (the same sizes), in place."""
+        self.bvh = bvh
+        device.queue.write_buffer(self.nodes, 0, bvh.nodes.tobytes())
+        if len(bvh.triangles):
+            device.queue.write_buffer(self.triangles, 0, bvh.triangles.tobytes())
 
     def destroy(self) -> None:
         self.nodes.destroy()
@@ -140,8 +154,9 @@ _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def scene_bvh(f) -> tuple[BvhBuffers, bool]:
-    """The frame's scene BVH, built when the scene was uploaded or moved
-    since the last call; returns ``(buffers, rebuilt)``."""
+    """The frame's scene BVH, built when the scene was uploaded and refitted
+    (or built again) when it moved since the last call; returns ``(buffers,
+    changed)``."""
     sg = f.scene
     if sg is None:  # an image with no scene: nothing occludes
         cached = _CACHE.get(f.services)
@@ -155,6 +170,13 @@ def scene_bvh(f) -> tuple[BvhBuffers, bool]:
         return cached[1], False
     t0 = time.perf_counter()
     tris = scene_triangles(sg.scene)
+    if cached is not None and len(tris) == len(cached[1].bvh.order):
+        old = cached[1]
+        fit = refit(old.bvh, tris)
+        if sah_cost(fit) <= REBUILD_COST * old.built_cost:
+            old.update(f.device, fit)
+            _CACHE[sg] = (key, old)
+            return old, True
     bvh = build_bvh(tris)
     check_fits(sg.scene.name, bvh, f.gpu.limits)
     if cached is not None:
@@ -325,7 +347,7 @@ def add(f, settings, depth, normals):
     """Ray-traced AO at the settings' resolution, accumulated, blurred and
     upsampled: the AO texture handle."""
     size = ao_size(f, settings)
-    buffers, rebuilt = scene_bvh(f)
+    buffers, moved = scene_bvh(f)
     params = RTAO_PARAMS.pack(
         ao=(settings.radius, f.width / size[0], ORIGIN_SCALE, ORIGIN_MIN)
     )
@@ -347,7 +369,7 @@ def add(f, settings, depth, normals):
     )
     if not settings.accumulate:
         return finish(f, settings, ao, depth, normals, name="rtao")
-    ao = _accumulate(f, settings, ao, depth, size, fresh=rebuilt)
+    ao = _accumulate(f, settings, ao, depth, size, fresh=moved)
     if settings.denoise:
         ao = _blur_accumulated(f, ao, depth, normals)
     elif size == (f.width, f.height):

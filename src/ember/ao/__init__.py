@@ -148,7 +148,17 @@ class Gtao(AmbientOcclusion):
     the cosine-weighted visibility of each slice in closed form with the
     projected normal, a thickness heuristic (``thickness``, 0-1: how much a
     sample below the current horizon pulls it back), the multi-bounce fit
-    per albedo (``multi_bounce``), and optionally bent normals."""
+    per albedo (``multi_bounce``), and optionally bent normals.
+
+    ``thickness`` is the fraction of the gap between the horizon and lower
+    samples that the horizon gives back over a whole side of them: 0 takes
+    the depth buffer as infinitely thick (plain GTAO), 1 lets a thin object's
+    horizon fall to what lies behind it. ``multi_bounce`` asks the lighting
+    to brighten the ambient term by the fit for the surface's diffuse colour
+    (``gtao_multi_bounce`` in ``ember/ao/gtao.wgsl``); the ``ao`` output is
+    the plain visibility either way. ``bent_normals`` adds a second target to
+    the pass, the cosine-weighted mean open direction, which
+    :func:`ember.ao.gtao.add_gtao` returns to a pass that reads it."""
 
     method: ClassVar[str] = "gtao"
     slices: int = 4

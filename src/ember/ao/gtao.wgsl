@@ -1,0 +1,230 @@
+// Ground-truth ambient occlusion: Jimenez, Wu, Pesce and Jarabo, "Practical
+// Realtime Strategies for Accurate Indirect Occlusion" (Activision technical
+// memo ATVI-TR-16-01, 2016), read beside Intel's XeGTAO (Strugar and
+// McCalla, github.com/GameTechDev/XeGTAO) for the practical details.
+//
+// Each pixel's hemisphere is cut into SLICES planes through the view vector V.
+// In a slice, directions are w(theta) = cos(theta) V + sin(theta) d for a unit
+// d perpendicular to V, and the cosine-weighted visibility of the slice is
+//   integral over [h1, h2] of cos(theta - gamma) |sin(theta)| d theta
+// times |n_p|, the length of the normal projected into the slice (at angle
+// gamma from V); |sin(theta)| is the Jacobian of these polar coordinates
+// about V. h1 < 0 < h2 are the horizons on either side, found by marching
+// STEPS samples each way over the depth buffer, and the integral is in closed
+// form (the paper's equation 10): a(h) = (cos gamma + 2 h sin gamma
+// - cos(2 h - gamma)) / 4 for each side.
+//
+// Choices here, for the definition every method shares (the cosine-weighted
+// open fraction of the normal's hemisphere within the world radius, a hard
+// cutoff):
+// - slices are spaced uniformly in their angle about V (not on screen): the
+//   closed form integrates over that angle, and away from the screen centre
+//   the two differ;
+// - a sample farther than the radius in 3-D does not raise a horizon (no
+//   falloff);
+// - samples lie exactly on the slice's screen line with the depth
+//   interpolated bilinearly (reversed-Z depth is affine over a plane on
+//   screen), so that a plane's horizons lie exactly in its tangent plane;
+// - horizons start at the hemisphere's edges gamma -+ pi/2, so they never
+//   pass below it;
+// - the result is the slices' sum divided by the same sum for open horizons,
+//   cos(gamma) + gamma sin(gamma) each, rather than by the slice count: the
+//   two agree in the limit of many slices, and the ratio makes an open plane
+//   exactly 1 with any number of them;
+// - the thickness heuristic (the paper's section 4.3, in XeGTAO's spirit):
+//   a sample within the radius but below the running horizon pulls the
+//   horizon toward it by a fraction, as if the occluder seen so far had
+//   ended, so thin objects do not occlude as if infinitely deep.
+#include <common/fullscreen.wgsl>
+#include "common.wgsl"
+
+const SLICES: u32 = {{SLICES}}u;
+const STEPS: u32 = {{STEPS}}u;
+// Sample spacing along a slice: offset = lerp(1 px, radius, s^SAMPLE_POWER)
+// for s uniform in (0, 1] (1: evenly spaced; above 1 they crowd toward the
+// centre, as in XeGTAO).
+const SAMPLE_POWER: f32 = {{SAMPLE_POWER}};
+// Whether the pass also writes bent normals (fs_bent).
+const BENT: bool = {{BENT}};
+const HALF_PI: f32 = 1.57079632679490;
+
+struct GtaoParams {
+    // x: radius (view units), y: the fraction of the gap to a lower sample
+    // the horizon gives up at each step (from the thickness), z: full pixels
+    // per AO texel, w: unused
+    ao: vec4f,
+};
+
+@group(0) @binding(3) var<uniform> params: GtaoParams;
+
+// The view-space surface point at full-resolution pixel coordinates `px`
+// (continuous, pixel centres at .5), from the four nearest depths
+// interpolated bilinearly; w = 0 where one of them is the sky.
+fn gtao_sample_position(px: vec2f) -> vec4f {
+    let g = px - 0.5;
+    let i = vec2i(floor(g));
+    let t = g - floor(g);
+    let d00 = ao_load_depth(i);
+    let d10 = ao_load_depth(i + vec2i(1, 0));
+    let d01 = ao_load_depth(i + vec2i(0, 1));
+    let d11 = ao_load_depth(i + vec2i(1, 1));
+    if (ao_is_sky(min(min(d00, d10), min(d01, d11)))) {
+        return vec4f(0.0);
+    }
+    let d = mix(mix(d00, d10, t.x), mix(d01, d11, t.x), t.y);
+    return vec4f(ao_view_position(px / ao_frame_size(), d), 1.0);
+}
+
+// The cosine-weighted visibility of one side of a slice, from V (theta = 0)
+// to the horizon at angle h >= 0, with the normal at angle gamma on the same
+// side: the integral over [0, h] of cos(theta - gamma) sin(theta).
+fn gtao_arc(h: f32, gamma: f32) -> f32 {
+    return 0.25 * (cos(gamma) + 2.0 * h * sin(gamma) - cos(2.0 * h - gamma));
+}
+
+// The same arc's cosine-weighted mean direction, unnormalized, in the slice's
+// (V, d) coordinates: the integrals over [0, h] of cos(theta - gamma)
+// sin(theta) times cos(theta) and times sin(theta).
+fn gtao_arc_direction(h: f32, gamma: f32) -> vec2f {
+    let c = cos(h);
+    let s = sin(h);
+    let c3 = c * c * c;
+    let s3 = s * s * s;
+    let along_v = cos(gamma) * (1.0 - c3) / 3.0 + sin(gamma) * s3 / 3.0;
+    let along_d = cos(gamma) * s3 / 3.0 + sin(gamma) * (2.0 / 3.0 - c + c3 / 3.0);
+    return vec2f(along_v, along_d);
+}
+
+// Multi-bounce approximation (Jimenez et al. 2016, section 5, equation 18):
+// a cubic fit, per albedo, of the visibility after interreflections in the
+// occluded part of the hemisphere. For the ambient light of a surface of
+// diffuse colour `albedo` with visibility `v`.
+fn gtao_multi_bounce(v: f32, albedo: vec3f) -> vec3f {
+    let a = 2.0404 * albedo - 0.3324;
+    let b = -4.7951 * albedo + 0.6417;
+    let c = 2.7552 * albedo + 0.6903;
+    return max(vec3f(v), ((a * v + b) * v + c) * v);
+}
+
+struct GtaoResult {
+    visibility: f32,
+    bent_view: vec3f,
+};
+
+fn gtao(t: vec2f) -> GtaoResult {
+    var out: GtaoResult;
+    out.visibility = 1.0;
+    out.bent_view = vec3f(0.0);
+    let full = vec2i(floor(t * params.ao.z));
+    let depth = ao_load_depth(full);
+    let n = ao_view_normal(full);
+    if (ao_is_sky(depth) || dot(n, n) < 0.25) {
+        return out;
+    }
+    out.bent_view = n;
+    let p = ao_view_position_at(full);
+    let v = normalize(-p);
+    let radius = params.ao.x;
+    let pull = params.ao.y;
+    let radius_px = radius * ao_pixels_per_unit(p.z);
+    if (radius_px < 1.0) {
+        // the radius spans less than a pixel: nothing on screen can occlude
+        return out;
+    }
+    let size = ao_frame_size();
+    let centre = vec2f(full) + 0.5;
+    // screen pixels per unit of x/(-z) and y/(-z)
+    let px_scale = 0.5 * size * vec2f(frame.proj[0][0], -frame.proj[1][1]);
+    // a basis of the plane perpendicular to V
+    let helper = select(vec3f(0.0, 1.0, 0.0), vec3f(1.0, 0.0, 0.0), abs(v.y) > 0.9);
+    let e1 = normalize(cross(v, helper));
+    let e2 = cross(v, e1);
+    let xi = ao_noise2(t);
+    var vis_sum = 0.0;
+    var open_sum = 0.0;
+    var bent = vec3f(0.0);
+    for (var i = 0u; i < SLICES; i++) {
+        let psi = (f32(i) + xi.x) * AO_PI / f32(SLICES);
+        let d = cos(psi) * e1 + sin(psi) * e2;
+        // the slice's direction on screen: the derivative of the projection
+        // of p + s d at s = 0, (d.xy (-p.z) + p.xy d.z) / p.z^2, in pixels
+        let sd = (-d.xy * p.z + p.xy * d.z) * px_scale;
+        let omega = sd / max(length(sd), 1e-12);
+        let axis = normalize(cross(d, v));
+        let np = n - axis * dot(n, axis);
+        let np_len = length(np);
+        let cos_g = clamp(dot(np, v) / max(np_len, 1e-8), 0.0, 1.0);
+        let gamma = select(-1.0, 1.0, dot(np, d) >= 0.0) * acos(cos_g);
+        // cosines (with V) of the horizons on the +d and -d sides, from the
+        // hemisphere's edges
+        let low_pos = cos(gamma + HALF_PI);
+        let low_neg = cos(gamma - HALF_PI);
+        var hc_pos = low_pos;
+        var hc_neg = low_neg;
+        for (var j = 0u; j < STEPS; j++) {
+            // per-step jitter decorrelated by the golden ratio (as XeGTAO)
+            let jitter = fract(xi.y + f32(i + j * SLICES) * 0.618033988749895);
+            let s = pow((f32(j) + jitter) / f32(STEPS), SAMPLE_POWER);
+            let offset = mix(1.0, radius_px, s) * omega;
+            for (var side = 0u; side < 2u; side++) {
+                let px = select(centre - offset, centre + offset, side == 0u);
+                if (any(px < vec2f(0.0)) || any(px > size)) {
+                    continue;
+                }
+                let q = gtao_sample_position(px);
+                let delta = q.xyz - p;
+                let dist = length(delta);
+                // the hard cutoff: nothing beyond the radius occludes
+                if (q.w == 0.0 || dist > radius || dist < 1e-6 * radius) {
+                    continue;
+                }
+                let shc = dot(delta, v) / dist;
+                if (side == 0u) {
+                    hc_pos = select(mix(hc_pos, max(shc, low_pos), pull), shc, shc > hc_pos);
+                } else {
+                    hc_neg = select(mix(hc_neg, max(shc, low_neg), pull), shc, shc > hc_neg);
+                }
+            }
+        }
+        let h_pos = acos(clamp(hc_pos, -1.0, 1.0));
+        let h_neg = acos(clamp(hc_neg, -1.0, 1.0));
+        // the -d side mirrored: theta -> -theta, gamma -> -gamma
+        vis_sum += np_len * (gtao_arc(h_pos, gamma) + gtao_arc(h_neg, -gamma));
+        open_sum += np_len * (cos_g + gamma * sin(gamma));
+        if (BENT) {
+            let a = gtao_arc_direction(h_pos, gamma);
+            let b = gtao_arc_direction(h_neg, -gamma);
+            bent += np_len * ((a.x + b.x) * v + (a.y - b.y) * d);
+        }
+    }
+    out.visibility = clamp(vis_sum / max(open_sum, 1e-6), 0.0, 1.0);
+    if (BENT && dot(bent, bent) > 1e-12) {
+        out.bent_view = normalize(bent);
+    }
+    return out;
+}
+
+@fragment
+fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
+    return vec4f(gtao(in.position.xy).visibility, 0.0, 0.0, 1.0);
+}
+
+struct GtaoTargets {
+    @location(0) ao: vec4f,
+    // xyz: the world-space bent normal (zero where nothing was drawn), w: the
+    // visibility
+    @location(1) bent: vec4f,
+};
+
+@fragment
+fn fs_bent(in: FullscreenOut) -> GtaoTargets {
+    let r = gtao(in.position.xy);
+    var out: GtaoTargets;
+    out.ao = vec4f(r.visibility, 0.0, 0.0, 1.0);
+    // the view matrix is a rotation and translation: its inverse rotation is
+    // the transpose
+    let m = frame.view;
+    let rot = transpose(mat3x3f(m[0].xyz, m[1].xyz, m[2].xyz));
+    out.bent = vec4f(rot * r.bent_view, r.visibility);
+    return out;
+}

@@ -276,10 +276,48 @@ def test_corner_matches_the_closed_form(gpu):
     print(f"corner: MAE {mae:.4f}, bias {bias:+.4f}, max {np.abs(err).max():.3f}")
     # Measured MAE 0.0106, bias +0.0098 (4 slices of 8 steps, blurred; the
     # horizon falls short of the radius between samples): bounds with ~50 %
-    # margin for other drivers' noise. Without the radius cutoff the wall
-    # occludes as if it reached everywhere: MAE 0.08 (measured).
+    # margin for other drivers' noise.
     assert mae < 0.016
     assert abs(bias) < 0.015
+
+
+def test_occluders_beyond_the_radius_do_not_occlude(gpu):
+    # A panel 3 radii in front of a wall, seen from the front: on screen it
+    # lies within the radius of the wall pixels around it, but in 3-D every
+    # point of it is farther than the radius from the wall, so the wall is
+    # open everywhere (a halo around the panel would be occlusion from
+    # beyond the radius).
+    s = Scene(name="halo", sky_color=(0, 0, 0), ground_color=(0, 0, 0))
+    q = math.sin(math.pi / 4)
+    s.add(
+        Node(
+            name="wall",
+            mesh=Mesh([shapes.plane((40.0, 40.0))]),
+            rotation=(q, 0.0, 0.0, q),
+            translation=(0.0, 0.0, WALL_Z),
+        )
+    )
+    s.add(
+        Node(
+            name="panel",
+            mesh=Mesh([shapes.box((0.8, 0.8, 0.05))]),
+            translation=(0.0, 0.0, WALL_Z + 3 * RADIUS),
+        )
+    )
+    cam = CameraSpec(
+        look_at((0.3, 0.2, WALL_Z + 4.0), (0.0, 0.0, WALL_Z)),
+        Camera(yfov=YFOV, znear=0.05),
+        "t",
+    )
+    frame = _render(Gtao(radius=RADIUS, denoise=False), scene=s, camera=cam)
+    wall = (frame.normal[..., 2] > 0.99) & (frame.depth > 3.0)
+    panel = np.isfinite(frame.depth) & (frame.depth < 3.0)
+    assert wall.mean() > 0.5 and panel.mean() > 0.02
+    print(f"wall around a panel 3 radii in front: min AO {frame.ao[wall].min():.4f}")
+    # measured 0.9990; without the 3-D cutoff the panel darkens the wall
+    # around it to 0.52, and with samples interpolated across its silhouette
+    # (points in the gap, within the radius of the wall) to 0.69
+    assert frame.ao[wall].min() > 0.995
 
 
 def test_half_resolution_matches_the_closed_form(gpu):
@@ -336,13 +374,13 @@ def test_thickness_lets_light_past_a_thin_pole_but_not_a_wall(gpu):
     near = floor & (r > 0.05) & (r < 0.3)
     gain = (thin.ao[near] - thick.ao[near]).mean()
     print(f"pole: AO {thick.ao[near].mean():.3f} -> {thin.ao[near].mean():.3f}")
-    # measured +0.062 (0.875 -> 0.937)
+    # measured +0.060 (0.864 -> 0.924)
     assert gain > 0.03
     a = _corner_errors(_render(Gtao(radius=RADIUS, thickness=1.0)))
     b = _corner_errors(_render(Gtao(radius=RADIUS, thickness=0.0)))
     print(f"corner: thickness 1 against 0 differs by {np.abs(a - b).max():.5f}")
-    # measured 0 (identical)
-    assert np.abs(a - b).max() < 1e-3
+    # measured 0.0005 (a sample at the crease, between floor and wall)
+    assert np.abs(a - b).max() < 2e-3
 
 
 def test_every_path_gives_the_same_ao(gpu):

@@ -25,6 +25,8 @@
 // - samples lie exactly on the slice's screen line with the depth
 //   interpolated bilinearly (reversed-Z depth is affine over a plane on
 //   screen), so that a plane's horizons lie exactly in its tangent plane;
+//   across a silhouette the nearest texel's point instead, so that no sample
+//   stands in the gap between the surfaces;
 // - horizons start at the hemisphere's edges gamma -+ pi/2, so they never
 //   pass below it;
 // - the result is the slices' sum divided by the same sum for open horizons,
@@ -57,10 +59,31 @@ struct GtaoParams {
 
 @group(0) @binding(3) var<uniform> params: GtaoParams;
 
-// The view-space surface point at full-resolution pixel coordinates `px`
-// (continuous, pixel centres at .5), from the four nearest depths
-// interpolated bilinearly; w = 0 where one of them is the sky.
-fn gtao_sample_position(px: vec2f) -> vec4f {
+// A sample that does not count: cosines are at least -1.
+const NO_SAMPLE: f32 = -2.0;
+
+// The cosine with `v` of the direction from `p` to the surface point `q`, or
+// NO_SAMPLE beyond the radius (the hard cutoff: nothing farther occludes).
+fn gtao_cos(q: vec3f, p: vec3f, v: vec3f, radius: f32) -> f32 {
+    let delta = q - p;
+    let dist = length(delta);
+    if (dist > radius || dist < 1e-6 * radius) {
+        return NO_SAMPLE;
+    }
+    return dot(delta, v) / dist;
+}
+
+// The horizon cosine of the depth buffer's surface at full-resolution pixel
+// coordinates `px` (continuous, pixel centres at .5), seen from `p`. The four
+// nearest depths interpolated bilinearly at `px` give a point exactly on the
+// slice line, and on a plane exactly on it (reversed-Z depth is affine over a
+// plane on screen), so a plane's samples lie on its tangent line in the
+// slice. Across a silhouette that point would hang in the empty space
+// between the surfaces; there, told by the step from it to the nearest
+// texel's own point leaving that texel's tangent plane (by more than 30
+// degrees), the nearest texel's point is taken. NO_SAMPLE where one of the
+// four is the sky.
+fn gtao_sample_cos(px: vec2f, p: vec3f, v: vec3f, radius: f32) -> f32 {
     let g = px - 0.5;
     let i = vec2i(floor(g));
     let t = g - floor(g);
@@ -69,10 +92,19 @@ fn gtao_sample_position(px: vec2f) -> vec4f {
     let d01 = ao_load_depth(i + vec2i(0, 1));
     let d11 = ao_load_depth(i + vec2i(1, 1));
     if (ao_is_sky(min(min(d00, d10), min(d01, d11)))) {
-        return vec4f(0.0);
+        return NO_SAMPLE;
     }
+    let size = ao_frame_size();
     let d = mix(mix(d00, d10, t.x), mix(d01, d11, t.x), t.y);
-    return vec4f(ao_view_position(px / ao_frame_size(), d), 1.0);
+    let interpolated = ao_view_position(px / size, d);
+    let right = t.x >= 0.5;
+    let below = t.y >= 0.5;
+    let nd = select(select(d00, d10, right), select(d01, d11, right), below);
+    let nc = i + vec2i(select(0, 1, right), select(0, 1, below));
+    let nearest = ao_view_position((vec2f(nc) + 0.5) / size, nd);
+    let step = nearest - interpolated;
+    let across = abs(dot(step, ao_view_normal(nc))) > 0.5 * length(step) + 1e-6 * radius;
+    return gtao_cos(select(interpolated, nearest, across), p, v, radius);
 }
 
 // The cosine-weighted visibility of one side of a slice, from V (theta = 0)
@@ -171,14 +203,10 @@ fn gtao(t: vec2f) -> GtaoResult {
                 if (any(px < vec2f(0.0)) || any(px > size)) {
                     continue;
                 }
-                let q = gtao_sample_position(px);
-                let delta = q.xyz - p;
-                let dist = length(delta);
-                // the hard cutoff: nothing beyond the radius occludes
-                if (q.w == 0.0 || dist > radius || dist < 1e-6 * radius) {
+                let shc = gtao_sample_cos(px, p, v, radius);
+                if (shc == NO_SAMPLE) {
                     continue;
                 }
-                let shc = dot(delta, v) / dist;
                 if (side == 0u) {
                     hc_pos = select(mix(hc_pos, max(shc, low_pos), pull), shc, shc > hc_pos);
                 } else {

@@ -153,14 +153,14 @@ class Gtao(AmbientOcclusion):
     ``thickness`` is the fraction of the gap between the horizon and lower
     samples that the horizon gives back over a whole side of them: 0 takes
     the depth buffer as infinitely thick (plain GTAO), 1 lets a thin object's
-    horizon fall to what lies behind it. ``multi_bounce`` is the
-    brightening of the diffuse ambient term by the fit for the surface's
-    diffuse colour (``gtao_multi_bounce`` in ``ember/ao/gtao.wgsl``), which
-    needs the albedo and so belongs to the shared surface shading; that does
-    not apply it yet, so for now it changes nothing. The ``ao`` output is the
-    plain visibility either way. ``bent_normals`` adds a second target to
-    the pass, the cosine-weighted mean open direction, which
-    :func:`ember.ao.gtao.add_gtao` returns to a pass that reads it."""
+    horizon fall to what lies behind it. ``multi_bounce`` brightens the
+    diffuse ambient term by the fit for the surface's diffuse colour, in the
+    shared surface shading (``common/occlusion.wgsl``; the same fit is
+    ``gtao_multi_bounce`` in ``ember/ao/gtao.wgsl`` for passes of one's own).
+    The ``ao`` output is the plain visibility either way. ``bent_normals``
+    adds a second target to the pass, the cosine-weighted mean open
+    direction, which :func:`ember.ao.gtao.add_gtao` returns to a pass that
+    reads it."""
 
     method: ClassVar[str] = "gtao"
     slices: int = 4

@@ -379,7 +379,8 @@ def test_thickness_lets_light_past_a_thin_pole_but_not_a_wall(gpu):
     a = _corner_errors(_render(Gtao(radius=RADIUS, thickness=1.0)))
     b = _corner_errors(_render(Gtao(radius=RADIUS, thickness=0.0)))
     print(f"corner: thickness 1 against 0 differs by {np.abs(a - b).max():.5f}")
-    # measured 0.0005 (a sample at the crease, between floor and wall)
+    # measured 0 to 0.0005 over runs (samples at the crease, between floor
+    # and wall, can land below the running horizon)
     assert np.abs(a - b).max() < 2e-3
 
 
@@ -477,3 +478,20 @@ def test_resident_memory_stays_flat(gpu):
     # a shader copy per bind would grow it by hundreds of KiB a frame
     # (> 6 MiB here); measured 0.01
     assert grown < 3.0
+
+
+def test_shared_corner_from_above(gpu):
+    # The corner every method is checked on (tests/ao/scenes.py), seen
+    # straight down: the slices' view vector is the floor's normal.
+    from .scenes import corner_ao, corner_scene, floor_x, top_camera
+
+    spec = top_camera()
+    v = View(aovs=("ao",), ao=Gtao(radius=RADIUS), shadows=None)
+    f = Renderer(96, 64, v).render(corner_scene(), spec)
+    x = floor_x(96, 64, spec)
+    floor = x > 0.02
+    err = f.ao[floor] - corner_ao(x[floor], RADIUS)
+    print(f"corner from above: MAE {np.abs(err).mean():.4f}, bias {err.mean():+.4f}")
+    # measured MAE 0.0103, bias +0.0096; ~50 % margin as above
+    assert np.abs(err).mean() < 0.015
+    assert f.ao[floor & (x > 0.55)].min() >= 0.999

@@ -59,6 +59,10 @@ struct GtaoParams {
 
 @group(0) @binding(3) var<uniform> params: GtaoParams;
 
+// The relative spread of four neighbouring depths (reversed Z, so of 1/z)
+// within which they are taken for one surface without looking further.
+const EDGE_SPREAD: f32 = 0.02;
+
 // A sample that does not count: cosines are at least -1.
 const NO_SAMPLE: f32 = -2.0;
 
@@ -66,11 +70,12 @@ const NO_SAMPLE: f32 = -2.0;
 // NO_SAMPLE beyond the radius (the hard cutoff: nothing farther occludes).
 fn gtao_cos(q: vec3f, p: vec3f, v: vec3f, radius: f32) -> f32 {
     let delta = q - p;
-    let dist = length(delta);
-    if (dist > radius || dist < 1e-6 * radius) {
+    let dd = dot(delta, delta);
+    let r2 = radius * radius;
+    if (dd > r2 || dd < 1e-12 * r2) {
         return NO_SAMPLE;
     }
-    return dot(delta, v) / dist;
+    return dot(delta, v) * inverseSqrt(dd);
 }
 
 // The horizon cosine of the depth buffer's surface at full-resolution pixel
@@ -81,22 +86,33 @@ fn gtao_cos(q: vec3f, p: vec3f, v: vec3f, radius: f32) -> f32 {
 // slice. Across a silhouette that point would hang in the empty space
 // between the surfaces; there, told by the step from it to the nearest
 // texel's own point leaving that texel's tangent plane (by more than 30
-// degrees), the nearest texel's point is taken. NO_SAMPLE where one of the
-// four is the sky.
-fn gtao_sample_cos(px: vec2f, p: vec3f, v: vec3f, radius: f32) -> f32 {
+// degrees), the nearest texel's point is taken; the test is skipped where
+// the four depths are within EDGE_SPREAD of each other. NO_SAMPLE where one
+// of the four is the sky.
+fn gtao_sample_cos(px: vec2f, p: vec3f, v: vec3f, radius: f32, size: vec2f) -> f32 {
     let g = px - 0.5;
     let i = vec2i(floor(g));
     let t = g - floor(g);
-    let d00 = ao_load_depth(i);
-    let d10 = ao_load_depth(i + vec2i(1, 0));
-    let d01 = ao_load_depth(i + vec2i(0, 1));
-    let d11 = ao_load_depth(i + vec2i(1, 1));
-    if (ao_is_sky(min(min(d00, d10), min(d01, d11)))) {
+    // the four texels, clamped to the frame (textureDimensions once a pixel)
+    let last = vec2i(size) - 1;
+    let i0 = clamp(i, vec2i(0), last);
+    let i1 = clamp(i + 1, vec2i(0), last);
+    let d00 = textureLoad(ao_depth, i0, 0);
+    let d10 = textureLoad(ao_depth, vec2i(i1.x, i0.y), 0);
+    let d01 = textureLoad(ao_depth, vec2i(i0.x, i1.y), 0);
+    let d11 = textureLoad(ao_depth, i1, 0);
+    let lo = min(min(d00, d10), min(d01, d11));
+    if (ao_is_sky(lo)) {
         return NO_SAMPLE;
     }
-    let size = ao_frame_size();
     let d = mix(mix(d00, d10, t.x), mix(d01, d11, t.x), t.y);
     let interpolated = ao_view_position(px / size, d);
+    let hi = max(max(d00, d10), max(d01, d11));
+    if (hi - lo <= EDGE_SPREAD * hi) {
+        // four depths within a few percent of each other (of 1/z): one
+        // surface, and the interpolated point is on it
+        return gtao_cos(interpolated, p, v, radius);
+    }
     let right = t.x >= 0.5;
     let below = t.y >= 0.5;
     let nd = select(select(d00, d10, right), select(d01, d11, right), below);
@@ -105,6 +121,19 @@ fn gtao_sample_cos(px: vec2f, p: vec3f, v: vec3f, radius: f32) -> f32 {
     let step = nearest - interpolated;
     let across = abs(dot(step, ao_view_normal(nc))) > 0.5 * length(step) + 1e-6 * radius;
     return gtao_cos(select(interpolated, nearest, across), p, v, radius);
+}
+
+// One horizon step: the running horizon cosine `hc` of a side (from `low`,
+// the hemisphere's edge) after the sample at pixel coordinates `px`. A higher
+// sample raises it; a lower one within the radius pulls it back by `pull`
+// of the gap (the thickness heuristic); off the screen, beyond the radius or
+// on the sky, nothing changes.
+fn gtao_step(hc: f32, low: f32, px: vec2f, p: vec3f, v: vec3f, radius: f32, size: vec2f,
+             pull: f32) -> f32 {
+    let inside = all(px >= vec2f(0.0)) && all(px <= size);
+    let shc = select(NO_SAMPLE, gtao_sample_cos(px, p, v, radius, size), inside);
+    let pulled = select(mix(hc, max(shc, low), pull), hc, shc == NO_SAMPLE);
+    return select(pulled, shc, shc > hc);
 }
 
 // The cosine-weighted visibility of one side of a slice, from V (theta = 0)
@@ -196,23 +225,13 @@ fn gtao(t: vec2f) -> GtaoResult {
         for (var j = 0u; j < STEPS; j++) {
             // per-step jitter decorrelated by the golden ratio (as XeGTAO)
             let jitter = fract(xi.y + f32(i + j * SLICES) * 0.618033988749895);
-            let s = pow((f32(j) + jitter) / f32(STEPS), SAMPLE_POWER);
-            let offset = mix(1.0, radius_px, s) * omega;
-            for (var side = 0u; side < 2u; side++) {
-                let px = select(centre - offset, centre + offset, side == 0u);
-                if (any(px < vec2f(0.0)) || any(px > size)) {
-                    continue;
-                }
-                let shc = gtao_sample_cos(px, p, v, radius);
-                if (shc == NO_SAMPLE) {
-                    continue;
-                }
-                if (side == 0u) {
-                    hc_pos = select(mix(hc_pos, max(shc, low_pos), pull), shc, shc > hc_pos);
-                } else {
-                    hc_neg = select(mix(hc_neg, max(shc, low_neg), pull), shc, shc > hc_neg);
-                }
+            var s = (f32(j) + jitter) / f32(STEPS);
+            if (SAMPLE_POWER != 1.0) {
+                s = pow(s, SAMPLE_POWER);
             }
+            let offset = mix(1.0, radius_px, s) * omega;
+            hc_pos = gtao_step(hc_pos, low_pos, centre + offset, p, v, radius, size, pull);
+            hc_neg = gtao_step(hc_neg, low_neg, centre - offset, p, v, radius, size, pull);
         }
         let h_pos = acos(clamp(hc_pos, -1.0, 1.0));
         let h_neg = acos(clamp(hc_neg, -1.0, 1.0));

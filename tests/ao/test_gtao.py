@@ -204,6 +204,8 @@ def test_thickness_pull_does_not_depend_on_the_step_count():
         {"steps": 65},
         {"radius": 0.0},
         {"thickness": "a"},
+        {"bent_normals": "yes"},
+        {"multi_bounce": 1},
     ],
 )
 def test_bad_settings_are_input_errors(fields):

@@ -174,6 +174,11 @@ class Gtao(AmbientOcclusion):
         self._count("slices", 1, 32)
         self._count("steps", 1, 64)
         check_number("Gtao", "thickness", self.thickness, 0.0, 1.0)
+        for name in ("multi_bounce", "bent_normals"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(
+                    f"Gtao.{name} must be true or false, got {getattr(self, name)!r}"
+                )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -70,7 +70,7 @@ def pull_per_step(thickness: float, steps: int) -> float:
 
 
 def _arc(h, gamma):
-    # the paper's equation 10, one side: integral over [0, h] of
+    # the paper's closed form, one side: integral over [0, h] of
     # cos(theta - gamma) sin(theta)
     return 0.25 * (np.cos(gamma) + 2.0 * h * np.sin(gamma) - np.cos(2.0 * h - gamma))
 
@@ -115,7 +115,7 @@ def slice_bent(h_neg, h_pos, gamma):
 
 
 def multi_bounce(v, albedo):
-    """Jimenez et al. 2016's multi-bounce fit (equation 18): visibility ``v``
+    """Jimenez et al. 2016's multi-bounce fit: visibility ``v``
     after interreflections off a surface of diffuse ``albedo`` (broadcast),
     never below ``v``. The shader's ``gtao_multi_bounce``."""
     v = np.asarray(v, np.float64)

@@ -11,7 +11,7 @@
 // gamma from V); |sin(theta)| is the Jacobian of these polar coordinates
 // about V. h1 < 0 < h2 are the horizons on either side, found by marching
 // STEPS samples each way over the depth buffer, and the integral is in closed
-// form (the paper's equation 10): a(h) = (cos gamma + 2 h sin gamma
+// form (as in the paper): a(h) = (cos gamma + 2 h sin gamma
 // - cos(2 h - gamma)) / 4 for each side.
 //
 // Choices here, for the definition every method shares (the cosine-weighted
@@ -33,7 +33,7 @@
 //   cos(gamma) + gamma sin(gamma) each, rather than by the slice count: the
 //   two agree in the limit of many slices, and the ratio makes an open plane
 //   exactly 1 with any number of them;
-// - the thickness heuristic (the paper's section 4.3, in XeGTAO's spirit):
+// - the thickness heuristic (the paper's idea, in XeGTAO's spirit):
 //   a sample within the radius but below the running horizon pulls the
 //   horizon toward it by a fraction, as if the occluder seen so far had
 //   ended, so thin objects do not occlude as if infinitely deep.
@@ -156,10 +156,12 @@ fn gtao_arc_direction(h: f32, gamma: f32) -> vec2f {
     return vec2f(along_v, along_d);
 }
 
-// Multi-bounce approximation (Jimenez et al. 2016, section 5, equation 18):
+// Multi-bounce approximation (Jimenez et al. 2016):
 // a cubic fit, per albedo, of the visibility after interreflections in the
 // occluded part of the hemisphere. For the ambient light of a surface of
-// diffuse colour `albedo` with visibility `v`.
+// diffuse colour `albedo` with visibility `v`; the frame's own shading applies
+// the same fit (diffuse_occlusion in common/occlusion.wgsl) under
+// Gtao.multi_bounce, and this one is for passes that read the AO themselves.
 fn gtao_multi_bounce(v: f32, albedo: vec3f) -> vec3f {
     let a = 2.0404 * albedo - 0.3324;
     let b = -4.7951 * albedo + 0.6417;

@@ -276,7 +276,7 @@ def test_corner_matches_the_closed_form(gpu):
     err = _corner_errors(_render(Gtao(radius=RADIUS)))
     mae, bias = np.abs(err).mean(), err.mean()
     print(f"corner: MAE {mae:.4f}, bias {bias:+.4f}, max {np.abs(err).max():.3f}")
-    # Measured MAE 0.0106, bias +0.0098 (4 slices of 8 steps, blurred; the
+    # Measured MAE 0.0107, bias +0.0100 (4 slices of 8 steps, blurred; the
     # horizon falls short of the radius between samples): bounds with ~50 %
     # margin for other drivers' noise.
     assert mae < 0.016
@@ -316,9 +316,9 @@ def test_occluders_beyond_the_radius_do_not_occlude(gpu):
     panel = np.isfinite(frame.depth) & (frame.depth < 3.0)
     assert wall.mean() > 0.5 and panel.mean() > 0.02
     print(f"wall around a panel 3 radii in front: min AO {frame.ao[wall].min():.4f}")
-    # measured 0.9990; without the 3-D cutoff the panel darkens the wall
-    # around it to 0.52, and with samples interpolated across its silhouette
-    # (points in the gap, within the radius of the wall) to 0.69
+    # measured 0.9995; without the 3-D cutoff the panel darkens the wall
+    # around it to 0.52, and depths interpolated across its silhouette
+    # (points in the gap, within the radius of the wall) did to 0.69
     assert frame.ao[wall].min() > 0.995
 
 
@@ -327,7 +327,7 @@ def test_half_resolution_matches_the_closed_form(gpu):
     assert frame.ao.shape == (H, W)
     err = _corner_errors(frame)
     print(f"corner, half resolution: MAE {np.abs(err).mean():.4f}")
-    # measured 0.0110; ~50 % margin as above
+    # measured 0.0105; ~50 % margin as above
     assert np.abs(err).mean() < 0.016
 
 
@@ -345,8 +345,8 @@ def test_open_plane_and_sky_read_one(gpu):
     assert 0.3 < floor.mean() < 0.95  # both ground and sky in view
     assert np.isfinite(frame.ao).all()
     np.testing.assert_array_equal(frame.ao[~floor], 1.0)
-    # half floats hold 1 exactly; measured minimum 1.0 on lavapipe, the
-    # bound leaves a half-float step (0.0005) or two for rounding elsewhere
+    # measured minimum 0.9995, one half-float step below 1; samples left
+    # half a pixel off the slice (not slid back) gave 0.82
     assert frame.ao[floor].min() > 0.998
 
 
@@ -366,8 +366,8 @@ def test_thickness_lets_light_past_a_thin_pole_but_not_a_wall(gpu):
     # Behind a 3 cm pole the depth buffer holds the floor again: with the
     # heuristic the horizon gives back what the pole raised, where a depth
     # buffer taken as infinitely thick would hide the floor behind it as if
-    # the pole were a wall. A corner has no sample below the running horizon,
-    # so there thickness changes nothing.
+    # the pole were a wall. A corner's horizons rise steadily, so there
+    # thickness changes next to nothing.
     thin = _render(Gtao(radius=RADIUS, thickness=1.0), scene=_pole_scene())
     thick = _render(Gtao(radius=RADIUS, thickness=0.0), scene=_pole_scene())
     p = _world_positions(thin.depth.astype(np.float64))
@@ -376,14 +376,14 @@ def test_thickness_lets_light_past_a_thin_pole_but_not_a_wall(gpu):
     near = floor & (r > 0.05) & (r < 0.3)
     gain = (thin.ao[near] - thick.ao[near]).mean()
     print(f"pole: AO {thick.ao[near].mean():.3f} -> {thin.ao[near].mean():.3f}")
-    # measured +0.060 (0.864 -> 0.924)
+    # measured +0.047 (0.866 -> 0.913)
     assert gain > 0.03
     a = _corner_errors(_render(Gtao(radius=RADIUS, thickness=1.0)))
     b = _corner_errors(_render(Gtao(radius=RADIUS, thickness=0.0)))
-    print(f"corner: thickness 1 against 0 differs by {np.abs(a - b).max():.5f}")
-    # measured 0 to 0.0005 over runs (samples at the crease, between floor
-    # and wall, can land below the running horizon)
-    assert np.abs(a - b).max() < 2e-3
+    print(f"corner MAE: thickness 1 {np.abs(a).mean():.4f}, 0 {np.abs(b).mean():.4f}")
+    # measured 0.0113 and 0.0107 (samples slid onto the slice can dip below
+    # the running horizon on the wall, so they are not identical)
+    assert abs(np.abs(a).mean() - np.abs(b).mean()) < 0.002
 
 
 def test_every_path_gives_the_same_ao(gpu):
@@ -391,7 +391,8 @@ def test_every_path_gives_the_same_ao(gpu):
     assert np.isfinite(ref).all() and ref.min() < 0.7
     for path in PATHS[1:]:
         ao = _render(Gtao(radius=RADIUS), path=path, aovs=("ao",)).ao
-        # the same depth and normals in every path: measured identical
+        # the same depth and normals in every path: measured 0.001 at most
+        # (one half-float step below 1)
         diff = np.abs(ao - ref).max()
         assert diff < 2e-3, f"{path}: AO differs by {diff}"
 
@@ -446,7 +447,7 @@ def test_bent_normals_are_unit_and_tilt_away_from_the_wall(gpu):
     print(f"bent normal z: near the wall {tilt_near:.3f}, open floor {tilt_open:.3f}")
     # Near the corner the cosine-weighted mean open direction leans away
     # from the wall (+Z): at d = 0 exactly it is (0, 2/3, 4 / (3 pi))
-    # normalized, z = 0.54; measured mean 0.42 over d < 0.15 (less tilt
+    # normalized, z = 0.54; measured mean 0.422 over d < 0.15 (less tilt
     # farther out). Open floor: measured 0.000.
     assert tilt_near > 0.35
     assert tilt_open < 0.02

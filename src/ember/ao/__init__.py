@@ -174,7 +174,7 @@ class Gtao(AmbientOcclusion):
     method: ClassVar[str] = "gtao"
     slices: int = 4
     steps: int = 8
-    thickness: float = 0.5
+    thickness: float = 0.2
     multi_bounce: bool = True
     bent_normals: bool = False
 

@@ -44,9 +44,10 @@ BENT_FORMAT = "rgba16float"
 #: Horizon samples along a slice sit at lerp(1 px, radius, s ** SAMPLE_POWER)
 #: for s uniform in (0, 1]. XeGTAO crowds them toward the centre (power 2);
 #: with the hard cutoff the horizon is often set near the radius, and evenly
-#: spaced samples measured closer: mean absolute error 0.0185 against 0.0190
-#: from the reference on the demo scene at 320x180, and 0.0107 against 0.0191
-#: from the closed form of a corner (tests/ao/test_gtao.py).
+#: spaced samples measured closer: mean absolute error 0.0107 against 0.0191
+#: from the closed form of a corner (tests/ao/test_gtao.py), and 0.0185
+#: against 0.0190 from the reference on the demo scene at 320x180 (measured
+#: before samples were slid onto the slice plane).
 SAMPLE_POWER = 1.0
 
 PARAMS = Struct("GtaoParams", [("ao", "vec4f")], wgsl=("ember.ao", "gtao.wgsl"))

@@ -157,12 +157,24 @@ class Gtao(AmbientOcclusion):
     the cosine-weighted visibility of each slice in closed form with the
     projected normal, a thickness heuristic (``thickness``, 0-1: how much a
     sample below the current horizon pulls it back), the multi-bounce fit
-    per albedo (``multi_bounce``), and optionally bent normals."""
+    per albedo (``multi_bounce``), and optionally bent normals.
+
+    ``thickness`` is the fraction of the gap between the horizon and lower
+    samples that the horizon gives back over a whole side of them: 0 takes
+    the depth buffer as infinitely thick (plain GTAO), 1 lets a thin object's
+    horizon fall to what lies behind it. ``multi_bounce`` brightens the
+    diffuse ambient term by the fit for the surface's diffuse colour, in the
+    shared surface shading (``common/occlusion.wgsl``; the same fit is
+    ``gtao_multi_bounce`` in ``ember/ao/gtao.wgsl`` for passes of one's own).
+    The ``ao`` output is the plain visibility either way. ``bent_normals``
+    adds a second target to the pass, the cosine-weighted mean open
+    direction, which :func:`ember.ao.gtao.add_gtao` returns to a pass that
+    reads it."""
 
     method: ClassVar[str] = "gtao"
     slices: int = 4
     steps: int = 8
-    thickness: float = 0.5
+    thickness: float = 0.2
     multi_bounce: bool = True
     bent_normals: bool = False
 
@@ -171,6 +183,11 @@ class Gtao(AmbientOcclusion):
         self._count("slices", 1, 32)
         self._count("steps", 1, 64)
         check_number("Gtao", "thickness", self.thickness, 0.0, 1.0)
+        for name in ("multi_bounce", "bent_normals"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(
+                    f"Gtao.{name} must be true or false, got {getattr(self, name)!r}"
+                )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -34,9 +34,13 @@ _PKG = "ember.ao"
 #: The AO buffer's format (1 = open, in red).
 AO_FORMAT = "r16float"
 
-#: Taps each side of the centre in the blur, and its Gaussian sigma (texels).
-BLUR_RADIUS = 4
-BLUR_SIGMA = 2.5
+#: Taps each side of the centre in the blur, and its Gaussian sigma (texels)
+#: at that radius. Against the ray-traced reference on the demo scene (320x180)
+#: a smaller blur was better for every method (HBAO 0.0146 / 0.0156 / 0.0167
+#: at 1 / 2 / 4 taps, GTAO 0.0163 / 0.0174 / 0.0187); 2 keeps the noise of a
+#: few slices a pixel from showing.
+BLUR_RADIUS = 2
+BLUR_SIGMA = 1.25
 #: Depth difference, relative to the view depth, at which a blur or upsample
 #: tap's weight falls by 1/e; the power of the normals' cosine is 8 (in
 #: denoise.wgsl).
@@ -104,13 +108,14 @@ def _scale(f, ao) -> float:
     return f.width / d.width
 
 
-def add_denoise(f, ao, depth, normals, *, name: str = "ao", radius: int = BLUR_RADIUS):
+def add_denoise(f, ao, depth, normals, *, name: str = "ao", radius: int | None = None):
     """The separable depth- and normal-aware blur of ``ao`` (two passes)."""
+    radius = BLUR_RADIUS if radius is None else int(radius)
     d = f.desc(ao)
     out = ao
     for axis, step in (("h", (1.0, 0.0)), ("v", (0.0, 1.0))):
         params = DENOISE_PARAMS.pack(
-            blur=(*step, 0.0, BLUR_SIGMA * radius / BLUR_RADIUS),
+            blur=(*step, 0.0, BLUR_SIGMA * max(radius, 1) / BLUR_RADIUS),
             edge=(DEPTH_TOLERANCE, 0.0, _scale(f, ao), 0.0),
         )
         out = add_ao_pass(
@@ -148,11 +153,15 @@ def add_upsample(f, ao, depth, normals, *, name: str = "ao"):
     )
 
 
-def finish(f, settings, ao, depth, normals, *, name: str = "ao"):
-    """The blur (when ``settings.denoise``) and, for a half-resolution
-    buffer, the upsample: the AO the lighting reads."""
+def finish(
+    f, settings, ao, depth, normals, *, name: str = "ao", radius: int | None = None
+):
+    """The blur (when ``settings.denoise``; ``radius`` taps each side, default
+    :data:`BLUR_RADIUS`) and, for a half-resolution buffer, the upsample: the
+    AO the lighting reads."""
     if settings.denoise:
-        ao = add_denoise(f, ao, depth, normals, name=name)
+        r = BLUR_RADIUS if radius is None else radius
+        ao = add_denoise(f, ao, depth, normals, name=name, radius=r)
     if f.desc(ao).width != f.width or f.desc(ao).height != f.height:
         ao = add_upsample(f, ao, depth, normals, name=name)
     return ao

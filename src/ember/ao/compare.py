@@ -28,6 +28,10 @@ __all__ = ["MethodResult", "compare_ao", "contact_sheet"]
 #: Frames rendered for a method that accumulates over time (a still camera).
 ACCUMULATE_FRAMES = 16
 
+#: Rays a pixel of ``rtao`` in the comparison (its most), over
+#: :data:`ACCUMULATE_FRAMES` frames.
+RTAO_RAYS = 4
+
 #: Texels a side of each primitive's bake when ``baked`` is compared: the
 #: demo's 281 primitives at bake-ao's default 512 would take hours.
 BAKE_SIZE = 128
@@ -113,7 +117,9 @@ def compare_ao(
         raise InputError("the camera sees no opaque surface: nothing to compare")
     results = []
     for name in names:
-        settings = ao_from_name(name, radius=radius)
+        # ray tracing as the issue measures it: 4 rays, accumulated
+        extra = {"rays": RTAO_RAYS} if name == "rtao" else {}
+        settings = ao_from_name(name, radius=radius, **extra)
         target = scene
         if name == "baked":
             import copy

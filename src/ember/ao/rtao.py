@@ -29,8 +29,6 @@ from ..graph import TextureDesc
 from .bvh import Bvh, build_bvh, refit, sah_cost
 from .common import (
     AO_FORMAT,
-    BLUR_RADIUS,
-    BLUR_SIGMA,
     DENOISE_PARAMS,
     DEPTH_TOLERANCE,
     add_ao_pass,
@@ -38,6 +36,12 @@ from .common import (
     ao_size,
     finish,
 )
+
+#: The history-aware denoiser's taps each side and its Gaussian sigma (texels)
+#: before the history narrows it: wider than the screen-space methods' blur,
+#: as one or two rays a pixel are noisier than their slices.
+DENOISE_RADIUS = 4
+DENOISE_SIGMA = 2.5
 
 __all__ = ["BvhBuffers", "add", "scene_bvh", "scene_triangles", "trace_rays"]
 
@@ -315,7 +319,7 @@ def _blur_accumulated(f, acc, depth, normals):
     sigma divided by the square root of its frame count
     (``rtao_denoise.wgsl``)."""
     d = f.desc(acc)
-    values = {"RADIUS": BLUR_RADIUS}
+    values = {"RADIUS": DENOISE_RADIUS}
     out = acc
     for axis, step, fmt in (
         ("h", (1.0, 0.0), HISTORY_FORMAT),
@@ -330,7 +334,7 @@ def _blur_accumulated(f, acc, depth, normals):
             entry="fs_blur_accumulated",
         )
         params = DENOISE_PARAMS.pack(
-            blur=(*step, 0.0, BLUR_SIGMA),
+            blur=(*step, 0.0, DENOISE_SIGMA),
             edge=(DEPTH_TOLERANCE, 0.0, f.width / d.width, 0.0),
         )
         out = add_fullscreen_pass(

@@ -89,7 +89,7 @@ def soak_views() -> list:
     """One :class:`~ember.View` per phase: every path in turn, every effect on,
     settings different in each (every AOV in half of them, GPU timestamps in
     the other half, the procedural sky's image-based lighting in every other
-    one)."""
+    one, a different AO method in each)."""
     from ..effects.bloom import Bloom
     from ..effects.cas import ContrastAdaptiveSharpening
     from ..effects.chromatic_aberration import ChromaticAberration
@@ -100,8 +100,19 @@ def soak_views() -> list:
     from ..effects.outline import Outline
     from ..effects.pixelate import Pixelate
     from ..effects.vignette import Vignette
+    from ..ao import Gtao, Hbao, Rtao, Ssao, SsaoPlus, Vbao
     from ..environment.settings import Environment
     from ..view import AOVS, PATHS, Shadows, View
+
+    # every per-frame AO method, one a phase, at full or half resolution
+    aos = (
+        Gtao(bent_normals=True),
+        Ssao(resolution="half"),
+        Rtao(rays=1),
+        SsaoPlus(samples=8),
+        Vbao(resolution="half"),
+        Hbao(attenuation=True),
+    )
 
     blooms = (
         Bloom.NATURAL,
@@ -141,6 +152,7 @@ def soak_views() -> list:
                 ),
                 tonemap=tonemaps[i % len(tonemaps)],
                 bloom=blooms[i % len(blooms)],
+                ao=aos[i % len(aos)],
                 lut=_lut(i),
                 grading=Grading(
                     space="display" if i % 2 else "acescct",

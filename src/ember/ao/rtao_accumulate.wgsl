@@ -37,20 +37,19 @@ fn fs_accumulate(in: FullscreenOut) -> @location(0) vec4f {
     let world = vec4f(w.xyz / w.w, 1.0);
     let here = (frame.view_proj * world).w;
     let prev = frame.prev_view_proj * world;
-    var n = 1.0;
-    var mean = ao;
-    if (params.acc.y > 0.5 && prev.w > 0.0) {
-        let puv = vec2f(prev.x / prev.w * 0.5 + 0.5, 0.5 - prev.y / prev.w * 0.5);
-        if (all(puv >= vec2f(0.0)) && all(puv < vec2f(1.0))) {
-            let size = vec2f(textureDimensions(history));
-            let h = textureLoad(history, vec2i(floor(puv * size)), 0);
-            let same = abs(h.b - prev.w) <= params.acc.z * prev.w;
-            if (same && h.g > 0.5) {
-                n = min(h.g + 1.0, FRAMES);
-                mean = mix(h.r, ao, 1.0 / n);
-            }
-        }
-    }
+    // Branch-free in the uniform flag: an `if` that a uniform alone decides
+    // has lavapipe compile the shader again at every bind (and keep it).
+    let ok = (params.acc.y > 0.5) & (prev.w > 0.0);
+    let pw = select(1.0, prev.w, ok);
+    let puv = vec2f(prev.x / pw * 0.5 + 0.5, 0.5 - prev.y / pw * 0.5);
+    let inside = all(puv >= vec2f(0.0)) & all(puv < vec2f(1.0));
+    let size = vec2f(textureDimensions(history));
+    let at = clamp(vec2i(floor(puv * size)), vec2i(0), vec2i(size) - 1);
+    let h = textureLoad(history, at, 0);
+    let same = abs(h.b - pw) <= params.acc.z * pw;
+    let keep = ok & inside & same & (h.g > 0.5);
+    let n = select(1.0, min(h.g + 1.0, FRAMES), keep);
+    let mean = select(ao, mix(h.r, ao, 1.0 / n), keep);
     return vec4f(mean, n, here, 1.0);
 }
 

@@ -75,7 +75,7 @@ def results(request, gpu):
     out = {r.method: r for r in res}
     gap = float(np.abs(ref.screen - ref.ao)[ref.valid].mean())
     print(
-        f"\n{request.param} (radius {radius}): height field {gap:.4f}; "
+        f"\n{request.param} (radius {radius}): depth geometry {gap:.4f}; "
         + ", ".join(f"{m} {r.mae:.4f}" for m, r in out.items())
     )
     return request.param, out

@@ -64,7 +64,7 @@ def test_the_corner_matches_its_closed_form(gpu, radius):
     # (0.63 open at d = 0.2 R); beyond R it is open
     assert np.nanmean(ref.ao[floor & (x < 0.2 * radius)]) < 0.7
     assert np.nanmin(ref.ao[floor & (x > radius * 1.05)]) == 1.0
-    # the wall is in the depth buffer, so the height field agrees here
+    # the wall is in the depth buffer, so its geometry agrees here
     assert np.abs(ref.screen[floor] - ref.ao[floor]).mean() < 0.01
 
 

@@ -4,10 +4,9 @@
 Each method's ``ao`` output is compared over the pixels where the reference
 is defined: the mean absolute and root-mean-square error against the
 reference on the real triangles, and the mean absolute error against the same
-rays cast at the depth buffer as a height field (what a screen-space method
-can at best see). ``screen_gap`` is how far apart the two references are: the
-part of every screen-space method's error that comes from what the depth
-buffer does not hold.
+rays cast at the depth buffer's own geometry (the visible surfaces, all a
+screen-space method can see). ``screen_gap`` is how far apart the two
+references are: what the depth buffer does not hold.
 """
 
 from __future__ import annotations
@@ -180,7 +179,7 @@ def contact_sheet(ref, results, *, scale: int = 1):
 
     tiles = [
         ("reference", grey(ref.ao), None),
-        ("height field", grey(ref.screen), None),
+        ("depth geometry", grey(ref.screen), None),
     ]
     gap = np.where(ref.valid, np.abs(ref.screen - ref.ao), 0.0)
     for r in results:
@@ -194,7 +193,7 @@ def contact_sheet(ref, results, *, scale: int = 1):
         err = gap if r is None else np.where(ref.valid, np.abs(r.image - ref.ao), 0.0)
         em = Image.fromarray(_error_colour(err)).resize((tw, th), Image.NEAREST)
         sheet.paste(em, (x, 2 * label + th))
-        what = "height field - ref" if r is None else f"|{r.method} - ref|"
+        what = "|depth geometry - ref|" if r is None else f"|{r.method} - ref|"
         draw.text((x + 2, th + label + 1), what, fill=(230, 230, 230))
     return sheet
 
@@ -276,9 +275,10 @@ def cmd_compare_ao(args) -> int:
     gap = float(np.abs(ref.screen - ref.ao)[ref.valid].mean())
     print(
         f"AO at radius {args.radius:g}, {w}x{h}, reference {args.rays} rays a pixel "
-        f"over {int(ref.valid.sum())} pixels; height field vs triangles: {gap:.4f}"
+        f"over {int(ref.valid.sum())} pixels; depth-buffer geometry vs triangles: "
+        f"{gap:.4f}"
     )
-    print(f"{'method':<10} {'MAE':>7} {'RMSE':>7} {'MAE(hf)':>8} {'GPU ms':>8}")
+    print(f"{'method':<10} {'MAE':>7} {'RMSE':>7} {'MAE(dg)':>8} {'GPU ms':>8}")
     for r in results:
         ms = "-" if r.gpu_ms is None else f"{r.gpu_ms:.2f}"
         print(f"{r.method:<10} {r.mae:7.4f} {r.rmse:7.4f} {r.mae_screen:8.4f} {ms:>8}")

@@ -93,22 +93,35 @@ def cosine_directions(normals: np.ndarray, rays: int, rng) -> np.ndarray:
     )
 
 
-def _height_field(points: np.ndarray, ok: np.ndarray):
+#: A depth-buffer triangle seen this close to edge-on (the cosine between its
+#: normal and the view ray) spans a silhouette, not a surface, and is left out.
+EDGE_ON = 0.03
+
+
+def _height_field(points: np.ndarray, ok: np.ndarray, eye: np.ndarray):
     """An Embree scene of the depth buffer: two triangles between every 2x2
-    block of defined pixels, so silhouettes become walls going back."""
+    block of defined pixels, except those seen edge-on, which join a
+    silhouette to what lies behind it rather than sample a surface; so the
+    scene holds the visible surfaces and nothing behind them."""
     rtcs, TriangleMesh = _embree()
     h, w = ok.shape
     idx = np.arange(h * w).reshape(h, w)
     a, b = idx[:-1, :-1], idx[:-1, 1:]
     c, d = idx[1:, :-1], idx[1:, 1:]
     okq = ok[:-1, :-1] & ok[:-1, 1:] & ok[1:, :-1] & ok[1:, 1:]
-    tris = np.concatenate(
-        [np.stack([a, c, b], -1)[okq], np.stack([b, c, d], -1)[okq]]
-    ).astype(np.int32)
+    tris = np.concatenate([np.stack([a, c, b], -1)[okq], np.stack([b, c, d], -1)[okq]])
     scene = rtcs.EmbreeScene()
+    verts = np.where(ok.reshape(-1, 1), points.reshape(-1, 3), 0.0)
     if len(tris):
-        verts = np.where(ok.reshape(-1, 1), points.reshape(-1, 3), 0.0)
-        TriangleMesh(scene, verts.astype(np.float32), tris)
+        v0, v1, v2 = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
+        nrm = np.cross(v1 - v0, v2 - v0)
+        ray = (v0 + v1 + v2) / 3.0 - eye
+        cos = np.abs(np.sum(nrm * ray, 1)) / np.maximum(
+            np.linalg.norm(nrm, axis=1) * np.linalg.norm(ray, axis=1), 1e-30
+        )
+        tris = tris[cos > EDGE_ON]
+    if len(tris):
+        TriangleMesh(scene, verts.astype(np.float32), tris.astype(np.int32))
     return scene, len(tris)
 
 
@@ -176,7 +189,9 @@ def reference_ao(
     ng = np.where((np.sum(ng * dirs, axis=1) > 0)[:, None], -ng, ng)
     scale = max(float(np.abs(p[ok]).max()) if ok.any() else 1.0, 1.0)
     eps = 1e-4 * scale + 1e-4 * radius
-    hf, _count = _height_field(p.reshape(height, width, 3), ok.reshape(height, width))
+    hf, _count = _height_field(
+        p.reshape(height, width, 3), ok.reshape(height, width), origins[0]
+    )
     ao = np.full(width * height, np.nan)
     screen = np.full(width * height, np.nan)
     todo = np.flatnonzero(ok)

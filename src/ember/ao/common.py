@@ -127,7 +127,7 @@ def add_denoise(f, ao, depth, normals, *, name: str = "ao", radius: int | None =
             depth=depth,
             normals=normals,
             size=(d.width, d.height),
-            values={"RADIUS": int(radius)},
+            values={"RADIUS": int(radius), "HISTORY": False},
             extra={4: out},
         )
     return out
@@ -148,7 +148,7 @@ def add_upsample(f, ao, depth, normals, *, name: str = "ao"):
         depth=depth,
         normals=normals,
         size=(f.width, f.height),
-        values={"RADIUS": BLUR_RADIUS},
+        values={"RADIUS": BLUR_RADIUS, "HISTORY": False},
         extra={4: ao},
     )
 

@@ -3,7 +3,16 @@
 //                filter, Tomasi and Manduchi 1998): each tap's weight falls
 //                with its view-depth difference relative to the centre's and
 //                with the angle between normals, so occlusion does not bleed
-//                across silhouettes;
+//                across silhouettes. With HISTORY (the ray-traced AO's
+//                accumulated buffer: r the AO, g the frames averaged) its
+//                width follows each texel's history: sigma times n^(-1/3), so
+//                a fresh texel is blurred as one frame of a method without
+//                accumulation and a converged one far less. The blurred
+//                noise (variance about 1 / (n sigma^2), n^(-1/3)) and the
+//                blur's bias on curved AO (about sigma^2, n^(-2/3)) both keep
+//                falling as frames come, so detail a fixed blur would smear
+//                (creases, normal-mapped relief) comes back; with 1/sqrt(n)
+//                the blurred noise stopped falling (measured on a corner);
 //   fs_upsample  a half-resolution buffer to full size: the four nearest
 //                texels, bilinear weights times depth similarity (joint
 //                bilateral upsampling, Kopf et al. 2007).
@@ -13,6 +22,7 @@
 // Taps on each side of the centre: a pipeline constant, as a loop bound from a
 // uniform would have lavapipe compile the shader again at every bind.
 const RADIUS: i32 = {{RADIUS}};
+const HISTORY: bool = {{HISTORY}};
 
 struct DenoiseParams {
     // xy: step in AO texels (1,0) or (0,1), z: unused, w: Gaussian sigma
@@ -47,7 +57,7 @@ fn fs_blur(in: FullscreenOut) -> @location(0) vec4f {
     let dims = vec2i(textureDimensions(ao_in));
     let c = ao_texel_to_full(t);
     let d0 = ao_load_depth(c);
-    let centre = textureLoad(ao_in, t, 0).r;
+    let centre = textureLoad(ao_in, t, 0);
     if (ao_is_sky(d0)) {
         return vec4f(1.0, 0.0, 0.0, 1.0);
     }
@@ -55,8 +65,12 @@ fn fs_blur(in: FullscreenOut) -> @location(0) vec4f {
     let n0 = ao_world_normal(c);
     let r = RADIUS;
     let step = vec2i(params.blur.xy);
-    let inv2s2 = 0.5 / (params.blur.w * params.blur.w);
-    var sum = centre;
+    var sigma = params.blur.w;
+    if (HISTORY) {
+        sigma *= pow(max(centre.g, 1.0), -1.0 / 3.0);
+    }
+    let inv2s2 = 0.5 / (sigma * sigma);
+    var sum = centre.r;
     var weight = 1.0;
     for (var i = -r; i <= r; i++) {
         let q = clamp(t + step * i, vec2i(0), dims - 1);
@@ -67,7 +81,8 @@ fn fs_blur(in: FullscreenOut) -> @location(0) vec4f {
         sum += w * textureLoad(ao_in, q, 0).r;
         weight += w;
     }
-    return vec4f(sum / weight, 0.0, 0.0, 1.0);
+    // the history's frame count goes on to the second pass
+    return vec4f(sum / weight, select(0.0, centre.g, HISTORY), 0.0, 1.0);
 }
 
 @fragment

@@ -316,10 +316,10 @@ def _resolve(f, acc, size):
 
 def _blur_accumulated(f, acc, depth, normals):
     """The shared blur's two passes over the accumulated AO, each texel's
-    sigma divided by the square root of its frame count
-    (``rtao_denoise.wgsl``)."""
+    sigma narrowed by its frame count to the power -1/3 (``denoise.wgsl``'s
+    ``HISTORY`` variant)."""
     d = f.desc(acc)
-    values = {"RADIUS": DENOISE_RADIUS}
+    values = {"RADIUS": DENOISE_RADIUS, "HISTORY": True}
     out = acc
     for axis, step, fmt in (
         ("h", (1.0, 0.0), HISTORY_FORMAT),
@@ -328,10 +328,10 @@ def _blur_accumulated(f, acc, depth, normals):
         pipe = fullscreen_pipeline(
             f,
             ("rtao_blur", fmt),
-            code=lambda: load_wgsl(_PKG, "rtao_denoise.wgsl", values),
+            code=lambda: load_wgsl(_PKG, "denoise.wgsl", values),
             targets=[fmt],
             label=f"rtao_blur_{axis}",
-            entry="fs_blur_accumulated",
+            entry="fs_blur",
         )
         params = DENOISE_PARAMS.pack(
             blur=(*step, 0.0, DENOISE_SIGMA),

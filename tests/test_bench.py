@@ -290,3 +290,17 @@ def test_lighting_benchmark_writes_its_ratios(gpu, tmp_path, capsys):
     configs = doc["configs"]
     assert configs["cascades_4"]["shadow_ms"] > configs["cascades_1"]["shadow_ms"]
     assert "copy pass" in capsys.readouterr().out
+
+
+def test_ao_benchmark_times_every_method_in_copies(gpu, tmp_path, capsys):
+    out = tmp_path / "ao.json"
+    assert main(["bench", "ao", "--quick", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    want = {"ssao", "ssao_plus", "hbao", "gtao", "gtao_half", "vbao", "vbao_half"}
+    assert want <= set(doc["x_copy"]) and "baked" not in doc["x_copy"]
+    for name, ms in doc["ms"].items():
+        assert ms > 0, name
+        assert doc["x_copy"][name] == pytest.approx(ms / doc["copy_ms"])
+    # half resolution costs less than full
+    assert doc["ms"]["gtao_half"] < doc["ms"]["gtao"]
+    assert "x copy" in capsys.readouterr().out

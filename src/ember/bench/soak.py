@@ -106,7 +106,8 @@ def soak_views() -> list:
 
     # the screen-space AO methods, one a phase, at full or half resolution
     # (ray-traced AO is not among them: under a moving camera its resident set
-    # grows, about 35 KiB a frame at 64x36 on lavapipe, not yet explained)
+    # grows for its first few hundred frames on lavapipe, about 35 KiB a frame
+    # at 64x36, before it levels off, which a 50-frame phase would count)
     aos = (
         Gtao(bent_normals=True),
         Ssao(resolution="half"),

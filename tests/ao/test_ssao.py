@@ -74,7 +74,6 @@ def test_sky_pixels_are_open_and_half_resolution_is_upsampled(gpu):
     full, x = _ao(SsaoPlus())
     half, _ = _ao(SsaoPlus(resolution="half"))
     assert half.ao.shape == (H, W)
-    sky = x < -0.05  # beyond the wall's foot: no floor there, the wall or sky
     assert np.isfinite(half.ao).all()
     floor = x > 0.02
     assert np.abs(half.ao[floor] - full.ao[floor]).mean() < 0.02
@@ -82,7 +81,23 @@ def test_sky_pixels_are_open_and_half_resolution_is_upsampled(gpu):
     assert "ssao_plus_upsample" in names and "ssao_plus_upsample" not in [
         p["name"] for p in full.passes
     ]
-    del sky
+    # the demo courtyard has sky: nothing there occludes, at either size
+    from ember import demo_scene
+
+    for settings in (SsaoPlus(denoise=False), SsaoPlus(resolution="half")):
+        v = View(aovs=("ao", "depth"), ao=settings, shadows=None)
+        f = Renderer(W, H, v).render(demo_scene())
+        sky = ~np.isfinite(f.depth)
+        assert sky.sum() > 100 and (f.ao[sky] == 1.0).all(), settings
+
+
+def test_params_are_built_once_per_setting():
+    from ember.ao.ssao import _params
+
+    s = SsaoPlus(samples=8)
+    assert _params(s, True, 1.0) is _params(SsaoPlus(samples=8), True, 1.0)
+    assert _params(s, True, 1.0) is not _params(s, True, 2.0)
+    assert not _params(s, True, 1.0).flags.writeable
 
 
 def test_ao_darkens_ambient_light_only(gpu):

@@ -3,6 +3,8 @@ the shared depth-aware blur and upsample (:mod:`ember.ao.common`)."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..gpu.layout import Struct
@@ -38,12 +40,23 @@ def kernel(samples: int, hemisphere: bool, seed: int = 7) -> np.ndarray:
     return d * scale[:, None]
 
 
-def _params(settings, hemisphere: bool, scale: float) -> np.ndarray:
-    n = settings.samples
-    struct = Struct("SsaoParams", [("ao", "vec4f"), ("kernel", f"array<vec4f, {n}>")])
-    p = struct.pack(ao=(settings.radius, BIAS * settings.radius, scale, 0.0))
-    p["kernel"][0, :, :3] = kernel(n, hemisphere)
+@functools.lru_cache(maxsize=32)
+def _params_for(
+    samples: int, hemisphere: bool, radius: float, scale: float
+) -> np.ndarray:
+    struct = Struct(
+        "SsaoParams", [("ao", "vec4f"), ("kernel", f"array<vec4f, {samples}>")]
+    )
+    p = struct.pack(ao=(radius, BIAS * radius, scale, 0.0))
+    p["kernel"][0, :, :3] = kernel(samples, hemisphere)
+    p.flags.writeable = False
     return p
+
+
+def _params(settings, hemisphere: bool, scale: float) -> np.ndarray:
+    """The pass's uniforms, built once per settings and frame size (about
+    0.2 ms of Python each time otherwise, every frame)."""
+    return _params_for(settings.samples, hemisphere, settings.radius, float(scale))
 
 
 def add(f, settings, depth, normals):

@@ -110,6 +110,9 @@ def test_compare_ao_writes_the_table_json_and_sheet(gpu, tmp_path, capsys):
     [
         (["--methods", "ssao,nope"], "nope"),
         (["--rays", "0"], "--rays"),
+        (["--rays", "1000000"], "--rays"),
+        (["--seed", "-1"], "--seed"),
+        (["--radius", "5000"], "--radius"),
         (["--radius", "-1"], "--radius"),
         (["--size", "5000x5000"], "--size"),
     ],

@@ -96,6 +96,15 @@ def compare_ao(
             )
     if not names:
         raise InputError("--methods: name at least one AO method")
+    # every method's settings before the reference's minutes of rays
+    settings_of = {}
+    for name in names:
+        # ray tracing as the issue measures it: 4 rays, accumulated
+        extra = {"rays": RTAO_RAYS} if name == "rtao" else {}
+        try:
+            settings_of[name] = ao_from_name(name, radius=radius, **extra)
+        except InputError as exc:
+            raise InputError(f"--radius: {exc}") from None
     base = view if view is not None else View()
     base = dataclasses.replace(base, aovs=("depth", "normal", "ao"), ao=None)
     first, spec = _render(scene, width, height, base, camera, 1)
@@ -116,9 +125,7 @@ def compare_ao(
         raise InputError("the camera sees no opaque surface: nothing to compare")
     results = []
     for name in names:
-        # ray tracing as the issue measures it: 4 rays, accumulated
-        extra = {"rays": RTAO_RAYS} if name == "rtao" else {}
-        settings = ao_from_name(name, radius=radius, **extra)
+        settings = settings_of[name]
         target = scene
         if name == "baked":
             import copy
@@ -251,8 +258,12 @@ def cmd_compare_ao(args) -> int:
             f"--size {args.size}: the CPU reference checks at most "
             f"{MAX_COMPARE_PIXELS:,} pixels (2048x2048)"
         )
-    if args.rays < 1:
-        raise InputError(f"--rays must be at least 1, got {args.rays}")
+    from ..reference.ao import MAX_RAYS
+
+    if not 1 <= args.rays <= MAX_RAYS:
+        raise InputError(f"--rays must be 1-{MAX_RAYS}, got {args.rays}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
     if not (np.isfinite(args.radius) and args.radius > 0):
         raise InputError(f"--radius must be > 0, got {args.radius}")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]

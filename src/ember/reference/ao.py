@@ -41,6 +41,10 @@ __all__ = ["AoReference", "cosine_directions", "reference_ao"]
 #: through the pixel centre resolve differently).
 DEPTH_TOLERANCE = 0.01
 
+#: The most rays a pixel: 4096 put the reference's own noise near 0.005 at
+#: AO 0.5; more only makes a run take hours.
+MAX_RAYS = 4096
+
 #: Rays cast per Embree call (bounds the memory of one batch).
 _BATCH = 1 << 20
 
@@ -160,12 +164,14 @@ def reference_ao(
         The renderer's linear view depth (``Frame.depth``), to leave out
         pixels whose surface the ray through the centre does not find.
     rays
-        Cosine-distributed rays a pixel (at least 1).
+        Cosine-distributed rays a pixel, 1 to :data:`MAX_RAYS`.
     """
     if not (np.isfinite(radius) and radius > 0):
         raise InputError(f"AO reference: radius must be > 0, got {radius}")
-    if rays < 1:
-        raise InputError(f"AO reference: rays must be at least 1, got {rays}")
+    if isinstance(rays, bool) or not isinstance(rays, int) or not 1 <= rays <= MAX_RAYS:
+        raise InputError(f"AO reference: rays must be 1-{MAX_RAYS}, got {rays!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"AO reference: seed must be an integer >= 0, got {seed!r}")
     nrm = np.asarray(normals, np.float64).reshape(height, width, 3)
     geo = _Geometry(scene)
     origins, dirs = _camera_rays(spec, width, height)

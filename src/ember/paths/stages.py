@@ -37,6 +37,8 @@ __all__ = [
     "add_shadows",
     "add_sky",
     "add_transparent",
+    "redraw_opaque",
+    "redraw_pipeline",
 ]
 
 #: Screen motion in uv units per frame; half floats hold 1/2048 of a pixel at
@@ -253,45 +255,70 @@ def add_transparent(f) -> None:
     r.hdr = f.add_pass("forward_transparent", setup, execute)
 
 
-def _normals_pipeline(f, *, alpha_mask: bool, double_sided: bool):
+def redraw_pipeline(
+    f,
+    label: str,
+    package: str,
+    file: str,
+    values: dict,
+    *,
+    fragment: str,
+    fmt: str,
+    alpha_mask: bool,
+    double_sided: bool,
+    vertex: str | None = None,
+):
+    """A pipeline that draws the opaque meshes again into one ``fmt`` target
+    where the depth equals the geometry stage's (:func:`redraw_opaque`):
+    ``file`` of ``package`` with ``values`` and ``ALPHA_MASK``, built once per
+    variant."""
+
     def build():
-        code = load_wgsl(
-            "ember.shaders",
-            "common/prepass.wgsl",
-            {"ALPHA_MASK": alpha_mask, "WRITE_NORMALS": True},
-        )
+        code = load_wgsl(package, file, {**values, "ALPHA_MASK": alpha_mask})
+        extra = {} if vertex is None else {"vertex": vertex}
         return mesh_pipeline(
             f,
-            label="mesh-normals",
-            module=f.cache.module(code, "prepass"),
+            label=label,
+            module=f.cache.module(code, label),
             layout=f.layouts.mesh_basic,
-            fragment="fs_prepass",
-            targets=[NORMAL_FORMAT],
+            fragment=fragment,
+            targets=[fmt],
             double_sided=double_sided,
             depth=depth_test("equal"),
+            **extra,
         )
 
-    return f.cache.get(("mesh-normals", alpha_mask, double_sided), build)
+    key = (label, tuple(sorted(values.items())), alpha_mask, double_sided)
+    return f.cache.get(key, build)
+
+
+def _normals_pipeline(f, *, alpha_mask: bool, double_sided: bool):
+    return redraw_pipeline(
+        f,
+        "mesh-normals",
+        "ember.shaders",
+        "common/prepass.wgsl",
+        {"WRITE_NORMALS": True},
+        fragment="fs_prepass",
+        fmt=NORMAL_FORMAT,
+        alpha_mask=alpha_mask,
+        double_sided=double_sided,
+    )
 
 
 def _motion_pipeline(f, *, alpha_mask: bool, double_sided: bool):
-    def build():
-        code = load_wgsl(
-            "ember.shaders", "common/motion.wgsl", {"ALPHA_MASK": alpha_mask}
-        )
-        return mesh_pipeline(
-            f,
-            label="motion",
-            module=f.cache.module(code, "motion"),
-            layout=f.layouts.mesh_basic,
-            vertex="vs_motion",
-            fragment="fs_motion",
-            targets=[MOTION_FORMAT],
-            double_sided=double_sided,
-            depth=depth_test("equal"),
-        )
-
-    return f.cache.get(("motion", alpha_mask, double_sided), build)
+    return redraw_pipeline(
+        f,
+        "motion",
+        "ember.shaders",
+        "common/motion.wgsl",
+        {},
+        vertex="vs_motion",
+        fragment="fs_motion",
+        fmt=MOTION_FORMAT,
+        alpha_mask=alpha_mask,
+        double_sided=double_sided,
+    )
 
 
 def _motion_sky_pipeline(f):
@@ -310,10 +337,20 @@ def _motion_sky_pipeline(f):
     )
 
 
-def _redraw_opaque(f, name: str, texture: str, fmt: str, pipeline_for, after=None):
+def redraw_opaque(
+    f,
+    name: str,
+    texture: str,
+    fmt: str,
+    pipeline_for,
+    after=None,
+    clear=(0.0, 0.0, 0.0, 0.0),
+):
     """Pass ``name``: the opaque meshes drawn again into a new ``fmt`` target
-    ``texture`` where the depth equals the geometry stage's (the depth is
-    read only), and then ``after(rp)``; returns the target's handle."""
+    ``texture``, cleared to ``clear``, where the depth equals the geometry
+    stage's (the depth is read only), and then ``after(rp)``; returns the
+    target's handle. ``pipeline_for(batch)`` gives each batch's pipeline
+    (:func:`redraw_pipeline`)."""
     w, h = f.size
     r = f.resources
 
@@ -330,7 +367,7 @@ def _redraw_opaque(f, name: str, texture: str, fmt: str, pipeline_for, after=Non
                     "view": ctx.view(target),
                     "load_op": "clear",
                     "store_op": "store",
-                    "clear_value": (0.0, 0.0, 0.0, 0.0),
+                    "clear_value": clear,
                 }
             ],
             depth_stencil_attachment={
@@ -362,7 +399,7 @@ def add_mesh_normals(f) -> None:
     """Normals for a path whose geometry stage writes none (the visibility
     buffer): the opaque meshes drawn again where the depth equals the geometry
     stage's, writing what the forward prepass writes. Culled unless read."""
-    f.resources.normals = _redraw_opaque(
+    f.resources.normals = redraw_opaque(
         f,
         "mesh_normals",
         "normals",
@@ -383,7 +420,7 @@ def add_motion_vectors(f) -> None:
         rp.set_pipeline(_motion_sky_pipeline(f))
         rp.draw(3)
 
-    f.resources.motion = _redraw_opaque(
+    f.resources.motion = redraw_opaque(
         f,
         "motion_vectors",
         "motion",

@@ -26,6 +26,7 @@ _LAZY = {
     "Grading": ("effects.grading", "Grading"),
     "Lut3D": ("effects.grading", "Lut3D"),
     "Tonemap": ("effects.tonemap", "Tonemap"),
+    "TransformGroup": ("scene.transforms", "TransformGroup"),
 }
 
 __all__ = [

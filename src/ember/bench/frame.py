@@ -253,35 +253,45 @@ def format_local_shadows(res: dict) -> str:
     return "\n".join(lines)
 
 
-def moving_objects(scene):
+def moving_objects(scene, *, per_node: bool = False):
     """A ``step(i)`` for :func:`bench_frame` that changes every mesh node's
     transform each frame: a small orbit and spin around where it stood, so
-    that a renderer following the scene in place updates every instance."""
+    that a renderer following the scene in place updates every instance.
+
+    The new transforms are computed as arrays and set through one
+    :class:`~ember.scene.transforms.TransformGroup`, as a program moving many
+    objects would; ``per_node=True`` assigns each node's ``translation`` and
+    ``rotation`` instead."""
     import numpy as np
 
-    from ..scene.shapes import look_at_rotation
+    from ..scene.transforms import TransformGroup
 
     nodes = [n for n, _ in scene.walk() if n.mesh is not None and n.matrix is None]
-    base = [np.asarray(n.translation, float) for n in nodes]
+    base = np.array([n.translation for n in nodes], float)
     phase = np.linspace(0.0, 2.0 * np.pi, len(nodes), endpoint=False)
+    group = None if per_node else TransformGroup(nodes)
 
     def step(i: int) -> None:
-        t = 0.1 * i
-        for n, b, p in zip(nodes, base, phase, strict=True):
-            a = t + p
-            n.translation = (
-                b[0] + 0.05 * np.cos(a),
-                b[1] + 0.05 * np.sin(2 * a),
-                b[2] + 0.05 * np.sin(a),
-            )
-            n.rotation = look_at_rotation((0, 0, 0), (np.cos(a), 0.2, np.sin(a)))
+        a = 0.1 * i + phase
+        t = base + 0.05 * np.stack([np.cos(a), np.sin(2 * a), np.sin(a)], axis=1)
+        # A turn about y by the angle a, then a tilt: the quaternion product
+        # of (y, a) and (x, 0.2), written out.
+        cy, sy = np.cos(a / 2), np.sin(a / 2)
+        cx, sx = np.cos(0.1), np.sin(0.1)
+        q = np.stack([cy * sx, sy * cx, -sy * sx, cy * cx], axis=1)
+        if group is not None:
+            group.set(translation=t, rotation=q)
+            return
+        for n, tr, qr in zip(nodes, t.tolist(), q.tolist(), strict=True):
+            n.translation = tuple(tr)
+            n.rotation = tuple(qr)
 
     step.nodes = len(nodes)
     return step
 
 
 def run_cli(argv: list[str]) -> int:
-    """``ember bench frame [--scene demo|many|moving|PATH] [--size WxH] ...``."""
+    """``ember bench frame [--scene demo|many|moving|moving-nodes|PATH] ...``."""
     from ..options import ArgumentParser, parse_size
 
     p = ArgumentParser(prog="ember bench frame")
@@ -289,7 +299,8 @@ def run_cli(argv: list[str]) -> int:
         "--scene",
         default="demo",
         help="demo, many (1000 objects / 50 meshes / 20 materials), moving (the "
-        "same with every object moving every frame) or a glTF file",
+        "same with every object moving every frame, set through a TransformGroup), "
+        "moving-nodes (the same set node by node) or a glTF file",
     )
     p.add_argument("--size", default="1280x720")
     p.add_argument("--frames", type=int, default=10)
@@ -319,12 +330,12 @@ def run_cli(argv: list[str]) -> int:
     step = None
     if args.scene == "demo":
         scene = ember.demo_scene(point_lights=args.demo_lights)
-    elif args.scene in ("many", "moving"):
+    elif args.scene in ("many", "moving", "moving-nodes"):
         from ..scene.demo import many_objects_scene
 
         scene = many_objects_scene()
-        if args.scene == "moving":
-            step = moving_objects(scene)
+        if args.scene != "many":
+            step = moving_objects(scene, per_node=args.scene == "moving-nodes")
     else:
         scene = ember.load(args.scene)
     aovs = tuple(a for a in args.aovs.split(",") if a)
@@ -375,8 +386,13 @@ def main(argv: list[str] | None = None) -> None:
     # Python's own cost: 1000 objects, 50 meshes, 20 materials, display only
     # (a real-time loop reads no AOVs back), still and with every object moving.
     for key, title, moving in (
-        ("many_objects", "1000 objects / 50 meshes / 20 materials", False),
-        ("moving_objects", "the same, every object moving every frame", True),
+        ("many_objects", "1000 objects / 50 meshes / 20 materials", None),
+        (
+            "moving_objects",
+            "the same, every object moving every frame (one TransformGroup)",
+            "group",
+        ),
+        ("moving_nodes", "the same, moved node by node", "nodes"),
     ):
         scene = many_objects_scene()
         res = bench_frame(
@@ -385,7 +401,9 @@ def main(argv: list[str] | None = None) -> None:
             height=size[1],
             frames=5 * frames,
             view=View(aovs=()),
-            step=moving_objects(scene) if moving else None,
+            step=None
+            if moving is None
+            else moving_objects(scene, per_node=moving == "nodes"),
         )
         print()
         print(format_report(res, title))

@@ -16,15 +16,18 @@ from __future__ import annotations
 import itertools
 import logging
 import operator
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 import wgpu
 
+from ..errors import InputError
 from ..frame.uniforms import pack_lights
 from ..gpu.context import GpuContext
 from ..gpu.layout import Struct
-from ..scene.model import Light, Material, Scene, Texture
+from ..scene.model import MAX_COORDINATE, Light, Material, Scene, Texture
+from ..scene.transforms import live_groups
 from .culling import PLANE_COMBOS
 
 log = logging.getLogger("ember")
@@ -480,6 +483,32 @@ def _trs_batch(t: np.ndarray, q: np.ndarray, sc: np.ndarray) -> np.ndarray:
     return m.transpose(2, 0, 1)
 
 
+def _check_transforms(m: np.ndarray, rows: np.ndarray, nodes: list) -> None:
+    """Raise :class:`InputError` naming the node when one of the local
+    matrices ``m`` (of nodes ``rows``) holds NaN, an infinity, or a
+    translation beyond :data:`~ember.scene.model.MAX_COORDINATE`."""
+    with np.errstate(invalid="ignore"):
+        if np.abs(m[:, :3, 3]).max(initial=0.0) <= MAX_COORDINATE and np.isfinite(
+            m.max(initial=0.0) + m.min(initial=0.0)
+        ):
+            return
+        bad = ~np.isfinite(m).all(axis=(1, 2)) | ~(
+            np.abs(m[:, :3, 3]).max(axis=1) <= MAX_COORDINATE
+        )
+    k = int(np.argmax(bad))
+    node = nodes[int(rows[k])]
+    raise InputError(
+        f"node {node.name!r}: its transform must be finite with a translation "
+        f"within +-{MAX_COORDINATE:g}, got translation {node.translation}, "
+        f"rotation {node.rotation}, scale {node.scale}"
+        + (
+            ""
+            if node.matrix is None
+            else f" and matrix {np.asarray(node.matrix).tolist()}"
+        )
+    )
+
+
 def normal_rows(m3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rows of the inverse-transpose of each ``(N, 3, 3)`` matrix (the normal
     matrices, by cofactors) and their determinants; a singular matrix gets the
@@ -548,20 +577,26 @@ class SceneGpu:
         worlds: list[np.ndarray] = []
         locals_: list[np.ndarray] = []
         stack = [(n, -1) for n in reversed(scene.nodes)]
-        while stack:
-            node, parent = stack.pop()
-            row = len(self._nodes)
-            pw = worlds[parent] if parent >= 0 else np.eye(4)
-            local = node.local_matrix()
-            locals_.append(local)
-            worlds.append(pw @ local)
-            self._nodes.append(node)
-            parents.append(parent)
-            for c in reversed(node.children):
-                stack.append((c, row))
+        # A non-finite transform is named by the check below, not warned about.
+        with np.errstate(invalid="ignore", over="ignore"):
+            while stack:
+                node, parent = stack.pop()
+                row = len(self._nodes)
+                pw = worlds[parent] if parent >= 0 else np.eye(4)
+                local = node.local_matrix()
+                locals_.append(local)
+                worlds.append(pw @ local)
+                self._nodes.append(node)
+                parents.append(parent)
+                for c in reversed(node.children):
+                    stack.append((c, row))
         self._parent = np.array(parents, np.int64)
         self._worlds = np.array(worlds, np.float64).reshape(-1, 4, 4)
         self._locals = np.array(locals_, np.float64).reshape(-1, 4, 4)
+        _check_transforms(self._locals, np.arange(len(self._nodes)), self._nodes)
+        # Rows of TransformGroups' nodes in this upload (built on first use).
+        self._row_of_id: dict[int, int] | None = None
+        self._group_rows: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
         depth = np.zeros(len(self._nodes), np.int64)
         for i, p in enumerate(parents):
             if p >= 0:
@@ -779,6 +814,8 @@ class SceneGpu:
         self.material_version = 0
         #: Frames in which transforms changed (for tests and stats).
         self.transform_updates = 0
+        #: Node transforms taken from TransformGroups' arrays (not the nodes).
+        self.transforms_from_groups = 0
 
     # -- derived per-item data ---------------------------------------------------
 
@@ -909,7 +946,11 @@ class SceneGpu:
             ):
                 raise StructureChangedError
             if "transform" in changed:
-                moved = self._update_transforms()
+                try:
+                    moved = self._update_transforms()
+                except InputError:
+                    self._counts = old  # looked at again next frame
+                    raise
             lights_moved = moved and bool(self._moved_rows[self._light_rows].any())
             cameras_moved = moved and bool(self._moved_rows[self._camera_rows].any())
             if "light" in changed or lights_moved:
@@ -940,32 +981,51 @@ class SceneGpu:
         nodes = self._nodes
         n = len(nodes)
         revs = np.fromiter(map(_REV, nodes), np.int64, n)
-        dirty = np.nonzero(revs != self._transform_revs)[0]
-        self._transform_revs = revs
+        changed = revs != self._transform_revs
+        dirty = np.nonzero(changed)[0]
         if not len(dirty):
             return False
         # New locals of the moved nodes (T * R * S, vectorised; matrices as
         # given), then the worlds level by level below them: a moved parent
-        # moves its whole subtree.
-        dnodes = list(map(nodes.__getitem__, dirty.tolist()))
-        given = list(map(_MATRIX, dnodes))
-        if given.count(None) == len(given):
-            trs, rows = dnodes, dirty
+        # moves its whole subtree. Nodes last set by a TransformGroup are read
+        # from its arrays; the others from the nodes.
+        new_rows, new_locals = self._group_locals(revs, changed)
+        if new_rows:
+            rest = np.ones(n, bool)
+            for rows in new_rows:
+                rest[rows] = False
+            dirty_nodes = dirty[rest[dirty]]
         else:
-            keep = [k for k, m in enumerate(given) if m is None]
-            trs, rows = [dnodes[k] for k in keep], dirty[keep]
-            for k, m in enumerate(given):
-                if m is not None:
-                    self._locals[dirty[k]] = dnodes[k].local_matrix()
-        if trs:
-            flat = np.fromiter(
-                itertools.chain.from_iterable(
-                    itertools.chain.from_iterable(map(_TRS, trs))
-                ),
-                np.float64,
-                10 * len(trs),
-            ).reshape(-1, 10)
-            self._locals[rows] = _trs_batch(flat[:, :3], flat[:, 3:7], flat[:, 7:])
+            dirty_nodes = dirty
+        if len(dirty_nodes):
+            dnodes = list(map(nodes.__getitem__, dirty_nodes.tolist()))
+            given = list(map(_MATRIX, dnodes))
+            if given.count(None) == len(given):
+                trs, rows = dnodes, dirty_nodes
+            else:
+                keep = [k for k, m in enumerate(given) if m is None]
+                trs, rows = [dnodes[k] for k in keep], dirty_nodes[keep]
+                for k, m in enumerate(given):
+                    if m is not None:
+                        new_rows.append(dirty_nodes[k : k + 1])
+                        new_locals.append(dnodes[k].local_matrix()[None])
+            if trs:
+                flat = np.fromiter(
+                    itertools.chain.from_iterable(
+                        itertools.chain.from_iterable(map(_TRS, trs))
+                    ),
+                    np.float64,
+                    10 * len(trs),
+                ).reshape(-1, 10)
+                new_rows.append(rows)
+                new_locals.append(_trs_batch(flat[:, :3], flat[:, 3:7], flat[:, 7:]))
+        # Nothing is kept until every new transform is known to be usable: a
+        # rejected one is rejected again at the next frame.
+        for rows, m in zip(new_rows, new_locals, strict=True):
+            _check_transforms(m, rows, nodes)
+        for rows, m in zip(new_rows, new_locals, strict=True):
+            self._locals[rows] = m
+        self._transform_revs = revs
         moved = np.zeros(n, bool)
         moved[dirty] = True
         parent = self._parent
@@ -1005,12 +1065,63 @@ class SceneGpu:
         if self._gpu_culling is not None:
             self._gpu_culling.write_items(self)
         if self.n_items:
-            lo = (self.centers - self.extents).min(axis=0)
-            hi = (self.centers + self.extents).max(axis=0)
+            # Reduced along contiguous rows: numpy's min over the long axis of
+            # an (N, 3) array is eight times slower.
+            lo = np.ascontiguousarray((self.centers - self.extents).T).min(axis=1)
+            hi = np.ascontiguousarray((self.centers + self.extents).T).max(axis=1)
             self.bounds = (lo, hi)
             self._bounds_rev += 1
         self.transform_updates += 1
         return True
+
+    def _group_locals(
+        self, revs: np.ndarray, changed: np.ndarray
+    ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """``(rows, locals)`` lists for the changed nodes whose transform was
+        last set by a live :class:`~ember.scene.transforms.TransformGroup`
+        (their change counters equal the ones the group recorded), computed
+        from the group's arrays."""
+        out_rows: list[np.ndarray] = []
+        out_locals: list[np.ndarray] = []
+        groups = live_groups()
+        if not groups:
+            return out_rows, out_locals
+        if self._row_of_id is None:
+            self._row_of_id = {node.id: row for row, node in enumerate(self._nodes)}
+        taken = np.zeros(len(revs), bool) if len(groups) > 1 else None
+        for g in groups:
+            where = self._group_rows.get(g)
+            if where is None:
+                get = self._row_of_id.get
+                found = [(k, get(i)) for k, i in enumerate(g.node_ids.tolist())]
+                sel = np.array([k for k, r in found if r is not None], np.int64)
+                rows = np.array([r for _, r in found if r is not None], np.int64)
+                # None: every node of the group, in its order.
+                where = (None if len(sel) == len(g) else sel, rows)
+                self._group_rows[g] = where
+            sel, rows = where
+            if not len(rows):
+                continue
+            grevs = g.revisions if sel is None else g.revisions[sel]
+            ok = changed[rows] & (revs[rows] == grevs)
+            if taken is not None:
+                ok &= ~taken[rows]
+            if ok.all():
+                t, q, sc = g.translation, g.rotation, g.scale
+                if sel is not None:
+                    t, q, sc = t[sel], q[sel], sc[sel]
+            elif ok.any():
+                at = np.nonzero(ok)[0] if sel is None else sel[ok]
+                rows = rows[ok]
+                t, q, sc = g.translation[at], g.rotation[at], g.scale[at]
+            else:
+                continue
+            if taken is not None:
+                taken[rows] = True
+            out_rows.append(rows)
+            out_locals.append(_trs_batch(t, q, sc))
+            self.transforms_from_groups += len(rows)
+        return out_rows, out_locals
 
     def _update_materials(self) -> None:
         from ..scene.model import revision

@@ -99,9 +99,10 @@ class GpuCulling:
                 0,
                 0,
             )
+        self._items = self._item_bounds(sg)
         self.items = dev.create_buffer_with_data(
             label="cull-items",
-            data=self._item_bounds(sg),
+            data=self._items,
             usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_DST,
         )
         self.batches = dev.create_buffer_with_data(
@@ -161,7 +162,11 @@ class GpuCulling:
 
     def write_items(self, sg) -> None:
         """Upload the items' world bounds again (they moved)."""
-        sg.ctx.device.queue.write_buffer(self.items, 0, self._item_bounds(sg))
+        if sg.n_items:
+            rows = self._items.view(np.float32).reshape(len(self._items), 8)
+            rows[:, 0:3] = sg.centers
+            rows[:, 4:7] = sg.extents
+        sg.ctx.device.queue.write_buffer(self.items, 0, self._items)
 
 
 def add_gpu_culling(f):

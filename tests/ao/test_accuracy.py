@@ -110,11 +110,10 @@ def test_methods_rank_as_their_approximations(results):
     # the horizon methods beat the kernel ones
     for m in ("gtao", "hbao"):
         assert mae[m] < mae["ssao_plus"], (scene, m, mae)
-    # GTAO and HBAO integrate the same horizons here (a hard cutoff, cosine
-    # weighting, the same normalisation): measured within 0.002 of each
-    # other, HBAO the lower by about 0.001 on each scene, so the issue's
-    # GTAO < HBAO does not hold; what is held is that they stay that close
-    assert abs(mae["gtao"] - mae["hbao"]) < 0.004, (scene, mae)
+    # GTAO's analytic slice integral beats HBAO's marched directions: at
+    # 320x180 measured 0.0137 against 0.0147 (demo), 0.0359 against 0.0364
+    # (Sponza) and 0.0283 against 0.0303 (helmet)
+    assert mae["gtao"] < mae["hbao"], (scene, mae)
     # and the visibility bitmask's thickness beats GTAO's height field
     if "vbao" in res:
         assert res["vbao"].mae < mae["gtao"], (scene, mae)

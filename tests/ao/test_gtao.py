@@ -276,11 +276,12 @@ def test_corner_matches_the_closed_form(gpu):
     err = _corner_errors(_render(Gtao(radius=RADIUS)))
     mae, bias = np.abs(err).mean(), err.mean()
     print(f"corner: MAE {mae:.4f}, bias {bias:+.4f}, max {np.abs(err).max():.3f}")
-    # Measured MAE 0.0107, bias +0.0100 (4 slices of 8 steps, blurred; the
-    # horizon falls short of the radius between samples): bounds with ~50 %
+    # Measured MAE 0.0146, bias +0.0143 (4 slices of 8 steps, blurred; the
+    # horizon falls short of the radius between samples, which crowd toward
+    # the centre: evenly spaced ones measured 0.0102): bounds with ~25 %
     # margin for other drivers' noise.
-    assert mae < 0.016
-    assert abs(bias) < 0.015
+    assert mae < 0.018
+    assert abs(bias) < 0.018
 
 
 def test_occluders_beyond_the_radius_do_not_occlude(gpu):
@@ -376,13 +377,13 @@ def test_thickness_lets_light_past_a_thin_pole_but_not_a_wall(gpu):
     near = floor & (r > 0.05) & (r < 0.3)
     gain = (thin.ao[near] - thick.ao[near]).mean()
     print(f"pole: AO {thick.ao[near].mean():.3f} -> {thin.ao[near].mean():.3f}")
-    # measured +0.047 (0.866 -> 0.913)
-    assert gain > 0.03
+    # measured +0.057 (0.864 -> 0.921)
+    assert gain > 0.04
     a = _corner_errors(_render(Gtao(radius=RADIUS, thickness=1.0)))
     b = _corner_errors(_render(Gtao(radius=RADIUS, thickness=0.0)))
     print(f"corner MAE: thickness 1 {np.abs(a).mean():.4f}, 0 {np.abs(b).mean():.4f}")
-    # measured 0.0113 and 0.0107 (samples slid onto the slice can dip below
-    # the running horizon on the wall, so they are not identical)
+    # measured 0.0146 and 0.0146 (samples on the wall could dip below the
+    # running horizon, so they need not be identical)
     assert abs(np.abs(a).mean() - np.abs(b).mean()) < 0.002
 
 
@@ -498,3 +499,38 @@ def test_shared_corner_from_above(gpu):
     # measured MAE 0.0103, bias +0.0096; ~50 % margin as above
     assert np.abs(err).mean() < 0.015
     assert f.ao[floor & (x > 0.55)].min() >= 0.999
+
+
+def test_a_thin_bar_far_in_front_of_a_grazing_floor_does_not_darken_it(gpu):
+    # A bar 2 cm thick floats 2 m in front of a floor seen at a grazing angle.
+    # On screen, floor pixels next to its silhouette have the bar among their
+    # four nearest depths; a sample interpolated between the two hangs in the
+    # gap, within the radius of the floor and above it. The floor there is
+    # open: every point of the bar is metres away.
+    s = _corner_scene(wall=False)
+    s.add(
+        Node(
+            name="bar",
+            mesh=Mesh([shapes.box((6.0, 0.02, 0.02))]),
+            translation=(0.0, 0.22, -1.0),
+        )
+    )
+    cam = CameraSpec(
+        look_at((0.0, 0.35, 1.0), (0.0, 0.0, -6.0)), Camera(yfov=0.7, znear=0.05), "low"
+    )
+    f = _render(Gtao(radius=RADIUS), scene=s, camera=cam)
+    bare = _render(Gtao(radius=RADIUS), scene=_corner_scene(wall=False), camera=cam)
+    depth = np.where(np.isfinite(f.depth), f.depth, 1e9)  # the sky far away
+    bar = np.abs(depth - np.where(np.isfinite(bare.depth), bare.depth, 1e9)) > 0.1
+    assert 40 < bar.sum() < 2000, bar.sum()
+    near_bar = np.zeros_like(bar)
+    for dy in range(-2, 3):
+        near_bar |= np.roll(bar, dy, axis=0)
+    floor = (f.normal[..., 1] > 0.99) & (depth > 4.0) & near_bar & ~bar
+    assert floor.sum() > 50, floor.sum()
+    ao = f.ao[floor]
+    print(f"floor by the bar: AO mean {ao.mean():.3f}, min {ao.min():.3f}")
+    # measured mean 1.000, min 1.000 (testing the step to the nearest texel
+    # against its tangent plane instead gave mean 0.928, min 0.590)
+    assert ao.mean() > 0.99
+    assert ao.min() > 0.95

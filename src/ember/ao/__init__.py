@@ -161,8 +161,10 @@ class Gtao(AmbientOcclusion):
 
     ``thickness`` is the fraction of the gap between the horizon and lower
     samples that the horizon gives back over a whole side of them: 0 takes
-    the depth buffer as infinitely thick (plain GTAO), 1 lets a thin object's
-    horizon fall to what lies behind it. ``multi_bounce`` brightens the
+    the depth buffer as infinitely thick (plain GTAO, the default, as in
+    XeGTAO: against the ray-traced reference any pull raised the error on all
+    three measured views, since their occluders are solid), 1 lets a thin
+    object's horizon fall to what lies behind it. ``multi_bounce`` brightens the
     diffuse ambient term by the fit for the surface's diffuse colour, in the
     shared surface shading (``common/occlusion.wgsl``; the same fit is
     ``gtao_multi_bounce`` in ``ember/ao/gtao.wgsl`` for passes of one's own).
@@ -174,7 +176,7 @@ class Gtao(AmbientOcclusion):
     method: ClassVar[str] = "gtao"
     slices: int = 4
     steps: int = 8
-    thickness: float = 0.2
+    thickness: float = 0.0
     multi_bounce: bool = True
     bent_normals: bool = False
 

@@ -42,13 +42,14 @@ __all__ = [
 BENT_FORMAT = "rgba16float"
 
 #: Horizon samples along a slice sit at lerp(1 px, radius, s ** SAMPLE_POWER)
-#: for s uniform in (0, 1]. XeGTAO crowds them toward the centre (power 2);
-#: with the hard cutoff the horizon is often set near the radius, and evenly
-#: spaced samples measured closer: mean absolute error 0.0107 against 0.0191
-#: from the closed form of a corner (tests/ao/test_gtao.py), and 0.0185
-#: against 0.0190 from the reference on the demo scene at 320x180 (measured
-#: before samples were slid onto the slice plane).
-SAMPLE_POWER = 1.0
+#: for s uniform in (0, 1], crowded toward the centre (XeGTAO uses a power
+#: of 2). Against the reference at 320x180 (4 slices of 8 steps, no
+#: thickness) powers 1, 1.5 and 2 gave mean absolute errors 0.0135, 0.0137,
+#: 0.0141 on the demo, 0.0366, 0.0359, 0.0357 on Sponza and 0.0300, 0.0283,
+#: 0.0283 on DamagedHelmet; against a corner's closed form (where the horizon
+#: sits near the radius, which crowded samples reach last) 0.0102, 0.0146,
+#: 0.0188. 1.5 is good on both.
+SAMPLE_POWER = 1.5
 
 PARAMS = Struct("GtaoParams", [("ao", "vec4f")], wgsl=("ember.ao", "gtao.wgsl"))
 

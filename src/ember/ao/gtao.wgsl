@@ -25,8 +25,13 @@
 // - samples lie exactly on the slice's screen line with the depth
 //   interpolated bilinearly (reversed-Z depth is affine over a plane on
 //   screen), so that a plane's horizons lie exactly in its tangent plane;
-//   across a silhouette the nearest texel's point instead, so that no sample
-//   stands in the gap between the surfaces;
+//   where the four depths are not of one surface, the nearest texel's
+//   surface continued to the sample's ray along its tangent plane instead,
+//   so that no sample stands in the gap between surfaces (a test of the step
+//   to the nearest texel against its tangent plane missed the gaps on
+//   surfaces seen at grazing angles, where a step along the view ray is a
+//   step almost within the plane: a one-pixel rail 3 m in front of a ground
+//   seen at 10 degrees darkened the ground to 0.48 where it is open);
 // - horizons start at the hemisphere's edges gamma -+ pi/2, so they never
 //   pass below it;
 // - the result is the slices' sum divided by the same sum for open horizons,
@@ -83,12 +88,12 @@ fn gtao_cos(q: vec3f, p: vec3f, v: vec3f, radius: f32) -> f32 {
 // nearest depths interpolated bilinearly at `px` give a point exactly on the
 // slice line, and on a plane exactly on it (reversed-Z depth is affine over a
 // plane on screen), so a plane's samples lie on its tangent line in the
-// slice. Across a silhouette that point would hang in the empty space
-// between the surfaces; there, told by the step from it to the nearest
-// texel's own point leaving that texel's tangent plane (by more than 30
-// degrees), the nearest texel's point is taken; the test is skipped where
-// the four depths are within EDGE_SPREAD of each other. NO_SAMPLE where one
-// of the four is the sky.
+// slice. Where the four depths are more than EDGE_SPREAD apart (a silhouette,
+// or a surface seen at a grazing angle) the interpolated point may hang in
+// the empty space between two surfaces, so the nearest texel's surface is
+// continued along its tangent plane to the ray through `px` (gtao_on_plane):
+// exact on a plane, and on the nearer surface across a silhouette. NO_SAMPLE
+// where one of the four is the sky.
 fn gtao_sample_cos(px: vec2f, p: vec3f, v: vec3f, radius: f32, size: vec2f) -> f32 {
     let g = px - 0.5;
     let i = vec2i(floor(g));
@@ -118,9 +123,18 @@ fn gtao_sample_cos(px: vec2f, p: vec3f, v: vec3f, radius: f32, size: vec2f) -> f
     let nd = select(select(d00, d10, right), select(d01, d11, right), below);
     let nc = i + vec2i(select(0, 1, right), select(0, 1, below));
     let nearest = ao_view_position((vec2f(nc) + 0.5) / size, nd);
-    let step = nearest - interpolated;
-    let across = abs(dot(step, ao_view_normal(nc))) > 0.5 * length(step) + 1e-6 * radius;
-    return gtao_cos(select(interpolated, nearest, across), p, v, radius);
+    return gtao_cos(gtao_on_plane(px / size, nearest, ao_view_normal(nc), d), p, v, radius);
+}
+
+// The point on the view ray through screen `uv` where it meets the plane
+// through `q` with normal `n` (the nearest texel's surface, continued by up
+// to half a pixel); `q` itself where the ray runs within a degree of the plane
+// or the normal is missing. `d` is any depth on that ray.
+fn gtao_on_plane(uv: vec2f, q: vec3f, n: vec3f, d: f32) -> vec3f {
+    let r = ao_view_position(uv, d);
+    let nr = dot(n, r);
+    let ok = abs(nr) > 0.0175 * length(r) && dot(n, n) > 0.25;
+    return select(q, r * (dot(n, q) / nr), ok);
 }
 
 // One horizon step: the running horizon cosine `hc` of a side (from `low`,

@@ -170,6 +170,7 @@ def _add_bent_pass(f, name: str, settings, depth, normals, size) -> GtaoTextures
         1: normals,
         2: f.frame_uniforms,
         3: _params(f, settings, size),
+        4: f.sampler("nearest"),
     }
     w, h = size
 
@@ -233,6 +234,7 @@ def add_gtao(f, settings, depth, normals, *, name: str = "gtao") -> GtaoTextures
         normals=normals,
         size=size,
         values=_values(settings, False),
+        extra={4: f.sampler("nearest")},
     )
     return GtaoTextures(raw, None)
 

@@ -63,6 +63,7 @@ struct GtaoParams {
 };
 
 @group(0) @binding(3) var<uniform> params: GtaoParams;
+@group(0) @binding(4) var gtao_points: sampler;
 
 // The relative spread of four neighbouring depths (reversed Z, so of 1/z)
 // within which they are taken for one surface without looking further.
@@ -98,14 +99,13 @@ fn gtao_sample_cos(px: vec2f, p: vec3f, v: vec3f, radius: f32, size: vec2f) -> f
     let g = px - 0.5;
     let i = vec2i(floor(g));
     let t = g - floor(g);
-    // the four texels, clamped to the frame (textureDimensions once a pixel)
-    let last = vec2i(size) - 1;
-    let i0 = clamp(i, vec2i(0), last);
-    let i1 = clamp(i + 1, vec2i(0), last);
-    let d00 = textureLoad(ao_depth, i0, 0);
-    let d10 = textureLoad(ao_depth, vec2i(i1.x, i0.y), 0);
-    let d01 = textureLoad(ao_depth, vec2i(i0.x, i1.y), 0);
-    let d11 = textureLoad(ao_depth, i1, 0);
+    // the four texels in one gather (clamped to the frame by the sampler):
+    // w (i, j), z (i + 1, j), x (i, j + 1), y (i + 1, j + 1)
+    let q4 = textureGather(ao_depth, gtao_points, (vec2f(i) + 1.0) / size);
+    let d00 = q4.w;
+    let d10 = q4.z;
+    let d01 = q4.x;
+    let d11 = q4.y;
     let lo = min(min(d00, d10), min(d01, d11));
     if (ao_is_sky(lo)) {
         return NO_SAMPLE;
@@ -242,7 +242,9 @@ fn gtao(t: vec2f) -> GtaoResult {
             // per-step jitter decorrelated by the golden ratio (as XeGTAO)
             let jitter = fract(xi.y + f32(i + j * SLICES) * 0.618033988749895);
             var s = (f32(j) + jitter) / f32(STEPS);
-            if (SAMPLE_POWER != 1.0) {
+            if (SAMPLE_POWER == 1.5) {
+                s = s * sqrt(s);
+            } else if (SAMPLE_POWER != 1.0) {
                 s = pow(s, SAMPLE_POWER);
             }
             let offset = mix(1.0, radius_px, s) * omega;

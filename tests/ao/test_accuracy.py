@@ -83,11 +83,10 @@ def results(request, gpu):
 
 #: The issue's bounds on the mean absolute error at 640x360, held here at
 #: 320x180. Two are loosened for the smaller frame, where a pixel spans more
-#: of the occlusion: ray tracing measured 0.0063 / 0.0235 / 0.0220 (demo,
-#: Sponza, helmet; the denoiser blurs the helmet's detail and Sponza's
-#: arcades read 0.007 darker than the reference), the bitmask 0.0118 /
-#: 0.0351 / 0.0267.
-TARGETS = {"rtao": 0.025, "vbao": 0.037, "gtao": 0.04, "hbao": 0.07, "ssao_plus": 0.10}
+#: of the occlusion: ray tracing (4 rays over 32 frames) measured 0.0050 /
+#: 0.0203 / 0.0178 (demo, Sponza, helmet; Sponza's arcades read about 0.005
+#: darker than the reference), the bitmask 0.0118 / 0.0351 / 0.0267.
+TARGETS = {"rtao": 0.022, "vbao": 0.037, "gtao": 0.04, "hbao": 0.07, "ssao_plus": 0.10}
 
 
 def test_each_method_within_its_target(results):

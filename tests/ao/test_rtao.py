@@ -11,7 +11,7 @@ import pytest
 from ember.ao import Rtao
 from ember.ao.bvh import build_bvh, refit
 from ember.ao import rtao
-from ember.ao.rtao import BvhBuffers, trace_rays
+from ember.ao.rtao import ACCUMULATE_FRAMES, BvhBuffers, trace_rays
 from ember.errors import InputError
 from ember.paths.common import look_at
 from ember.renderer import CameraSpec, Renderer
@@ -366,3 +366,25 @@ def test_history_follows_the_camera_and_restarts_where_disoccluded():
     shaded = kept & (b.ao < 0.95)
     assert fresh[hidden].all(), (~fresh[hidden]).sum()
     assert shaded.sum() > 300 and (~fresh[shaded]).mean() > 0.9
+
+
+def test_a_long_history_stays_unbiased():
+    # Averaged over the floor, the history after twice its frame cap meets
+    # the closed form: the mean error is the history's bias, its noise
+    # averaged away over the pixels and frames.
+    r = Renderer(
+        W, H, View(ao=Rtao(radius=RADIUS, rays=4, denoise=False), aovs=("ao",))
+    )
+    scene = corner_scene()
+    p = floor_points(CORNER_CAM)
+    mask = (p[..., 2] > 0.01) & (p[..., 2] < 1.2 * RADIUS) & (np.abs(p[..., 0]) < 0.8)
+    exact = corner_ao(p[..., 2], RADIUS)[mask]
+    fr = None
+    for _ in range(2 * ACCUMULATE_FRAMES):
+        fr = r.render(scene, CORNER_CAM)
+    bias = float((fr.ao[mask] - exact).mean())
+    print(f"bias after {2 * ACCUMULATE_FRAMES} frames: {bias:+.4f}")
+    # measured -0.0008 (single frames scatter by about 0.003 about zero); a
+    # 16-bit history, whose steps up toward 1 round to nothing, measured
+    # -0.0055
+    assert abs(bias) < 0.003, bias

@@ -24,8 +24,9 @@ log = logging.getLogger("ember")
 
 __all__ = ["MethodResult", "compare_ao", "contact_sheet"]
 
-#: Frames rendered for a method that accumulates over time (a still camera).
-ACCUMULATE_FRAMES = 16
+#: Frames rendered for a method that accumulates over time (a still camera):
+#: as many as ray-traced AO's history averages.
+ACCUMULATE_FRAMES = 32
 
 #: Rays a pixel of ``rtao`` in the comparison (its most), over
 #: :data:`ACCUMULATE_FRAMES` frames.

@@ -54,15 +54,24 @@ _PKG = "ember.ao"
 #: reconstruction from depth loses), and no less than ORIGIN_MIN metres.
 ORIGIN_SCALE = 4e-6
 ORIGIN_MIN = 1e-5
+#: Hits nearer than this many origin offsets are the ray's own surface.
+TMIN_OFFSETS = 2.0
 #: Refitted trees are built again past this multiple of their built SAH cost.
 REBUILD_COST = 1.5
 #: The history's weight cap: the moving average spans about this many frames.
-ACCUMULATE_FRAMES = 16
+#: AO depends on the geometry alone, not on the view, so a reprojected
+#: history stays right as long as nothing moves (a move restarts it): 32
+#: frames measured 0.0205 against 16's 0.0232 on Sponza at 320x180.
+ACCUMULATE_FRAMES = 32
 #: A history texel whose view depth differs from the reprojected point's by
 #: more than this fraction is another surface (a disocclusion).
 DEPTH_REJECT = 0.02
-#: The history: AO, frames seen, view depth (see rtao_accumulate.wgsl).
-HISTORY_FORMAT = "rgba16float"
+#: The history: AO, frames seen, view depth (see rtao_accumulate.wgsl). In
+#: 16-bit floats the average stuck below its value: near 1 a step up of
+#: (1 - h) / n rounds to nothing once it is under half a 16-bit step, while
+#: the steps down do not, so the history darkened with the frame cap (Sponza
+#: 0.012 darker than the reference at 64 frames, 0.006 at one).
+HISTORY_FORMAT = "rgba32float"
 
 RTAO_PARAMS = Struct("RtaoParams", [("ao", "vec4f")], wgsl=(_PKG, "rtao.wgsl"))
 ACCUMULATE_PARAMS = Struct(
@@ -365,6 +374,7 @@ def add(f, settings, depth, normals):
         size=size,
         values={
             "RAYS": settings.rays,
+            "TMIN_OFFSETS": float(TMIN_OFFSETS),
             "STACK": buffers.stack,
             "BVH_NODES": 4,
             "BVH_TRIANGLES": 5,

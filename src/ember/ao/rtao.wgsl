@@ -10,6 +10,8 @@
 #include "rtao_trace.wgsl"
 
 const RAYS: u32 = {{RAYS}}u;
+// Hits nearer than this many origin offsets do not count.
+const TMIN_OFFSETS: f32 = {{TMIN_OFFSETS}};
 
 struct RtaoParams {
     // x: radius (m), y: full pixels per AO texel, z: origin offset along the
@@ -53,8 +55,13 @@ fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
     let n = normalize(raw_n);
     let p = rtao_world_position(full, depth);
     let dist = length(p - frame.camera_pos.xyz);
-    // off the surface by more than the depth's reconstruction error
-    let origin = p + n * max(params.ao.z * dist, params.ao.w);
+    // off the surface by more than the depth's reconstruction error; hits
+    // nearer than a few such offsets are the surface itself, found by a ray
+    // that leaves it at a grazing angle through the rounding of the
+    // intersection test
+    let offset = max(params.ao.z * dist, params.ao.w);
+    let origin = p + n * offset;
+    let tmin = TMIN_OFFSETS * offset;
     let helper = select(vec3f(1.0, 0.0, 0.0), vec3f(0.0, 1.0, 0.0), abs(n.x) > 0.9);
     let tx = normalize(cross(helper, n));
     let ty = cross(n, tx);
@@ -67,7 +74,7 @@ fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
         let r = sqrt(u.x);
         let phi = 2.0 * AO_PI * u.y;
         let dir = tx * (r * cos(phi)) + ty * (r * sin(phi)) + n * sqrt(max(0.0, 1.0 - u.x));
-        if (!bvh_occluded(origin, dir, radius)) {
+        if (!bvh_occluded(origin, dir, tmin, radius)) {
             open += 1u;
         }
     }

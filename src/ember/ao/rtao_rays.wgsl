@@ -19,5 +19,5 @@ fn cs_main(@builtin(global_invocation_id) id: vec3u) {
         return;
     }
     let r = rays[i];
-    hits[i] = select(0u, 1u, bvh_occluded(r.origin.xyz, r.dir.xyz, r.origin.w));
+    hits[i] = select(0u, 1u, bvh_occluded(r.origin.xyz, r.dir.xyz, 0.0, r.origin.w));
 }

@@ -41,8 +41,8 @@ fn bvh_box_hit(o: vec3f, inv_d: vec3f, lo: vec3f, hi: vec3f, tmax: f32) -> bool 
     return tn <= tf;
 }
 
-// Whether the ray meets triangle i at 0 < t < tmax.
-fn bvh_triangle_hit(o: vec3f, d: vec3f, i: u32, tmax: f32) -> bool {
+// Whether the ray meets triangle i at tmin < t < tmax.
+fn bvh_triangle_hit(o: vec3f, d: vec3f, i: u32, tmin: f32, tmax: f32) -> bool {
     let tri = bvh_triangles[i];
     let e1 = tri.v1.xyz - tri.v0.xyz;
     let e2 = tri.v2.xyz - tri.v0.xyz;
@@ -63,13 +63,13 @@ fn bvh_triangle_hit(o: vec3f, d: vec3f, i: u32, tmax: f32) -> bool {
         return false;
     }
     let t = dot(e2, q) * inv;
-    return t > 0.0 && t < tmax;
+    return t > tmin && t < tmax;
 }
 
 // Whether any triangle lies on the ray o + t d (d unit), 0 < t < tmax: the
 // first hit found ends the walk. Children's boxes are tested before they are
 // pushed, so the stack holds only nodes the ray enters.
-fn bvh_occluded(o: vec3f, d: vec3f, tmax: f32) -> bool {
+fn bvh_occluded(o: vec3f, d: vec3f, tmin: f32, tmax: f32) -> bool {
     // A zero direction component's reciprocal is huge rather than infinite,
     // so that 0 * (1 / d) stays finite in the slab test.
     let safe = select(d, vec3f(1e-30), abs(d) < vec3f(1e-30));
@@ -90,7 +90,7 @@ fn bvh_occluded(o: vec3f, d: vec3f, tmax: f32) -> bool {
         let node = bvh_nodes[index];
         if (node.count > 0u) {
             for (var i = node.link; i < node.link + node.count; i++) {
-                if (bvh_triangle_hit(o, d, i, tmax)) {
+                if (bvh_triangle_hit(o, d, i, tmin, tmax)) {
                     return true;
                 }
             }

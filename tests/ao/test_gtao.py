@@ -432,14 +432,15 @@ def test_bent_normals_are_unit_and_tilt_away_from_the_wall(gpu):
     bent = r.services.read("probe_bent").astype(np.float64)
     ao = r.services.read("probe_ao").astype(np.float64).reshape(H, W)
     assert bent.shape == (H, W, 4)
-    np.testing.assert_allclose(bent[..., 3], ao, atol=1e-3)  # w: the visibility
+    np.testing.assert_allclose(bent[..., 0], ao, atol=1e-3)  # r: the visibility
+    bent = bent[..., 1:]  # gba: the bent normal
     p = _world_positions(frame.depth.astype(np.float64))
     floor = frame.normal[..., 1] > 0.99
     drawn = np.isfinite(frame.depth)
-    length = np.linalg.norm(bent[..., :3], axis=-1)
+    length = np.linalg.norm(bent, axis=-1)
     # unit to half-float precision where drawn, zero under the sky
     np.testing.assert_allclose(length[drawn], 1.0, atol=2e-3)
-    np.testing.assert_array_equal(bent[~drawn, :3], 0.0)
+    np.testing.assert_array_equal(bent[~drawn], 0.0)
     d = p[..., 2] - WALL_Z
     near = floor & (d < 0.15)
     open_ = floor & (d > 1.5 * RADIUS)
@@ -455,8 +456,28 @@ def test_bent_normals_are_unit_and_tilt_away_from_the_wall(gpu):
     assert np.all(bent[near, 1] > 0.8)
 
 
+@dataclass(frozen=True)
+class _AoOnlyProbe(_BentProbe):
+    """The GTAO pass asked for bent normals, with only its AO read."""
+
+    name: ClassVar[str] = "gtao_ao_probe"
+
+    def add(self, f, color):
+        r = f.resources
+        out = g.add_gtao(
+            f,
+            Gtao(radius=RADIUS, bent_normals=True),
+            r.depth,
+            r.normals,
+            name="probe_gtao",
+        )
+        add_readback(f, out.ao, "probe_ao")
+        return color
+
+
 def test_bent_normal_target_is_dropped_without_a_reader(gpu):
-    frame = _render(Gtao(radius=RADIUS, bent_normals=True), aovs=("ao",))
+    view = View(ao=Gtao(radius=RADIUS), aovs=("ao",), passes=[_AoOnlyProbe()])
+    frame = Renderer(W, H, view).render(_corner_scene(), CAMERA)
     assert np.isfinite(frame.ao).all()
     assert frame.graph["outputs_culled"] >= 1
 

@@ -22,6 +22,7 @@ from ..graph import TextureDesc
 
 __all__ = [
     "AO_FORMAT",
+    "BENT_AO_FORMAT",
     "add_ao_pass",
     "add_denoise",
     "add_upsample",
@@ -33,6 +34,10 @@ _PKG = "ember.ao"
 
 #: The AO buffer's format (1 = open, in red).
 AO_FORMAT = "r16float"
+#: The AO buffer with a bent normal (GTAO's ``bent_normals``): r the AO, gba
+#: the world-space cosine-weighted mean open direction (zero where nothing
+#: was drawn). The lighting reads the AO from red either way.
+BENT_AO_FORMAT = "rgba16float"
 
 #: Taps each side of the centre in the blur, and its Gaussian sigma (texels)
 #: at that radius. Against the ray-traced reference on the demo scene (320x180)
@@ -73,19 +78,20 @@ def add_ao_pass(
     extra: Mapping[int, Any] | None = None,
     entry: str = "fs_main",
     use_normals: bool = True,
+    fmt: str = AO_FORMAT,
 ):
     """One full-screen AO pass of ``file`` (in ``ember.ao``) into a new
-    :data:`AO_FORMAT` target of ``size``; ``values`` are its template values
-    (pipeline variants), ``params`` its uniforms at binding 3, ``extra``
-    further bindings. ``use_normals=False`` for shaders that never read them
-    (the automatic layout then has no binding 1)."""
+    ``fmt`` target of ``size`` (default :data:`AO_FORMAT`); ``values`` are
+    its template values (pipeline variants), ``params`` its uniforms at
+    binding 3, ``extra`` further bindings. ``use_normals=False`` for shaders
+    that never read them (the automatic layout then has no binding 1)."""
     vals = dict(values or {})
-    key = (file, entry, tuple(sorted(vals.items())))
+    key = (file, entry, fmt, tuple(sorted(vals.items())))
     pipe = fullscreen_pipeline(
         f,
         key,
         code=lambda: load_wgsl(_PKG, file, vals),
-        targets=[AO_FORMAT],
+        targets=[fmt],
         label=name,
         entry=entry,
     )
@@ -98,7 +104,7 @@ def add_ao_pass(
         f,
         name,
         pipeline=pipe,
-        output=TextureDesc(width=w, height=h, format=AO_FORMAT),
+        output=TextureDesc(width=w, height=h, format=fmt),
         bindings=bindings,
     )
 
@@ -109,9 +115,12 @@ def _scale(f, ao) -> float:
 
 
 def add_denoise(f, ao, depth, normals, *, name: str = "ao", radius: int | None = None):
-    """The separable depth- and normal-aware blur of ``ao`` (two passes)."""
+    """The separable depth- and normal-aware blur of ``ao`` (two passes);
+    every channel of an ``rgba16float`` input (AO and bent normal), the AO
+    alone of any other."""
     radius = BLUR_RADIUS if radius is None else int(radius)
     d = f.desc(ao)
+    vector = d.format == BENT_AO_FORMAT
     out = ao
     for axis, step in (("h", (1.0, 0.0)), ("v", (0.0, 1.0))):
         params = DENOISE_PARAMS.pack(
@@ -127,14 +136,17 @@ def add_denoise(f, ao, depth, normals, *, name: str = "ao", radius: int | None =
             depth=depth,
             normals=normals,
             size=(d.width, d.height),
-            values={"RADIUS": int(radius), "HISTORY": False},
+            values={"RADIUS": int(radius), "HISTORY": False, "VECTOR": vector},
             extra={4: out},
+            fmt=d.format if vector else AO_FORMAT,
         )
     return out
 
 
 def add_upsample(f, ao, depth, normals, *, name: str = "ao"):
-    """``ao`` at the frame's full size, by depth-aware bilinear upsampling."""
+    """``ao`` at the frame's full size, by depth-aware bilinear upsampling
+    (every channel of an ``rgba16float`` input)."""
+    vector = f.desc(ao).format == BENT_AO_FORMAT
     params = DENOISE_PARAMS.pack(
         blur=(0.0, 0.0, 0.0, 1.0),
         edge=(DEPTH_TOLERANCE, 0.0, _scale(f, ao), 0.0),
@@ -148,8 +160,9 @@ def add_upsample(f, ao, depth, normals, *, name: str = "ao"):
         depth=depth,
         normals=normals,
         size=(f.width, f.height),
-        values={"RADIUS": BLUR_RADIUS, "HISTORY": False},
+        values={"RADIUS": BLUR_RADIUS, "HISTORY": False, "VECTOR": vector},
         extra={4: ao},
+        fmt=BENT_AO_FORMAT if vector else AO_FORMAT,
     )
 
 

@@ -16,6 +16,9 @@
 //   fs_upsample  a half-resolution buffer to full size: the four nearest
 //                texels, bilinear weights times depth similarity (joint
 //                bilateral upsampling, Kopf et al. 2007).
+// With VECTOR both filter every channel alike (GTAO's AO with its bent
+// normal in gba: the normal is blurred as a vector and normalized where it
+// is read).
 #include <common/fullscreen.wgsl>
 #include "common.wgsl"
 
@@ -23,6 +26,7 @@
 // uniform would have lavapipe compile the shader again at every bind.
 const RADIUS: i32 = {{RADIUS}};
 const HISTORY: bool = {{HISTORY}};
+const VECTOR: bool = {{VECTOR}};
 
 struct DenoiseParams {
     // xy: step in AO texels (1,0) or (0,1), z: unused, w: Gaussian sigma
@@ -70,7 +74,7 @@ fn fs_blur(in: FullscreenOut) -> @location(0) vec4f {
         sigma *= pow(max(centre.g, 1.0), -1.0 / 3.0);
     }
     let inv2s2 = 0.5 / (sigma * sigma);
-    var sum = centre.r;
+    var sum = centre;
     var weight = 1.0;
     for (var i = -r; i <= r; i++) {
         let q = clamp(t + step * i, vec2i(0), dims - 1);
@@ -78,11 +82,14 @@ fn fs_blur(in: FullscreenOut) -> @location(0) vec4f {
         let dq = ao_load_depth(pq);
         let w = exp(-f32(i * i) * inv2s2) * edge_weight(z0, n0, pq)
             * select(1.0, 0.0, ao_is_sky(dq) || i == 0);
-        sum += w * textureLoad(ao_in, q, 0).r;
+        sum += w * textureLoad(ao_in, q, 0);
         weight += w;
     }
+    if (VECTOR) {
+        return sum / weight;
+    }
     // the history's frame count goes on to the second pass
-    return vec4f(sum / weight, select(0.0, centre.g, HISTORY), 0.0, 1.0);
+    return vec4f(sum.r / weight, select(0.0, centre.g, HISTORY), 0.0, 1.0);
 }
 
 @fragment
@@ -99,16 +106,16 @@ fn fs_upsample(in: FullscreenOut) -> @location(0) vec4f {
     let f = h - vec2f(base);
     let z0 = ao_view_z(d0);
     let n0 = ao_world_normal(p);
-    var sum = 0.0;
+    var sum = vec4f(0.0);
     var weight = 0.0;
-    var nearest = 1.0;
+    var nearest = vec4f(1.0, 0.0, 0.0, 0.0);
     var best = -1.0;
     for (var j = 0; j < 4; j++) {
         let o = vec2i(j & 1, j >> 1u);
         let q = clamp(base + o, vec2i(0), dims - 1);
         let bw = select(1.0 - f.x, f.x, o.x == 1) * select(1.0 - f.y, f.y, o.y == 1);
         let e = edge_weight(z0, n0, ao_texel_to_full(q));
-        let v = textureLoad(ao_in, q, 0).r;
+        let v = textureLoad(ao_in, q, 0);
         sum += bw * e * v;
         weight += bw * e;
         // the most similar texel, for when every weight vanishes
@@ -116,5 +123,9 @@ fn fs_upsample(in: FullscreenOut) -> @location(0) vec4f {
         nearest = select(nearest, v, better);
         best = select(best, e, better);
     }
-    return vec4f(select(nearest, sum / weight, weight > 1e-4), 0.0, 0.0, 1.0);
+    let out = select(nearest, sum / weight, weight > 1e-4);
+    if (VECTOR) {
+        return out;
+    }
+    return vec4f(out.r, 0.0, 0.0, 1.0);
 }

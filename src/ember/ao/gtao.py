@@ -4,10 +4,12 @@
 
 :func:`add_gtao` is the pass itself, returning the raw visibility and, when
 ``Gtao.bent_normals`` is set and a later pass reads them, the bent normals
-(``rgba16float``: the world-space cosine-weighted mean unoccluded direction in
-xyz, the visibility in w), computed in the same horizon search. The frame has
-no slot for bent normals yet, so an effect of one's own that wants them calls
-:func:`add_gtao`; without a reader the pass skips that target.
+(``rgba16float``: the visibility in r, the world-space cosine-weighted mean
+unoccluded direction in gba), computed in the same horizon search; without a
+reader the pass skips that target. Under ``View(ao=Gtao(bent_normals=True))``
+that buffer, blurred and upsampled as a whole, is the frame's AO, and the
+lighting's specular occlusion reads its bent normal (``AO_BENT`` in
+``common/environment.wgsl``).
 
 The numpy functions here mirror the shader's per-slice closed forms, for the
 tests and for anyone checking them by hand.
@@ -23,7 +25,7 @@ from ..frame.passes import _declare, _resolve, fullscreen_pipeline
 from ..gpu.layout import Struct
 from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
-from .common import AO_FORMAT, add_ao_pass, ao_size, finish
+from .common import AO_FORMAT, BENT_AO_FORMAT, add_ao_pass, ao_size, finish
 
 __all__ = [
     "BENT_FORMAT",
@@ -38,8 +40,8 @@ __all__ = [
     "slice_visibility",
 ]
 
-#: The bent-normal target's format.
-BENT_FORMAT = "rgba16float"
+#: The bent-normal target's format (the AO in r, the bent normal in gba).
+BENT_FORMAT = BENT_AO_FORMAT
 
 #: Horizon samples along a slice sit at lerp(1 px, radius, s ** SAMPLE_POWER)
 #: for s uniform in (0, 1], crowded toward the centre (XeGTAO uses a power
@@ -242,6 +244,10 @@ def add_gtao(f, settings, depth, normals, *, name: str = "gtao") -> GtaoTextures
 def add(f, settings, depth, normals):
     """GTAO at the settings' resolution, blurred and upsampled: the AO texture
     handle (the plain visibility; the multi-bounce fit needs the albedo and
-    belongs to the lighting)."""
-    raw = add_gtao(f, settings, depth, normals).ao
+    belongs to the lighting). With ``settings.bent_normals`` it is the
+    :data:`~ember.ao.common.BENT_AO_FORMAT` buffer, the bent normal blurred
+    and upsampled with the AO, which the lighting's specular occlusion
+    reads."""
+    out = add_gtao(f, settings, depth, normals)
+    raw = out.ao if out.bent_normals is None else out.bent_normals
     return finish(f, settings, raw, depth, normals, name="gtao")

@@ -276,8 +276,8 @@ fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
 
 struct GtaoTargets {
     @location(0) ao: vec4f,
-    // xyz: the world-space bent normal (zero where nothing was drawn), w: the
-    // visibility
+    // r: the visibility, gba: the world-space bent normal (zero where nothing
+    // was drawn): an AO buffer with its bent normal (BENT_AO_FORMAT)
     @location(1) bent: vec4f,
 };
 
@@ -290,6 +290,6 @@ fn fs_bent(in: FullscreenOut) -> GtaoTargets {
     // the transpose
     let m = frame.view;
     let rot = transpose(mat3x3f(m[0].xyz, m[1].xyz, m[2].xyz));
-    out.bent = vec4f(rot * r.bent_view, r.visibility);
+    out.bent = vec4f(r.visibility, rot * r.bent_view);
     return out;
 }

@@ -328,7 +328,7 @@ def _blur_accumulated(f, acc, depth, normals):
     sigma narrowed by its frame count to the power -1/3 (``denoise.wgsl``'s
     ``HISTORY`` variant)."""
     d = f.desc(acc)
-    values = {"RADIUS": DENOISE_RADIUS, "HISTORY": True}
+    values = {"RADIUS": DENOISE_RADIUS, "HISTORY": True, "VECTOR": False}
     out = acc
     for axis, step, fmt in (
         ("h", (1.0, 0.0), HISTORY_FORMAT),

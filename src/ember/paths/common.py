@@ -420,7 +420,11 @@ def environment_variant(view) -> dict[str, object]:
     whether its diffuse occlusion takes GTAO's multi-bounce fit: pipeline
     variants of every shader that includes ``common/lighting.wgsl``."""
     ao = view.ao
-    bounce = {"AO_MULTI_BOUNCE": bool(getattr(ao, "multi_bounce", False))}
+    bounce = {
+        "AO_MULTI_BOUNCE": bool(getattr(ao, "multi_bounce", False)),
+        # GTAO's bent normal in the AO buffer, for the specular occlusion
+        "AO_BENT": bool(getattr(ao, "bent_normals", False)),
+    }
     env = view.environment
     if env is None:
         return {"IBL": False, **bounce}

@@ -40,6 +40,7 @@ struct Surface {
     f90: f32,             // specular reflectance at grazing angles
     roughness: f32,       // perceptual roughness, clamped
     occlusion: f32,       // ambient occlusion (material and screen-space)
+    bent_normal: vec3f,   // GTAO's bent normal, unit (zero where there is none)
     emissive: vec3f,
     alpha: f32,
     // KHR_materials_clearcoat (set by with_coat; no coat by default): the
@@ -66,6 +67,7 @@ fn make_surface(position: vec3f, normal: vec3f, view: vec3f, base_color: vec3f,
     s.f90 = mix(dielectric_f90, 1.0, metallic);
     s.roughness = clamp(roughness, MIN_ROUGHNESS, 1.0);
     s.occlusion = occlusion;
+    s.bent_normal = vec3f(0.0);
     s.emissive = emissive;
     s.alpha = alpha;
     s.coat = 0.0;

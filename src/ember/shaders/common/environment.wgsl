@@ -41,6 +41,47 @@ fn specular_occlusion(nov: f32, ao: f32, roughness: f32) -> f32 {
     return clamp(pow(nov + ao, exp2(-16.0 * a - 1.0)) - 1.0 + ao, 0.0, 1.0);
 }
 
+// The solid angle (over 2 pi) where two spherical caps overlap, of cosine
+// half-angles `cos_a` and `cos_b` with cosine `cos_d` between their axes:
+// exact when one lies inside the other or they are apart, and between those
+// the smoothstep of Oat and Sander, "Ambient aperture lighting" (2007).
+fn caps_overlap(cos_a: f32, cos_b: f32, cos_d: f32) -> f32 {
+    let ra = acos(clamp(cos_a, -1.0, 1.0));
+    let rb = acos(clamp(cos_b, -1.0, 1.0));
+    let d = acos(clamp(cos_d, -1.0, 1.0));
+    let lo = abs(ra - rb);
+    let hi = ra + rb;
+    let t = clamp((d - lo) / max(hi - lo, 1e-4), 0.0, 1.0);
+    return (1.0 - cos(min(ra, rb))) * (1.0 - smoothstep(0.0, 1.0, t));
+}
+
+// Specular occlusion from a bent normal: the cone of open directions about
+// `bent` whose cosine-weighted measure is the visibility `ao` (cos = sqrt(1 -
+// ao)) against a cone holding the specular lobe about `dir` (cos = 2^(-3.32
+// alpha^2), alpha = roughness^2), as in Jimenez, Wu, Pesce and Jarabo 2016
+// (sec. 6, "GTSO"), the overlap by caps_overlap. It is divided by the same
+// overlap for the open hemisphere about the normal `n`, so an open surface
+// keeps all of its specular light at any angle (the lobe's part below the
+// horizon is the split sum's already).
+fn bent_specular_occlusion(bent: vec3f, n: vec3f, dir: vec3f, ao: f32, roughness: f32) -> f32 {
+    let a = roughness * roughness;
+    let cos_s = exp2(-3.32193 * a * a);
+    let cos_v = sqrt(clamp(1.0 - ao, 0.0, 1.0));
+    let seen = caps_overlap(cos_v, cos_s, dot(bent, dir));
+    let open = caps_overlap(0.0, cos_s, dot(n, dir));
+    return clamp(seen / max(open, 1e-6), 0.0, 1.0);
+}
+
+// The specular occlusion of ambient light along `dir` for surface `s`: from
+// its bent normal where the AO gives one (AO_HAS_BENT), else from its AO
+// alone.
+fn ambient_specular_occlusion(s: Surface, n: vec3f, dir: vec3f, nov: f32, roughness: f32) -> f32 {
+    if (AO_HAS_BENT && dot(s.bent_normal, s.bent_normal) > 0.25) {
+        return bent_specular_occlusion(s.bent_normal, n, dir, s.occlusion, roughness);
+    }
+    return specular_occlusion(nov, s.occlusion, roughness);
+}
+
 // Ambient light reflected by `s` from the environment. The diffuse lobe takes
 // what the specular one does not reflect (1 - its directional albedo), so a
 // white surface in a white environment returns exactly what it receives.
@@ -64,7 +105,7 @@ fn shade_environment(s: Surface) -> vec3f {
 #endif
     let spec_albedo = albedo * compensation;
     let spec = env_radiance_at(dominant, s.roughness) * spec_albedo
-        * specular_occlusion(nov, s.occlusion, s.roughness);
+        * ambient_specular_occlusion(s, n, dominant, nov, s.roughness);
     let irradiance = textureSampleLevel(env_irradiance, env_sampler, env_dir(n), 0.0).rgb
         * frame.env_params.x;
     let diffuse = s.diffuse_color * irradiance * (vec3f(1.0) - spec_albedo)
@@ -89,7 +130,7 @@ fn env_coat(s: Surface) -> vec3f {
     let dfg = textureSampleLevel(env_dfg, env_sampler, vec2f(nov, s.coat_roughness), 0.0).rg;
     let albedo = mix(dfg.x, dfg.y, COAT_F0);
     return env_radiance_at(dominant, s.coat_roughness) * albedo * s.coat
-        * specular_occlusion(nov, s.occlusion, s.coat_roughness);
+        * ambient_specular_occlusion(s, n, dominant, nov, s.coat_roughness);
 }
 
 // The background along world direction `dir`: the map at the background's mip

@@ -6,7 +6,8 @@
 // pipeline variant: common/environment.wgsl), else the sky hemisphere.
 // Template values: IBL, CLEARCOAT (bool: the surfaces have a
 // KHR_materials_clearcoat coat, whose lobe is added to every light's),
-// AO_MULTI_BOUNCE (bool: GTAO's multi-bounce fit on the diffuse ambient).
+// AO_MULTI_BOUNCE (bool: GTAO's multi-bounce fit on the diffuse ambient),
+// AO_BENT (bool: the AO buffer holds GTAO's bent normal, for specular occlusion).
 #include <common/brdf.wgsl>
 #include <common/occlusion.wgsl>
 #include <common/frame.wgsl>

@@ -1,5 +1,10 @@
-// Ambient occlusion applied to ambient light. Template value: AO_MULTI_BOUNCE.
+// Ambient occlusion applied to ambient light. Template values: AO_MULTI_BOUNCE,
+// AO_BENT.
 #include <common/brdf.wgsl>
+
+// Whether the screen-space AO buffer holds GTAO's bent normal in gba (its
+// specular occlusion is then taken from the bent normal).
+const AO_HAS_BENT: bool = {{AO_BENT}};
 
 // The occlusion of a surface's diffuse ambient light. Under GTAO with its
 // multi-bounce fit (AO_MULTI_BOUNCE, a pipeline variant), light that bounces

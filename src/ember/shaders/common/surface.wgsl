@@ -14,10 +14,14 @@
 // at any resolution: the pixel's texel is found by scaling its coordinates.
 @group(0) @binding(4) var ao_map: texture_2d<f32>;
 
-fn screen_ao(frag_xy: vec2f) -> f32 {
+fn screen_ao_texel(frag_xy: vec2f) -> vec4f {
     let dims = textureDimensions(ao_map);
     let p = min(vec2u(frag_xy * vec2f(dims) * frame.viewport.zw), dims - 1u);
-    return textureLoad(ao_map, p, 0).r;
+    return textureLoad(ao_map, p, 0);
+}
+
+fn screen_ao(frag_xy: vec2f) -> f32 {
+    return screen_ao_texel(frag_xy).r;
 }
 
 // Outgoing radiance toward the eye of surface `s` seen at pixel `frag_xy`.
@@ -28,7 +32,14 @@ fn shade_surface(s_in: Surface, geometric_normal: vec3f, frag_xy: vec2f,
                  transparent: bool) -> vec3f {
     var s = s_in;
     if (!transparent) {
-        s.occlusion = s.occlusion * screen_ao(frag_xy);
+        let t = screen_ao_texel(frag_xy);
+        s.occlusion = s.occlusion * t.r;
+        if (AO_HAS_BENT) {
+            // GTAO's bent normal (the AO buffer holds it in gba), blurred as
+            // a vector: unit again, or none where it vanished
+            let bl = length(t.gba);
+            s.bent_normal = select(vec3f(0.0), t.gba / max(bl, 1e-6), bl > 0.5);
+        }
     }
     let shadow = sun_shadow(s.position, geometric_normal);
     local_shadow_normal = geometric_normal;

@@ -555,3 +555,56 @@ def test_a_thin_bar_far_in_front_of_a_grazing_floor_does_not_darken_it(gpu):
     # against its tangent plane instead gave mean 0.928, min 0.590)
     assert ao.mean() > 0.99
     assert ao.min() > 0.95
+
+
+def test_temporal_accumulation_averages_the_turning_slices(gpu):
+    # The slices turn every frame; averaged over frames the corner comes out
+    # as many slices would: much closer to the closed form than one frame.
+    one = _corner_errors(_render(Gtao(radius=RADIUS, slices=1, denoise=False)))
+    r = Renderer(
+        W,
+        H,
+        View(
+            ao=Gtao(radius=RADIUS, slices=1, denoise=False, temporal=True),
+            aovs=("ao", "depth", "normal"),
+        ),
+    )
+    scene = _corner_scene()
+    frame = None
+    for _ in range(16):
+        frame = r.render(scene, CAMERA)
+    many = _corner_errors(frame)
+    print(
+        f"corner MAE, one slice: one frame {np.abs(one).mean():.4f}, "
+        f"16 accumulated {np.abs(many).mean():.4f}"
+    )
+    # measured 0.0773 -> 0.0258 (unblurred: what remains is 16 slices' noise)
+    assert np.abs(many).mean() < 0.5 * np.abs(one).mean()
+    assert np.abs(many).mean() < 0.03
+
+
+def test_temporal_history_restarts_when_an_object_moves(gpu):
+    # The wall is taken away after the history has settled: the next frame
+    # shows the open floor, not the corner's occlusion carried over.
+    view = View(ao=Gtao(radius=RADIUS, temporal=True), aovs=("ao", "depth", "normal"))
+    r = Renderer(W, H, view)
+    scene = _corner_scene()
+    for _ in range(8):
+        r.render(scene, CAMERA)
+    wall = next(n for n in scene.nodes if n.name == "wall")
+    wall.translation = (0.0, 0.0, WALL_Z - 10.0)
+    frame = r.render(scene, CAMERA)
+    floor = frame.normal[..., 1] > 0.99
+    p = _world_positions(frame.depth.astype(np.float64))
+    near = floor & (p[..., 2] - WALL_Z < 0.2) & (p[..., 2] > WALL_Z)
+    assert near.sum() > 50
+    print(f"floor by the former wall: AO {frame.ao[near].mean():.3f}")
+    # measured 1.000; carried over, the history would hold about 0.75 there
+    assert frame.ao[near].mean() > 0.99
+
+
+def test_temporal_and_bent_normals_are_refused_together():
+    with pytest.raises(InputError, match=r"temporal .* bent_normals"):
+        Gtao(temporal=True, bent_normals=True)
+    with pytest.raises(InputError, match=r"Gtao\.temporal must be true or false"):
+        Gtao(temporal="yes")

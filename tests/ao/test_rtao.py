@@ -11,7 +11,8 @@ import pytest
 from ember.ao import Rtao
 from ember.ao.bvh import build_bvh, refit
 from ember.ao import rtao
-from ember.ao.rtao import ACCUMULATE_FRAMES, BvhBuffers, trace_rays
+from ember.ao.history import ACCUMULATE_FRAMES
+from ember.ao.rtao import BvhBuffers, trace_rays
 from ember.errors import InputError
 from ember.paths.common import look_at
 from ember.renderer import CameraSpec, Renderer

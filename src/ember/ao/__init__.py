@@ -171,7 +171,10 @@ class Gtao(AmbientOcclusion):
     The ``ao`` output is the plain visibility either way. ``bent_normals``
     adds a second target to the pass, the cosine-weighted mean open
     direction, which :func:`ember.ao.gtao.add_gtao` returns to a pass that
-    reads it."""
+    reads it. ``temporal`` averages each pixel's AO over up to 32 frames with
+    its reprojected history (as ray-traced AO does: the slices turn every
+    frame, so the history sees fresh ones; a moving object restarts it), the
+    blur narrowing as the history grows."""
 
     method: ClassVar[str] = "gtao"
     slices: int = 4
@@ -179,17 +182,23 @@ class Gtao(AmbientOcclusion):
     thickness: float = 0.0
     multi_bounce: bool = True
     bent_normals: bool = False
+    temporal: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._count("slices", 1, 32)
         self._count("steps", 1, 64)
         check_number("Gtao", "thickness", self.thickness, 0.0, 1.0)
-        for name in ("multi_bounce", "bent_normals"):
+        for name in ("multi_bounce", "bent_normals", "temporal"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(
                     f"Gtao.{name} must be true or false, got {getattr(self, name)!r}"
                 )
+        if self.temporal and self.bent_normals:
+            raise InputError(
+                "Gtao: temporal accumulates the AO alone, not bent normals; turn "
+                "one of temporal and bent_normals off"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -50,7 +50,10 @@ class MethodResult:
 
 
 def _frames_for(settings) -> int:
-    return ACCUMULATE_FRAMES if getattr(settings, "accumulate", False) else 1
+    temporal = getattr(settings, "accumulate", False) or getattr(
+        settings, "temporal", False
+    )
+    return ACCUMULATE_FRAMES if temporal else 1
 
 
 def _render(scene, width, height, view, camera, frames: int):

@@ -25,7 +25,16 @@ from ..frame.passes import _declare, _resolve, fullscreen_pipeline
 from ..gpu.layout import Struct
 from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
-from .common import AO_FORMAT, BENT_AO_FORMAT, add_ao_pass, ao_size, finish
+from .common import (
+    AO_FORMAT,
+    BENT_AO_FORMAT,
+    BLUR_RADIUS,
+    BLUR_SIGMA,
+    add_ao_pass,
+    ao_size,
+    finish,
+)
+from .history import finish_accumulated
 
 __all__ = [
     "BENT_FORMAT",
@@ -249,5 +258,17 @@ def add(f, settings, depth, normals):
     and upsampled with the AO, which the lighting's specular occlusion
     reads."""
     out = add_gtao(f, settings, depth, normals)
+    if settings.temporal:
+        return finish_accumulated(
+            f,
+            settings,
+            out.ao,
+            depth,
+            normals,
+            name="gtao",
+            fresh=f.scene.moved,
+            radius=BLUR_RADIUS,
+            sigma=BLUR_SIGMA,
+        )
     raw = out.ao if out.bent_normals is None else out.bent_normals
     return finish(f, settings, raw, depth, normals, name="gtao")

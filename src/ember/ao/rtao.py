@@ -22,20 +22,11 @@ import weakref
 import numpy as np
 
 from ..errors import InputError
-from ..frame.passes import add_fullscreen_pass, fullscreen_pipeline
 from ..gpu.layout import Struct
 from ..gpu.shaders import load_wgsl
-from ..graph import TextureDesc
 from .bvh import Bvh, build_bvh, refit, sah_cost
-from .common import (
-    AO_FORMAT,
-    DENOISE_PARAMS,
-    DEPTH_TOLERANCE,
-    add_ao_pass,
-    add_upsample,
-    ao_size,
-    finish,
-)
+from .common import add_ao_pass, ao_size, finish
+from .history import finish_accumulated
 
 #: The history-aware denoiser's taps each side and its Gaussian sigma (texels)
 #: before the history narrows it: wider than the screen-space methods' blur,
@@ -58,25 +49,7 @@ ORIGIN_MIN = 1e-5
 TMIN_OFFSETS = 2.0
 #: Refitted trees are built again past this multiple of their built SAH cost.
 REBUILD_COST = 1.5
-#: The history's weight cap: the moving average spans about this many frames.
-#: AO depends on the geometry alone, not on the view, so a reprojected
-#: history stays right as long as nothing moves (a move restarts it): 32
-#: frames measured 0.0205 against 16's 0.0232 on Sponza at 320x180.
-ACCUMULATE_FRAMES = 32
-#: A history texel whose view depth differs from the reprojected point's by
-#: more than this fraction is another surface (a disocclusion).
-DEPTH_REJECT = 0.02
-#: The history: AO, frames seen, view depth (see rtao_accumulate.wgsl). In
-#: 16-bit floats the average stuck below its value: near 1 a step up of
-#: (1 - h) / n rounds to nothing once it is under half a 16-bit step, while
-#: the steps down do not, so the history darkened with the frame cap (Sponza
-#: 0.012 darker than the reference at 64 frames, 0.006 at one).
-HISTORY_FORMAT = "rgba32float"
-
 RTAO_PARAMS = Struct("RtaoParams", [("ao", "vec4f")], wgsl=(_PKG, "rtao.wgsl"))
-ACCUMULATE_PARAMS = Struct(
-    "AccumulateParams", [("acc", "vec4f")], wgsl=(_PKG, "rtao_accumulate.wgsl")
-)
 
 
 class BvhBuffers:
@@ -260,102 +233,6 @@ def trace_rays(device, buffers: BvhBuffers, origins, directions, tmax) -> np.nda
     return hits.astype(bool)
 
 
-def _accumulate(f, settings, raw, depth, size, *, fresh: bool):
-    """Blend ``raw`` into the history (reprojected, rejected on depth); the
-    blended AO (r) with its frame count and depth, and the copy into the
-    history after it."""
-    w, h = size
-    desc = TextureDesc(width=w, height=h, format=HISTORY_FORMAT)
-    hist_handle, hist = f.history.import_texture(
-        f.graph, f"rtao-{settings.resolution}", desc
-    )
-    params = ACCUMULATE_PARAMS.pack(
-        acc=(f.width / w, float(hist.valid and not fresh), DEPTH_REJECT, 0.0)
-    )
-    values = {"FRAMES": ACCUMULATE_FRAMES}
-    pipe = fullscreen_pipeline(
-        f,
-        ("rtao_accumulate", tuple(values.items())),
-        code=lambda: load_wgsl(_PKG, "rtao_accumulate.wgsl", values),
-        targets=[HISTORY_FORMAT],
-        label="rtao_accumulate",
-        entry="fs_accumulate",
-    )
-    out = add_fullscreen_pass(
-        f,
-        "rtao_accumulate",
-        pipeline=pipe,
-        output=desc,
-        bindings={0: depth, 2: f.frame_uniforms, 3: params, 4: raw, 5: hist_handle},
-    )
-
-    def setup(b):
-        b.read(out, "copy_src")
-        return b.write(hist_handle, "copy_dst")
-
-    def execute(ctx, dst):
-        ctx.encoder.copy_texture_to_texture(
-            {"texture": ctx.texture(out)}, {"texture": ctx.texture(dst)}, (w, h, 1)
-        )
-        hist.valid = True
-
-    f.add_pass("rtao_history", setup, execute, kind="transfer")
-    return out
-
-
-def _resolve(f, acc, size):
-    """The accumulated AO alone, in :data:`AO_FORMAT`."""
-    values = {"FRAMES": ACCUMULATE_FRAMES}
-    pipe = fullscreen_pipeline(
-        f,
-        ("rtao_resolve",),
-        code=lambda: load_wgsl(_PKG, "rtao_accumulate.wgsl", values),
-        targets=[AO_FORMAT],
-        label="rtao_resolve",
-        entry="fs_resolve",
-    )
-    return add_fullscreen_pass(
-        f,
-        "rtao_resolve",
-        pipeline=pipe,
-        output=TextureDesc(width=size[0], height=size[1], format=AO_FORMAT),
-        bindings={4: acc},
-    )
-
-
-def _blur_accumulated(f, acc, depth, normals):
-    """The shared blur's two passes over the accumulated AO, each texel's
-    sigma narrowed by its frame count to the power -1/3 (``denoise.wgsl``'s
-    ``HISTORY`` variant)."""
-    d = f.desc(acc)
-    values = {"RADIUS": DENOISE_RADIUS, "HISTORY": True, "VECTOR": False}
-    out = acc
-    for axis, step, fmt in (
-        ("h", (1.0, 0.0), HISTORY_FORMAT),
-        ("v", (0.0, 1.0), AO_FORMAT),
-    ):
-        pipe = fullscreen_pipeline(
-            f,
-            ("rtao_blur", fmt),
-            code=lambda: load_wgsl(_PKG, "denoise.wgsl", values),
-            targets=[fmt],
-            label=f"rtao_blur_{axis}",
-            entry="fs_blur",
-        )
-        params = DENOISE_PARAMS.pack(
-            blur=(*step, 0.0, DENOISE_SIGMA),
-            edge=(DEPTH_TOLERANCE, 0.0, f.width / d.width, 0.0),
-        )
-        out = add_fullscreen_pass(
-            f,
-            f"rtao_blur_{axis}",
-            pipeline=pipe,
-            output=TextureDesc(width=d.width, height=d.height, format=fmt),
-            bindings={0: depth, 1: normals, 2: f.frame_uniforms, 3: params, 4: out},
-        )
-    return out
-
-
 def add(f, settings, depth, normals):
     """Ray-traced AO at the settings' resolution, accumulated, blurred and
     upsampled: the AO texture handle."""
@@ -383,11 +260,14 @@ def add(f, settings, depth, normals):
     )
     if not settings.accumulate:
         return finish(f, settings, ao, depth, normals, name="rtao")
-    ao = _accumulate(f, settings, ao, depth, size, fresh=moved)
-    if settings.denoise:
-        ao = _blur_accumulated(f, ao, depth, normals)
-    elif size == (f.width, f.height):
-        ao = _resolve(f, ao, size)
-    if size != (f.width, f.height):
-        ao = add_upsample(f, ao, depth, normals, name="rtao")
-    return ao
+    return finish_accumulated(
+        f,
+        settings,
+        ao,
+        depth,
+        normals,
+        name="rtao",
+        fresh=moved,
+        radius=DENOISE_RADIUS,
+        sigma=DENOISE_SIGMA,
+    )

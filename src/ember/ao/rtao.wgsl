@@ -3,7 +3,7 @@
 // open when it meets no triangle of the scene's BVH within `radius`. The
 // open fraction of the rays estimates the cosine-weighted visibility the AO
 // is defined as, with no screen-space approximation: occluders off screen or
-// behind others count. Temporal accumulation (rtao_accumulate.wgsl) and the
+// behind others count. Temporal accumulation (accumulate.wgsl) and the
 // shared blur take the noise out.
 #include <common/fullscreen.wgsl>
 #include "common.wgsl"

@@ -1141,6 +1141,11 @@ class SceneGpu:
                 self.material_version += 1
 
     @property
+    def moved(self) -> bool:
+        """Whether the last :meth:`sync` (this frame's) moved a node."""
+        return self._moved_last_frame
+
+    @property
     def bounds_rev(self) -> int:
         """Counts changes of :attr:`bounds` (objects moved)."""
         return self._bounds_rev

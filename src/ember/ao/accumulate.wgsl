@@ -1,4 +1,4 @@
-// Temporal accumulation of the ray-traced AO: each texel's history is found
+// Temporal accumulation of an AO buffer (ray-traced AO, GTAO with temporal):
 // where its world-space point was in the previous frame (the previous
 // view-projection), kept when the depth stored there matches the point's
 // previous distance (otherwise the point was hidden: a disocclusion, and the

@@ -26,7 +26,8 @@ __all__ = ["configs", "main"]
 
 def configs() -> dict:
     """Name -> AO settings: every per-frame method whose module is present,
-    at full resolution, and GTAO and VBAO at half resolution too."""
+    at full resolution, GTAO and VBAO at half resolution too, and GTAO at
+    half resolution with 2 slices and temporal accumulation."""
     from ..ao import METHODS
 
     out = {}
@@ -36,6 +37,12 @@ def configs() -> dict:
         out[name] = cls()
         if name in ("gtao", "vbao"):
             out[f"{name}_half"] = cls(resolution="half")
+        if name == "gtao":
+            # half resolution, 2 slices a frame averaged over frames: as
+            # accurate as 4 slices (README), at about half the pass
+            out["gtao_half_2x_temporal"] = cls(
+                resolution="half", slices=2, temporal=True
+            )
     return out
 
 

@@ -405,6 +405,8 @@ class _BentProbe(Effect):
     before: ClassVar[str | None] = "tonemap"
     after: ClassVar[str | None] = None
     name: ClassVar[str] = "gtao_probe"
+    #: Whether the bent normals are read back (else only the AO).
+    read_bent: ClassVar[bool] = True
 
     def add(self, f, color):
         r = f.resources
@@ -415,7 +417,8 @@ class _BentProbe(Effect):
             r.normals,
             name="probe_gtao",
         )
-        add_readback(f, out.bent_normals, "probe_bent")
+        if self.read_bent:
+            add_readback(f, out.bent_normals, "probe_bent")
         add_readback(f, out.ao, "probe_ao")
         return color
 
@@ -461,18 +464,7 @@ class _AoOnlyProbe(_BentProbe):
     """The GTAO pass asked for bent normals, with only its AO read."""
 
     name: ClassVar[str] = "gtao_ao_probe"
-
-    def add(self, f, color):
-        r = f.resources
-        out = g.add_gtao(
-            f,
-            Gtao(radius=RADIUS, bent_normals=True),
-            r.depth,
-            r.normals,
-            name="probe_gtao",
-        )
-        add_readback(f, out.ao, "probe_ao")
-        return color
+    read_bent: ClassVar[bool] = False
 
 
 def test_bent_normal_target_is_dropped_without_a_reader(gpu):

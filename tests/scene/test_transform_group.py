@@ -135,6 +135,8 @@ def test_bad_arrays_and_nodes_are_refused_before_any_node_changes():
     q2[5, 0] = np.inf
     with pytest.raises(InputError, match="rotation of node"):
         group.set(rotation=q2)
+    with pytest.raises(InputError, match=r"rotation of node .* within \+-1e\+18"):
+        group.set(rotation=np.full((len(nodes), 4), 1e300))  # squares overflow
     with pytest.raises(InputError, match="must be numbers"):
         group.set(scale=[["a", "b", "c"]] * len(nodes))
     assert [n.translation for n in nodes] == before
@@ -159,10 +161,14 @@ def test_a_non_finite_node_transform_is_refused_every_frame(gpu):
             r.render(scene)
     node.translation = good
     r.render(scene)
-    node.scale = (1e300, 1e300, 1e300)
     node.translation = (2e18, 0.0, 0.0)
     with pytest.raises(InputError, match="within"):
         r.render(scene)
+    node.translation = good
+    node.scale = (1e300, 1.0, 1.0)  # finite, but not in 32-bit floats
+    with pytest.raises(InputError, match=r"scale \(1e\+300"):
+        r.render(scene)
+    node.scale = (1.0, 1.0, 1.0)
     # A scene that starts out broken is refused at its upload.
     node.translation = (0.0, float("inf"), 0.0)
     with pytest.raises(InputError, match=rf"node {node.name!r}"):

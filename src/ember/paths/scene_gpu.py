@@ -485,21 +485,18 @@ def _trs_batch(t: np.ndarray, q: np.ndarray, sc: np.ndarray) -> np.ndarray:
 
 def _check_transforms(m: np.ndarray, rows: np.ndarray, nodes: list) -> None:
     """Raise :class:`InputError` naming the node when one of the local
-    matrices ``m`` (of nodes ``rows``) holds NaN, an infinity, or a
-    translation beyond :data:`~ember.scene.model.MAX_COORDINATE`."""
+    matrices ``m`` (of nodes ``rows``) holds NaN, an infinity, or an entry
+    beyond :data:`~ember.scene.model.MAX_COORDINATE` (the GPU takes them in
+    32-bit floats)."""
     with np.errstate(invalid="ignore"):
-        if np.abs(m[:, :3, 3]).max(initial=0.0) <= MAX_COORDINATE and np.isfinite(
-            m.max(initial=0.0) + m.min(initial=0.0)
-        ):
-            return
-        bad = ~np.isfinite(m).all(axis=(1, 2)) | ~(
-            np.abs(m[:, :3, 3]).max(axis=1) <= MAX_COORDINATE
-        )
+        if np.abs(m[:, :3]).max(initial=0.0) <= MAX_COORDINATE:
+            return  # (NaN fails the comparison)
+        bad = ~(np.abs(m[:, :3]).max(axis=(1, 2)) <= MAX_COORDINATE)
     k = int(np.argmax(bad))
     node = nodes[int(rows[k])]
     raise InputError(
-        f"node {node.name!r}: its transform must be finite with a translation "
-        f"within +-{MAX_COORDINATE:g}, got translation {node.translation}, "
+        f"node {node.name!r}: its transform must be finite and within "
+        f"+-{MAX_COORDINATE:g}, got translation {node.translation}, "
         f"rotation {node.rotation}, scale {node.scale}"
         + (
             ""

@@ -124,15 +124,16 @@ class TransformGroup:
                 f"TransformGroup.set: {name} must have shape ({n}, {width}), got "
                 f"{a.shape}"
             )
-        bad = ~np.isfinite(a).all(axis=1)
-        if name == "translation":
-            bad |= np.abs(a).max(axis=1, initial=0.0) > MAX_COORDINATE
+        # within +-MAX_COORDINATE: the GPU takes the matrices in 32-bit
+        # floats, and a quaternion's square must not overflow
+        with np.errstate(invalid="ignore"):
+            bad = ~(np.abs(a).max(axis=1, initial=0.0) <= MAX_COORDINATE)
         if bad.any():
             k = int(np.argmax(bad))
             raise InputError(
                 f"TransformGroup.set: {name} of node {self.nodes[k].name!r} (row {k}) "
-                f"is {a[k].tolist()}: values must be finite"
-                + (f" and within +-{MAX_COORDINATE:g}" if name == "translation" else "")
+                f"is {a[k].tolist()}: values must be finite and within "
+                f"+-{MAX_COORDINATE:g}"
             )
         a.flags.writeable = False
         return a

@@ -100,18 +100,17 @@ def soak_views() -> list:
     from ..effects.outline import Outline
     from ..effects.pixelate import Pixelate
     from ..effects.vignette import Vignette
-    from ..ao import Gtao, Hbao, Ssao, SsaoPlus, Vbao
+    from ..ao import Gtao, Hbao, Rtao, SsaoPlus, Vbao
     from ..environment.settings import Environment
     from ..view import AOVS, PATHS, Shadows, View
 
-    # the screen-space AO methods, one a phase, at full or half resolution
-    # (ray-traced AO is not among them: under a moving camera its resident set
-    # grows for its first few hundred frames on lavapipe, about 35 KiB a frame
-    # at 64x36, before it levels off, which a 50-frame phase would count)
+    # the AO methods, one a phase (one a path), at full or half resolution,
+    # with and without a history (SSAO is SSAO+'s shader without its
+    # hemisphere)
     aos = (
         Gtao(bent_normals=True),
-        Ssao(resolution="half"),
-        Gtao(resolution="half"),
+        Rtao(rays=1, resolution="half"),
+        Gtao(resolution="half", temporal=True),
         SsaoPlus(samples=8),
         Vbao(resolution="half"),
         Hbao(attenuation=True),

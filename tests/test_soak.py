@@ -108,9 +108,11 @@ def test_many_materials_keep_a_flat_resident_set(gpu, path):
     import gc
 
     gc.collect()  # the renderers of earlier tests let go of their memory
-    # Tiny frames: the copies are made per bind, not per pixel.
-    r = Renderer(32, 18, View(path=path, aovs=(), gpu_timing=False))
-    for _ in range(20):
+    # Tiny frames: the copies are made per bind, not per pixel. No shadow
+    # map: its depth-only draws bind no material, and the spheres' triangles
+    # made it a third of each frame's time.
+    r = Renderer(32, 18, View(path=path, aovs=(), gpu_timing=False, shadows=None))
+    for _ in range(12):
         r.render(scene)
     rss = []
     for _ in range(40):

@@ -3,8 +3,13 @@
 #include <common/brdf.wgsl>
 
 // Whether the screen-space AO buffer holds GTAO's bent normal in gba (its
-// specular occlusion is then taken from the bent normal).
-const AO_HAS_BENT: bool = {{AO_BENT}};
+// specular occlusion is then taken from the bent normal). A flag, not a
+// substituted value, so that the files including this one compile alone.
+#if AO_BENT
+const AO_HAS_BENT: bool = true;
+#else
+const AO_HAS_BENT: bool = false;
+#endif
 
 // The occlusion of a surface's diffuse ambient light. Under GTAO with its
 // multi-bounce fit (AO_MULTI_BOUNCE, a pipeline variant), light that bounces

@@ -144,6 +144,9 @@ def test_bad_arrays_and_nodes_are_refused_before_any_node_changes():
         TransformGroup([nodes[0], nodes[1], nodes[0]])
     with pytest.raises(InputError, match="item 1 is a str"):
         TransformGroup([nodes[0], "cube"])
+    odd = Node(name="odd", translation=(1.0, 2.0))  # two numbers, not three
+    with pytest.raises(InputError, match=r"'odd' \(item 1\) has translation"):
+        TransformGroup([nodes[0], odd])
     m = Node(name="fixed", matrix=np.eye(4))
     with pytest.raises(InputError, match=r"'fixed' .* has a matrix"):
         TransformGroup([nodes[0], m])

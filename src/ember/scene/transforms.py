@@ -105,11 +105,20 @@ class TransformGroup:
                 )
 
     def _gather(self, name: str, width: int, rows=None) -> np.ndarray:
-        nodes = self.nodes if rows is None else [self.nodes[i] for i in rows]
-        get = operator.attrgetter(name)
-        return np.array([tuple(get(n)) for n in nodes], np.float64).reshape(
-            len(nodes), width
-        )
+        """The nodes' ``name`` fields as an ``(N, width)`` array; a node whose
+        field is not ``width`` numbers is refused by name."""
+        index = range(len(self.nodes)) if rows is None else rows
+        out = np.empty((len(index), width))
+        for k, i in enumerate(index):
+            node = self.nodes[i]
+            try:
+                out[k] = np.asarray(getattr(node, name), np.float64).reshape(width)
+            except (TypeError, ValueError):
+                raise InputError(
+                    f"TransformGroup: node {node.name!r} (item {i}) has {name} "
+                    f"{getattr(node, name)!r}; it must be {width} numbers"
+                ) from None
+        return out
 
     def _array(self, name: str, width: int, value) -> np.ndarray:
         n = len(self.nodes)

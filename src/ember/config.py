@@ -173,9 +173,21 @@ def _pass_from_table(t, i: int, origin: str, base_dir: Path | None):
         raise InputError(f"{origin}: {where}: {exc}") from None
 
 
-def _ao_from_table(value, dotted: str, origin: str):
-    """``[ao]`` with ``method = "gtao"`` and that method's fields, or false."""
+def _method_classes(key: str) -> dict:
+    """The settings classes of the method tables ``[ao]`` and ``[aa]``."""
+    if key == "aa":
+        from .aa import CLASSES
+
+        return CLASSES
     from .ao import METHODS
+
+    return METHODS
+
+
+def _ao_from_table(value, dotted: str, origin: str, key: str = "ao"):
+    """``[ao]`` with ``method = "gtao"`` and that method's fields (``[aa]``
+    with ``method = "taa"`` alike), or false."""
+    METHODS = _method_classes(key)
 
     if value is False:
         return None
@@ -204,8 +216,8 @@ def _build(cls, data: dict, where: str, origin: str, base_dir: Path | None = Non
         )
     for key, value in data.items():
         dotted = f"{where}.{key}" if where else key
-        if cls is View and key == "ao":
-            kwargs[key] = _ao_from_table(value, dotted, origin)
+        if cls is View and key in ("ao", "aa"):
+            kwargs[key] = _ao_from_table(value, dotted, origin, key)
             continue
         if cls is View and key == "tonemap" and isinstance(value, dict):
             kwargs[key] = _build(Tonemap, value, dotted, origin, base_dir)
@@ -265,13 +277,13 @@ def view_from_dict(
         for f in dataclasses.fields(View):
             v = getattr(base, f.name)
             merged[f.name] = dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
-            if f.name == "ao" and v is not None:
-                merged["ao"]["method"] = v.method
-            if v is None and (f.name in _NESTED or f.name == "ao"):
+            if f.name in ("ao", "aa") and v is not None:
+                merged[f.name]["method"] = v.method
+            if v is None and (f.name in _NESTED or f.name in ("ao", "aa")):
                 merged[f.name] = False
         for k, v in data.items():
             old = merged.get(k)
-            if k == "ao" and isinstance(v, dict) and isinstance(old, dict):
+            if k in ("ao", "aa") and isinstance(v, dict) and isinstance(old, dict):
                 # another method starts from its own defaults
                 if v.get("method", old["method"]) != old["method"]:
                     old = {}

@@ -208,6 +208,11 @@ class Renderer:
         self._lut_cache = None
         self._post_cache: tuple | None = None
         self._prev_view_proj: np.ndarray | None = None
+        self._prev_jitter = (0.0, 0.0)
+        #: A sub-pixel offset ``(dx, dy)`` in pixels (x right, y down) to move
+        #: the next frames' projection by, or None. TAA sets its own; this is
+        #: for accumulating references over offsets of one's own choosing.
+        self.subpixel_offset: tuple[float, float] | None = None
         self._uniform_writer = FRAME_UNIFORMS.writer()
         #: Seconds per frame that time and automatic exposure advance by (a fixed
         #: step, so that sequences render the same bytes wherever they run).
@@ -215,6 +220,28 @@ class Renderer:
         self.frames = 0
         self._time = 0.0
         self._last_context: FrameContext | None = None
+
+    @property
+    def supersampling(self) -> int:
+        """Samples per pixel along each axis the frame is rendered with (the
+        view's :class:`~ember.aa.Ssaa` factor; 1 without)."""
+        aa = self.view.aa
+        return aa.factor if getattr(aa, "method", None) == "ssaa" else 1
+
+    @property
+    def render_size(self) -> tuple[int, int]:
+        """The size the frame's passes run at, before any resolve to the
+        output size."""
+        k = self.supersampling
+        return self.width * k, self.height * k
+
+    def reset_history(self) -> None:
+        """Forget what temporal passes carry from frame to frame (TAA's and
+        temporal AO's history, the previous camera, the adapted exposure): call
+        it at a camera cut, so the next frame does not blend with the last."""
+        self.services.history.reset()
+        self._prev_view_proj = None
+        self._prev_jitter = (0.0, 0.0)
 
     def _check_size(self, width, height) -> tuple[int, int]:
         for name, v in (("width", width), ("height", height)):
@@ -274,8 +301,7 @@ class Renderer:
         if (w, h) == (self.width, self.height):
             return
         self.width, self.height = w, h
-        self.services.history.reset()
-        self._prev_view_proj = None
+        self.reset_history()
 
     # -- scene ----------------------------------------------------------------------
 
@@ -372,17 +398,28 @@ class Renderer:
         proj = cam.projection(self.width / self.height)
         svc = self.services
         gpu_cull = svc.gpu_culling and sg.n_items > 0
+        rw, rh = self.render_size
+        if max(rw, rh) > self.ctx.max_texture_2d:
+            raise InputError(
+                f"View.aa: Ssaa(factor={self.supersampling}) renders "
+                f"{self.width}x{self.height} at {rw}x{rh}, beyond this device's "
+                f"largest texture ({self.ctx.max_texture_2d}); use a smaller "
+                "factor or size"
+            )
         prep = prepare_frame(
             sg,
             spec.view,
             proj,
             cam.znear,
             cam.zfar,
-            self.width,
-            self.height,
+            rw,
+            rh,
             self.view,
             gpu_cull,
         )
+        # Culling and the previous frame's matrix use the unjittered camera.
+        view_proj = prep.view_proj
+        jitter = self._jitter(prep, rw, rh)
         dt = self.frame_seconds
         t = self._time if time is None else float(time)
         q = self.ctx.device.queue
@@ -396,12 +433,16 @@ class Renderer:
                 frame_index=self.frames,
                 time=t,
                 delta_time=dt,
-                prev_view_proj=self._prev_view_proj,
+                prev_view_proj=(
+                    view_proj if self._prev_view_proj is None else self._prev_view_proj
+                ),
+                jitter=jitter,
+                lod_bias=getattr(self.view.aa, "mip_bias", 0.0),
                 environment=svc.environment_maps(self.view.environment, sg),
                 out=self._uniform_writer,
             ),
         )
-        self._prev_view_proj = prep.view_proj
+        self._prev_view_proj = view_proj
         if prep.visible is not None and len(prep.visible):
             q.write_buffer(sg.visible_buffer, 0, prep.visible)
         if prep.indirect is not None and svc.indirect_draws and len(prep.indirect):
@@ -414,7 +455,7 @@ class Renderer:
         f = FrameContext(
             svc,
             fg,
-            size=(self.width, self.height),
+            size=(rw, rh),
             view=self.view,
             scene=sg,
             prep=prep,
@@ -428,14 +469,14 @@ class Renderer:
             params = sg.memo(
                 "cull-params",
                 (
-                    prep.view_proj,
+                    view_proj,
                     prep.shadow_view_proj,
                     prep.shadow_enabled,
                     self.view.frustum_culling,
                 ),
                 lambda: cull_params(
                     sg,
-                    prep.view_proj,
+                    view_proj,
                     prep.shadow_view_proj if prep.shadow_enabled else None,
                     self.view.frustum_culling,
                 ),
@@ -461,6 +502,32 @@ class Renderer:
             "post": post,
         }
         return fg, info
+
+    def _jitter(self, prep, width: int, height: int) -> tuple[float, ...]:
+        """Move ``prep``'s projection by this frame's sub-pixel offset (TAA's
+        Halton sequence, or :attr:`subpixel_offset`); returns the frame
+        uniforms' ``jitter``: this and the previous frame's offsets in NDC."""
+        aa = self.view.aa
+        if self.subpixel_offset is not None:
+            dx, dy = (float(v) for v in self.subpixel_offset)
+        elif getattr(aa, "method", None) == "taa":
+            from .aa.taa import jitter_offset
+
+            dx, dy = jitter_offset(self.frames, aa.phases)
+        else:
+            dx = dy = 0.0
+        prev = self._prev_jitter
+        if dx == 0.0 and dy == 0.0:
+            self._prev_jitter = (0.0, 0.0)
+            return (0.0, 0.0, *prev)
+        from .aa.taa import jitter_matrix
+
+        t = jitter_matrix(dx, dy, width, height)
+        prep.proj = t @ prep.proj
+        prep.view_proj = t @ prep.view_proj
+        ndc = (float(t[0, 3]), float(t[1, 3]))
+        self._prev_jitter = ndc
+        return (*ndc, *prev)
 
     def render(
         self, scene: Scene, camera=None, *, target=None, time: float | None = None
@@ -506,12 +573,16 @@ class Renderer:
                 pre = pre_exposure(self.view)
             hdr = svc.read("hdr").astype(np.float32) / np.float32(pre)
         depth = normal = motion = None
+        k = self.supersampling
+        # Supersampled outputs: the sample nearest each pixel's centre.
+        pick = (slice(k // 2, None, k), slice(k // 2, None, k))
         if "depth" in aovs:
-            depth = _linear_depth(svc.read("depth"), info["camera"].camera)
+            z = svc.read("depth")[pick]
+            depth = _linear_depth(z, info["camera"].camera)
         if "normal" in aovs:
-            normal = svc.read("normal")[..., :3].astype(np.float32)
+            normal = svc.read("normal")[pick][..., :3].astype(np.float32)
         if "motion" in aovs:
-            motion = svc.read("motion")[..., :2].astype(np.float32)
+            motion = svc.read("motion")[pick][..., :2].astype(np.float32)
         ao = None
         if "ao" in aovs:
             raw = np.asarray(svc.read("ao"))
@@ -520,7 +591,8 @@ class Renderer:
             raw = raw.reshape(raw.shape[0] if raw.ndim == 2 else 1, -1)
             if raw.dtype == np.uint8:  # the neutral 1x1 r8unorm texture
                 raw = raw / np.float32(255.0)
-            ao = _full_size(raw.astype(np.float32), self.height, self.width)
+            rw, rh = self.render_size
+            ao = _full_size(raw.astype(np.float32), rh, rw)[pick]
         st = fg.stats
         passes = [
             {

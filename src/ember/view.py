@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from typing import TYPE_CHECKING
 
+from .aa import AntiAliasing
 from .ao import AmbientOcclusion
 from .errors import InputError
 from .settings import check_number
@@ -280,6 +281,9 @@ class View:
         Ambient occlusion: one method's settings from :mod:`ember.ao`
         (``Gtao(radius=0.5)``, ``Ssao()``, ...), or None (default) for none.
         It attenuates ambient and environment light only.
+    aa
+        Anti-aliasing: one method's settings from :mod:`ember.aa`
+        (``Taa()``, ``Fxaa()``, ``Ssaa(factor=2)``), or None (default).
     environment
         Image-based lighting and background from an environment map
         (:class:`~ember.environment.Environment`), or None (default) for the
@@ -314,6 +318,7 @@ class View:
     bloom: Bloom | None = None
     environment: Environment | None = None
     ao: AmbientOcclusion | None = None
+    aa: AntiAliasing | None = None
     lut: str | Lut3D | None = None
     grading: Grading = field(default_factory=_default_grading)
     passes: tuple = ()
@@ -365,6 +370,7 @@ class View:
             ("camera_exposure", Exposure),
             ("environment", Environment),
             ("ao", AmbientOcclusion),
+            ("aa", AntiAliasing),
         ):
             v = getattr(self, fname)
             if v is not None and not isinstance(v, cls):

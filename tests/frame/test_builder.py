@@ -127,9 +127,11 @@ def test_motion_is_offered_and_made_only_when_read(gpu, demo):
 def test_the_named_points_are_the_colour_stages_then_the_post_chain():
     assert POINTS[:4] == ("lighting", "sky", "before_transparent", "transparent")
     assert POINTS[4:] == (
+        "taa",
         "auto_exposure",
         "bloom",
         "grading",
         "tonemap",
         "display_grading",
+        "fxaa",
     )

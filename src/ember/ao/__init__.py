@@ -174,7 +174,8 @@ class Gtao(AmbientOcclusion):
     reads it. ``temporal`` averages each pixel's AO over up to 32 frames with
     its reprojected history (as ray-traced AO does: the slices turn every
     frame, so the history sees fresh ones; a moving object restarts it), the
-    blur narrowing as the history grows."""
+    blur narrowing as the history grows. It is on whenever the view's
+    anti-aliasing is TAA (:class:`ember.aa.Taa`), without bent normals."""
 
     method: ClassVar[str] = "gtao"
     slices: int = 4

@@ -258,7 +258,10 @@ def add(f, settings, depth, normals):
     and upsampled with the AO, which the lighting's specular occlusion
     reads."""
     out = add_gtao(f, settings, depth, normals)
-    if settings.temporal:
+    # Under TAA the frames are jittered and the slices turn: accumulate them
+    # (bent normals are not accumulated, so they keep the single frame's).
+    taa = getattr(f.view.aa, "method", None) == "taa" and not settings.bent_normals
+    if settings.temporal or taa:
         return finish_accumulated(
             f,
             settings,

@@ -113,6 +113,11 @@ def _view(args):
     ao = _ao_setting(view, getattr(args, "ao", None), getattr(args, "ao_radius", None))
     if ao is not view.ao:
         changes["ao"] = ao
+    aa = getattr(args, "aa", None)
+    if aa is not None:
+        from ..aa import aa_from_name
+
+        changes["aa"] = aa_from_name(aa)
     env_file = getattr(args, "env", None)
     env_intensity = getattr(args, "env_intensity", None)
     if env_file is not None or env_intensity is not None:
@@ -247,6 +252,14 @@ def _add_view_args(p) -> None:
         metavar="R",
         help="the AO method's world-space radius in metres (default 0.5)",
     )
+    from ..aa import METHODS as AA_METHODS
+
+    p.add_argument(
+        "--aa",
+        choices=tuple(AA_METHODS),
+        metavar="METHOD",
+        help=f"anti-aliasing: {', '.join(AA_METHODS)} (default none)",
+    )
 
 
 def _add_bloom_arg(p, default) -> None:
@@ -331,6 +344,10 @@ def cmd_render(args) -> int:
     from ..renderer import Renderer
 
     renderer = Renderer(w, h, view, strict=args.strict)
+    # TAA's image of a still camera builds up over its jitter sequence.
+    still = view.aa.still_frames if getattr(view.aa, "method", "") == "taa" else 1
+    for _ in range(still - 1):
+        renderer.render(scene, args.camera)
     frame = renderer.render(scene, args.camera)
     note = ""
     if aov is None:

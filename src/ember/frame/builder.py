@@ -11,8 +11,9 @@
     sky                the background, once for every path      -> hdr
     before_transparent a slot (volumetric fog goes here)
     transparent        sorted, forward, shared by every path    -> hdr
-    post               POST_STAGES: auto_exposure, bloom, grading, tonemap,
-                       display_grading                          -> display
+    post               supersampling's resolve, then POST_STAGES: taa,
+                       auto_exposure, bloom, grading, tonemap,
+                       display_grading, fxaa                    -> display
     output             readbacks of the asked-for outputs, or a target texture
 
 Every stage reads and writes :class:`~ember.frame.FrameResources`; resources
@@ -159,6 +160,11 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
         add_nonfinite_count(f, r.hdr)
 
     with f.stage("post"):
+        aa = post.aa
+        if getattr(aa, "method", None) == "ssaa" and aa.factor > 1:
+            from ..aa.ssaa import add_ssaa_resolve
+
+            r.hdr = add_ssaa_resolve(f, aa, r.hdr)
         r.display = build_post(f, post, r.hdr, placed)
 
     with f.stage("output"):

@@ -166,7 +166,8 @@ def add_fullscreen_pass(
     depth: TextureHandle | None = None,
     clear: tuple | None = (0.0, 0.0, 0.0, 0.0),
     output_name: str | None = None,
-) -> TextureHandle:
+    more_outputs: Sequence = (),
+):
     """Add a pass that draws one full-screen triangle into ``output``.
 
     Parameters
@@ -195,12 +196,20 @@ def add_fullscreen_pass(
         The clear colour, or None to load the target.
     output_name
         The new target's resource name (default: the pass name).
+    more_outputs
+        Further colour targets (locations 1, 2...), handles or descriptions
+        (named ``<name>_1``...), loaded or cleared like ``output``.
 
     Returns
     -------
-    TextureHandle
-        The written target.
+    TextureHandle or tuple
+        The written target; with ``more_outputs``, all the targets in order.
     """
+
+    def target(b, o, label):
+        if isinstance(o, TextureDesc):
+            return b.write(b.create_texture(label, o))
+        return b.write(o)
 
     def setup(b):
         _declare(b, bindings)
@@ -208,20 +217,23 @@ def add_fullscreen_pass(
             b.sample(h)
         if depth is not None:
             b.read(depth, "attachment")
-        if isinstance(output, TextureDesc):
-            return b.write(b.create_texture(output_name or name, output))
-        return b.write(output)
+        first = target(b, output, output_name or name)
+        if not more_outputs:
+            return first
+        rest = [target(b, o, f"{name}_{i + 1}") for i, o in enumerate(more_outputs)]
+        return (first, *rest)
 
     def execute(ctx, out):
         pipe = pipeline() if callable(pipeline) else pipeline
         rp_args: dict = {
             "color_attachments": [
                 {
-                    "view": ctx.view(out),
+                    "view": ctx.view(o),
                     "load_op": "load" if clear is None else "clear",
                     "store_op": "store",
                     **({} if clear is None else {"clear_value": clear}),
                 }
+                for o in (out if more_outputs else (out,))
             ]
         }
         if depth is not None:

@@ -10,8 +10,10 @@ unchanged when its settings are off; a user's pass placed ``after="bloom"``
 runs right after the bloom stage, whether or not bloom is on. Effects take
 their sizes from the handles they read, so the chain works on any input size.
 
-Later stages sit at named points of the same list: ``taa`` first (linear HDR,
-before bloom), ``fxaa``/``smaa`` after the display transform.
+Anti-aliasing sits at two points of the same list: ``taa`` first (temporal
+anti-aliasing on scene-linear HDR, before exposure is metered and bloom is
+added, as in Filament and Unreal), ``fxaa`` last, on the display image.
+Supersampling's resolve runs before the chain (it changes the image's size).
 """
 
 from __future__ import annotations
@@ -52,6 +54,9 @@ class Post:
         display-space LUT follows it).
     bloom_format
         Format of bloom's intermediates and result.
+    aa
+        The view's anti-aliasing (:mod:`ember.aa`) or None; the chain runs
+        the ``taa`` and ``fxaa`` methods.
     stats
         Filled as the chain runs: ``bloom_stats`` (NaN/Inf counts), and the
         automatic exposure's state handle under ``exposure_state``.
@@ -66,6 +71,7 @@ class Post:
     display_format: str = "rgba8unorm"
     working_format: str = "rgba16float"
     bloom_format: str = "rgba16float"
+    aa: Any = None
     stats: dict = field(default_factory=dict)
 
     @property
@@ -97,6 +103,22 @@ class PostStage:
 
     name: str
     add: Callable[[Any, Post, Any], Any]
+
+
+def _taa(f, post: Post, color):
+    if getattr(post.aa, "method", None) != "taa":
+        return color
+    from ..aa.taa import add_taa
+
+    return add_taa(f, post.aa, color)
+
+
+def _fxaa(f, post: Post, color):
+    if getattr(post.aa, "method", None) != "fxaa":
+        return color
+    from ..aa.fxaa import add_fxaa
+
+    return add_fxaa(f, post.aa, color)
 
 
 def _auto_exposure(f, post: Post, color):
@@ -161,11 +183,13 @@ def _display_grading(f, post: Post, color):
 
 #: The chain, in order.
 POST_STAGES: tuple[PostStage, ...] = (
+    PostStage("taa", _taa),
     PostStage("auto_exposure", _auto_exposure),
     PostStage("bloom", _bloom),
     PostStage("grading", _grading),
     PostStage("tonemap", _tonemap),
     PostStage("display_grading", _display_grading),
+    PostStage("fxaa", _fxaa),
 )
 
 
@@ -244,4 +268,5 @@ def post_from_view(view, lut=None) -> Post:
         grading=view.grading if lut is None else view.grading.for_lut(lut),
         tonemap=tonemap,
         display_format="rgba8unorm",
+        aa=view.aa,
     )

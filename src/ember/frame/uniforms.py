@@ -78,6 +78,7 @@ def frame_uniforms(
     delta_time: float = 0.0,
     prev_view_proj: np.ndarray | None = None,
     jitter=(0.0, 0.0, 0.0, 0.0),
+    lod_bias: float = 0.0,
     environment=None,
     out=None,
 ) -> np.ndarray:
@@ -98,6 +99,8 @@ def frame_uniforms(
         None: no camera motion).
     jitter
         This frame's and the previous frame's projection offsets in NDC.
+    lod_bias
+        Added to the material textures' mip level (TAA's negative bias).
     environment
         The view's :class:`~ember.environment.maps.ViewEnvironment` (its
         maps' last mip, the background's, its scale), or None.
@@ -168,7 +171,7 @@ def frame_uniforms(
     w["viewport"] = (prep.width, prep.height, 1.0 / prep.width, 1.0 / prep.height)
     w["jitter"] = jitter
     w["counts"] = (sg.light_count, sg.global_light_count, frame_index, 0)
-    w["time"] = (time, delta_time, 0.0, 0.0)
+    w["time"] = (time, delta_time, 2.0**lod_bias, 0.0)
     env = getattr(settings, "environment", None)
     if env is not None and environment is not None:
         maps = environment.maps

@@ -464,7 +464,8 @@ def _classify(
 
 def add_compare_command(sub, add_scene_args, add_verbose) -> None:
     """Register ``ember compare`` (``shadows``; ``furnace`` from
-    :mod:`ember.reference.furnace`; ``ao`` from :mod:`ember.ao.compare`)."""
+    :mod:`ember.reference.furnace`; ``ao`` from :mod:`ember.ao.compare`;
+    ``aa`` from :mod:`ember.aa.compare`)."""
     from ..options import ArgumentParser
 
     c = sub.add_parser("compare", help="compare the renderer with a CPU ground truth")
@@ -494,6 +495,9 @@ def add_compare_command(sub, add_scene_args, add_verbose) -> None:
     from ..ao.compare import add_compare_ao_command
 
     add_compare_ao_command(csub, add_scene_args, add_verbose)
+    from ..aa.compare import add_compare_aa_command
+
+    add_compare_aa_command(csub, add_scene_args, add_verbose)
 
 
 def cmd_compare_shadows(args) -> int:

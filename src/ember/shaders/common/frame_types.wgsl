@@ -18,7 +18,8 @@ struct FrameUniforms {
     viewport: vec4f,       // width, height, 1/width, 1/height
     jitter: vec4f,         // xy: this frame's projection offset in NDC, zw: the previous frame's
     counts: vec4u,         // x: light count, y: lights [0, y) are unbounded, z: frame index
-    time: vec4f,           // x: seconds since the first frame, y: seconds since the previous
+    time: vec4f,           // x: seconds since the first frame, y: seconds since the previous,
+                           // z: material textures' footprint scale, 2^(LOD bias) (0: 1)
     shadow_cascades: array<mat4x4f, 4>,  // world to each cascade's map (the first: shadow_view_proj with one)
     shadow_splits: vec4f,      // far view depth of each cascade (m)
     shadow_depth_bias: vec4f,  // each cascade's depth bias, in its map's depth units

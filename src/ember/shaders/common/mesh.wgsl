@@ -143,8 +143,11 @@ fn slot_uv(uv4: vec4f, slot: u32, affine: f32) -> vec2f {
 fn texture_grad(t: texture_2d<f32>, s: sampler, uv4: vec4f, dx4: vec4f, dy4: vec4f,
                 slot: u32) -> vec4f {
     let uv = slot_uv(uv4, slot, 1.0);
-    let dx = slot_uv(dx4, slot, 0.0);
-    let dy = slot_uv(dy4, slot, 0.0);
+    // The frame's texture LOD bias as a scale of the footprint (TAA's
+    // negative bias: its frames average to a pixel's area themselves).
+    let lod_scale = select(1.0, frame.time.z, frame.time.z > 0.0);
+    let dx = slot_uv(dx4, slot, 0.0) * lod_scale;
+    let dy = slot_uv(dy4, slot, 0.0) * lod_scale;
     // Isotropic slots take one tap with the derivatives as they are. The
     // choice is a select into the loop's bound, never a branch on the
     // material's bit alone: lavapipe inlines a uniform that alone decides a

@@ -1,0 +1,245 @@
+"""Anti-aliasing: one setting per method (``View(aa=Taa())``, ``--aa taa``).
+
+``ssaa``
+    Supersampling: the whole frame is rendered at ``factor`` x ``factor``
+    the output size and filtered down (box, tent, Lanczos-2 or Mitchell) in a
+    tone-compressed space, before the post chain (:mod:`ember.aa.ssaa`).
+``fxaa``
+    Lottes' FXAA 3.11 "quality" algorithm on the display image, after the
+    display transform (:mod:`ember.aa.fxaa`).
+``taa``
+    Temporal anti-aliasing: the projection is jittered by a Halton(2, 3)
+    sequence and each frame is blended with its reprojected, clipped history
+    on scene-linear HDR colour, before bloom (:mod:`ember.aa.taa`).
+
+Each method sits at its named point of the post chain (``ssaa`` and ``taa``
+first, on the HDR colour; ``fxaa`` last, on the display image).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+from ..errors import InputError
+from ..settings import check_choice, check_number
+
+__all__ = [
+    "CLASSES",
+    "METHODS",
+    "AntiAliasing",
+    "Fxaa",
+    "Ssaa",
+    "Taa",
+    "aa_from_name",
+]
+
+
+@dataclass(frozen=True, kw_only=True)
+class AntiAliasing:
+    """What every method shares: its name (``method``)."""
+
+    method: ClassVar[str] = ""
+
+    def _bool(self, name: str) -> None:
+        v = getattr(self, name)
+        if not isinstance(v, bool):
+            raise InputError(
+                f"{type(self).__name__}.{name} must be true or false, got {v!r}"
+            )
+
+
+#: The downsampling filters of :class:`Ssaa` and their radii in output pixels.
+SSAA_FILTERS = {"box": 0.5, "tent": 1.0, "mitchell": 2.0, "lanczos": 2.0}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ssaa(AntiAliasing):
+    """Supersampling: render at ``factor`` x ``factor`` the output size (2, 3
+    or 4; every pass, shadows excepted, runs at that size) and filter down.
+
+    Attributes
+    ----------
+    factor
+        Samples per pixel along each axis, 1-4 (1 renders at the output size:
+        no anti-aliasing). Default 2.
+    filter
+        ``"box"`` (each pixel's own samples), ``"tent"`` (radius 1 pixel),
+        ``"mitchell"`` (Mitchell-Netravali B = C = 1/3, radius 2) or
+        ``"lanczos"`` (Lanczos-2). Default ``"box"``: against the 16 x 16
+        supersampled reference of the demo at 640x360 (``ember compare aa``,
+        2 x 2, FLIP) box read 0.0136, Lanczos 0.0208, Mitchell 0.0229 and
+        tent 0.0263, no AA 0.0238: the reference is each pixel's area, and
+        the wider filters blur beyond it.
+    compress
+        Filter in a tone-compressed space: each channel above 1 (the display
+        range of the pre-exposed colour) rolled off as ``2 - 1/v`` and
+        expanded back, so that one very bright sample does not outweigh its
+        neighbours and the negative lobes of Mitchell and Lanczos do not ring
+        around bright edges (the resolve of Lottes and Karis). False filters
+        linear values: the exact area average (box 0.0127 above), with every
+        highlight's full weight. Default True.
+    """
+
+    method: ClassVar[str] = "ssaa"
+    factor: int = 2
+    filter: str = "box"
+    compress: bool = True
+
+    def __post_init__(self) -> None:
+        check_number("Ssaa", "factor", self.factor, 1, 4, integer=True)
+        check_choice("Ssaa", "filter", self.filter, tuple(SSAA_FILTERS))
+        self._bool("compress")
+
+
+#: FXAA 3.11's quality presets: the edge-end search's steps in pixels, each
+#: added to the last (the reference's FXAA_QUALITY__P0.. of its presets 12,
+#: 15, 29 and 39).
+FXAA_PRESETS = {
+    "low": (1.0, 1.5, 2.0, 4.0, 12.0),
+    "medium": (1.0, 1.5, 2.0, 2.0, 2.0, 2.0, 4.0, 12.0),
+    "high": (1.0, 1.5, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 4.0, 8.0),
+    "extreme": (1.0, 1.0, 1.0, 1.0, 1.0, 1.5, 2.0, 2.0, 2.0, 2.0, 4.0, 8.0),
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Fxaa(AntiAliasing):
+    """FXAA 3.11 (Lottes 2011), the "quality" algorithm, on the display image.
+
+    Attributes
+    ----------
+    quality
+        The edge-end search: ``"low"`` (5 steps), ``"medium"`` (8),
+        ``"high"`` (12, the default) or ``"extreme"`` (12, the first five one
+        pixel each).
+    edge_threshold
+        The local contrast below which a pixel is left alone, relative to
+        the brightest luma around it, 0.063-0.333. Default 0.166 (the
+        reference's default; 0.125 is its "high quality").
+    edge_threshold_min
+        The same in absolute luma, for dark areas, 0-0.1. Default 0.0833.
+    subpixel
+        How much sub-pixel aliasing (single-pixel features) is blended away,
+        0 (off) to 1 (softest). Default 0.75.
+    """
+
+    method: ClassVar[str] = "fxaa"
+    quality: str = "high"
+    edge_threshold: float = 0.166
+    edge_threshold_min: float = 0.0833
+    subpixel: float = 0.75
+
+    def __post_init__(self) -> None:
+        check_choice("Fxaa", "quality", self.quality, tuple(FXAA_PRESETS))
+        check_number("Fxaa", "edge_threshold", self.edge_threshold, 0.063, 0.333)
+        check_number("Fxaa", "edge_threshold_min", self.edge_threshold_min, 0.0, 0.1)
+        check_number("Fxaa", "subpixel", self.subpixel, 0.0, 1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Taa(AntiAliasing):
+    """Temporal anti-aliasing on the scene-linear HDR colour, before bloom.
+
+    Attributes
+    ----------
+    blend
+        The current frame's weight once a texel's history holds ``1 / blend``
+        frames (before that, 1 / frames: a still view averages its first
+        frames equally), 0.01-1 (1: no history). Default 1/16.
+    motion_blend
+        The current frame's weight where the surface moves a pixel a frame
+        or more (between, it follows the motion), so that moving surfaces
+        respond quickly and blur less from being resampled, 0.01-1. Default
+        1/8.
+    phases
+        Length of the Halton(2, 3) jitter sequence, 1-64. Default 32.
+    clip_gamma
+        Width of the neighbourhood box the history is clipped to, in standard
+        deviations of the 3x3 neighbourhood (Salvi's variance clipping), where
+        the surface moves a pixel a frame or more, 0.5-4. Default 1.25.
+    still_gamma
+        The box's width where nothing moves (between the two it follows the
+        motion), 0.5-8. Default 6.
+    depth_reject
+        Relative difference between the history's depth and the point's
+        previous depth beyond which the history is another surface (a
+        disocclusion) and is dropped, 0.001-1. Default 0.05.
+    mip_bias
+        Added to the material textures' mip level, -3 to 0. The jittered
+        frames average over each pixel's area themselves, so textures
+        filtered to the whole pixel footprint would be blurred twice. Default
+        -1.25 (FSR 2 advises -1 at native resolution).
+    luma_weight
+        Weigh the blend by 1 / max(1, largest channel), which damps the
+        flicker of very bright, small highlights but darkens the edges of
+        bright surfaces against a linear average of the samples. Default
+        False.
+
+    The history is reset on resize and by :meth:`ember.Renderer.reset_history`
+    (a camera cut). With GTAO on, TAA turns on GTAO's own temporal
+    accumulation (``Gtao.temporal``).
+
+    The defaults were measured with ``ember compare aa`` (FLIP against the 16
+    x 16 supersampled reference of the demo at 640x360, a still camera): 0.0125
+    with them, SSAA 3 x 3 0.0115, no AA 0.0238. One change at a time: 16
+    phases 0.0180 (8 phases with blend 1/16: 0.0179), blend 1/32 0.0134,
+    still_gamma 4 0.0138 and 1.25 (the moving box everywhere) 0.0200,
+    mip_bias -1 0.0140 and 0 0.0229, luma_weight 0.0157; a 16-bit history
+    0.0151 (the average's small steps round away in half floats).
+    """
+
+    method: ClassVar[str] = "taa"
+    blend: float = 0.0625
+    motion_blend: float = 0.125
+    phases: int = 32
+    clip_gamma: float = 1.25
+    still_gamma: float = 6.0
+    depth_reject: float = 0.05
+    mip_bias: float = -1.25
+    luma_weight: bool = False
+
+    def __post_init__(self) -> None:
+        check_number("Taa", "blend", self.blend, 0.01, 1.0)
+        check_number("Taa", "motion_blend", self.motion_blend, 0.01, 1.0)
+        check_number("Taa", "phases", self.phases, 1, 64, integer=True)
+        check_number("Taa", "clip_gamma", self.clip_gamma, 0.5, 4.0)
+        check_number("Taa", "still_gamma", self.still_gamma, 0.5, 8.0)
+        check_number("Taa", "depth_reject", self.depth_reject, 0.001, 1.0)
+        check_number("Taa", "mip_bias", self.mip_bias, -3.0, 0.0)
+        self._bool("luma_weight")
+
+    @property
+    def still_frames(self) -> int:
+        """Frames of a still camera after which the history is established:
+        ``1 / blend`` rounded up to whole jitter sequences (16 by default).
+        ``ember render`` renders this many of a still image."""
+        if self.blend >= 1.0:
+            return 1
+        n = math.ceil(1.0 / self.blend - 1e-9)
+        return self.phases * math.ceil(n / self.phases)
+
+
+#: The settings class of each method (a TOML ``[aa]`` table's ``method``).
+CLASSES = {"ssaa": Ssaa, "fxaa": Fxaa, "taa": Taa}
+
+#: Method names (``--aa``) and what each makes.
+METHODS = {
+    "none": lambda: None,
+    "fxaa": Fxaa,
+    "ssaa2": lambda: Ssaa(factor=2),
+    "ssaa3": lambda: Ssaa(factor=3),
+    "ssaa4": lambda: Ssaa(factor=4),
+    "taa": Taa,
+}
+
+
+def aa_from_name(name: str) -> AntiAliasing | None:
+    """The default settings of the method ``name`` (:data:`METHODS`), or None
+    for ``"none"``."""
+    if name not in METHODS:
+        raise InputError(
+            f"unknown anti-aliasing method {name!r} (choose from {', '.join(METHODS)})"
+        )
+    return METHODS[name]()

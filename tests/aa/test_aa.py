@@ -1,0 +1,322 @@
+"""Anti-aliasing: the settings and their errors, the jitter (a sub-pixel
+offset moves the image by exactly that much), FXAA on edges it can see,
+supersampling's resolve and outputs, TAA's history (a still view settles, a
+moved object leaves no ghost, a camera cut forgets), and every method's
+display image against the 16x16 supersampled reference of the demo."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import ember
+from ember.aa import METHODS, Fxaa, Ssaa, Taa, aa_from_name
+from ember.aa.fxaa import add_fxaa
+from ember.aa.taa import halton, jitter_offset
+from ember.effects.image import run_on_image
+from ember.errors import InputError
+from ember.renderer import Renderer
+from ember.view import View
+
+# -- settings ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("make", "needle"),
+    [
+        (lambda: Ssaa(factor=0), "Ssaa.factor"),
+        (lambda: Ssaa(factor=5), "Ssaa.factor"),
+        (lambda: Ssaa(filter="gauss"), "Ssaa.filter"),
+        (lambda: Fxaa(quality="ultra"), "Fxaa.quality"),
+        (lambda: Fxaa(subpixel=float("nan")), "Fxaa.subpixel"),
+        (lambda: Taa(blend=0.0), "Taa.blend"),
+        (lambda: Taa(phases=0), "Taa.phases"),
+        (lambda: Taa(mip_bias=1.0), "Taa.mip_bias"),
+        (lambda: Taa(luma_weight=1), "Taa.luma_weight"),
+        (lambda: View(aa="taa"), "View.aa"),
+        (lambda: aa_from_name("msaa16"), "msaa16"),
+    ],
+)
+def test_bad_settings_are_named(make, needle):
+    with pytest.raises(InputError, match=needle.replace(".", r"\.")):
+        make()
+
+
+def test_every_method_name_makes_its_settings():
+    assert aa_from_name("none") is None
+    assert aa_from_name("ssaa3") == Ssaa(factor=3)
+    assert {type(aa_from_name(m)).__name__ for m in METHODS if m != "none"} == {
+        "Fxaa",
+        "Ssaa",
+        "Taa",
+    }
+    assert Taa().still_frames == 32 and Taa(blend=1.0).still_frames == 1
+    assert Taa(phases=8).still_frames == 16
+
+
+def test_the_halton_sequence():
+    assert [halton(i, 2) for i in range(1, 5)] == [0.5, 0.25, 0.75, 0.125]
+    assert [round(halton(i, 3), 6) for i in range(1, 4)] == [
+        0.333333,
+        0.666667,
+        0.111111,
+    ]
+    offsets = np.array([jitter_offset(i, 8) for i in range(8)])
+    assert np.all(np.abs(offsets) < 0.5)
+    # a full sequence is spread over the pixel: its mean is near the centre
+    assert np.all(np.abs(offsets.mean(axis=0)) < 0.06)
+    assert jitter_offset(8, 8) == jitter_offset(0, 8)
+
+
+# -- jitter -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("dx", "dy"), [(2.0, 0.0), (0.0, 2.0), (0.0, -2.0)])
+def test_a_subpixel_offset_moves_the_image_by_that_many_pixels(gpu, dx, dy):
+    scene = ember.demo_scene()
+    view = View(aovs=("hdr",), shadows=None)
+    base = Renderer(96, 54, view).render(scene).hdr[..., :3]
+    r = Renderer(96, 54, view)
+    r.subpixel_offset = (dx, dy)
+    moved = r.render(scene).hdr[..., :3]
+    sx, sy = int(dx), int(dy)
+    # x right, y down: the content of pixel p is now at p + (dx, dy). Even
+    # offsets keep the 2x2 quads the texture derivatives come from.
+    h, w = base.shape[:2]
+    a = moved[max(sy, 0) : h + min(sy, 0), sx:]
+    b = base[max(-sy, 0) : h - max(sy, 0), : w - sx]
+    err = np.abs(a - b).mean() / np.abs(b).mean()
+    other = np.abs(moved - base).mean() / np.abs(base).mean()
+    # measured below 1e-5 (and above 0.1 unshifted)
+    assert err < 1e-4 < 0.05 < other
+
+
+def test_taa_jitters_and_motion_vectors_drop_the_jitter(gpu):
+    scene = ember.demo_scene()
+    r = Renderer(96, 54, View(aa=Taa(), aovs=("motion",)))
+    for _ in range(3):
+        frame = r.render(scene)
+        # a still camera: no motion though the projection moves every frame
+        assert np.abs(frame.motion * (96, 54)).max() < 0.01
+
+
+# -- FXAA -------------------------------------------------------------------------
+
+
+def _edge(n: int, angle: float, size: int = 64) -> np.ndarray:
+    """The coverage of a half-plane through the centre at ``angle``, sampled
+    ``n`` x ``n`` a pixel (1: aliased)."""
+    s = (np.arange(n) + 0.5) / n
+    ys = (np.arange(size)[:, None] + s[None, :]).reshape(size, 1, n, 1)
+    xs = (np.arange(size)[:, None] + s[None, :]).reshape(1, size, 1, n)
+    return (ys > np.tan(angle) * (xs - size / 2) + size / 2).mean(axis=(2, 3))
+
+
+@pytest.mark.parametrize("angle", [0.1, 0.3, 0.7, 1.2])
+def test_fxaa_halves_the_error_of_an_aliased_edge(gpu, angle):
+    ref, alias = _edge(16, angle), _edge(1, angle)
+    img = np.full((64, 64, 4), 255, np.uint8)
+    img[..., :3] = (alias * 255)[..., None]
+    out = run_on_image(
+        img, lambda f, h: add_fxaa(f, Fxaa(), h), input_format="rgba8unorm"
+    )
+    before = np.abs(alias - ref).mean()
+    after = np.abs(out[..., 0] / 255.0 - ref).mean()
+    # measured 0.52, 0.42, 0.59 and 0.48 of the aliased error
+    assert after < 0.65 * before
+
+
+def test_fxaa_leaves_flat_and_low_contrast_areas_alone(gpu):
+    rng = np.random.default_rng(1)
+    img = np.full((32, 48, 4), 255, np.uint8)
+    img[..., :3] = 120 + rng.integers(0, 4, (32, 48, 1))  # below the threshold
+    out = run_on_image(
+        img, lambda f, h: add_fxaa(f, Fxaa(), h), input_format="rgba8unorm"
+    )
+    assert np.array_equal(out, img)
+
+
+# -- SSAA -------------------------------------------------------------------------
+
+
+def test_supersampling_renders_at_k_times_and_returns_the_output_size(gpu):
+    scene = ember.demo_scene()
+    r = Renderer(80, 45, View(aa=Ssaa(factor=3), aovs=("depth", "normal", "hdr")))
+    assert r.render_size == (240, 135)
+    frame = r.render(scene)
+    assert frame.image.shape == (45, 80, 4)
+    for a in (frame.depth, frame.normal, frame.hdr):
+        assert a.shape[:2] == (45, 80)
+    names = [p["name"] for p in frame.passes]
+    assert names.index("ssaa_resolve") < names.index("display_transform")
+
+
+def test_supersampling_beyond_the_device_is_refused(gpu):
+    r = Renderer(8192, 8, View(aa=Ssaa(factor=4), aovs=()))
+    with pytest.raises(InputError, match=r"View\.aa: Ssaa\(factor=4\)"):
+        r.render(ember.demo_scene())
+
+
+def test_supersampling_of_a_smooth_image_is_the_image(gpu):
+    # no scene content: the sky and the ground, smooth apart from the horizon,
+    # resolve to the 1x render there with every filter (each sums to one)
+    from ember.scene.model import Scene
+
+    scene = Scene(name="empty")
+    a = Renderer(64, 36, View(aovs=("hdr",))).render(scene).hdr[..., :3]
+    step = np.abs(np.diff(a, axis=0)).max(axis=(1, 2))
+    horizon = int(np.argmax(step))
+    smooth = np.ones(36, bool)
+    smooth[max(horizon - 3, 0) : horizon + 5] = False
+    for filt in ("box", "tent", "mitchell", "lanczos"):
+        b = Renderer(64, 36, View(aa=Ssaa(factor=2, filter=filt), aovs=("hdr",)))
+        got = b.render(scene).hdr[..., :3]
+        # measured 0.0028 (box, Lanczos) to 0.0044 (tent): the sky's curvature
+        # over the filter's width, against a largest value of 0.74
+        assert np.abs(got - a)[smooth].max() < 0.006, filt
+
+
+# -- TAA --------------------------------------------------------------------------
+
+
+def test_taa_settles_on_a_still_view(gpu):
+    scene = ember.demo_scene()
+    r = Renderer(128, 72, View(aa=Taa(), aovs=()))
+    frames = [r.render(scene).image[..., :3].astype(float) for _ in range(40)]
+    plain = Renderer(128, 72, View(aovs=()))
+    late = np.mean([np.abs(frames[i] - frames[i - 1]).mean() for i in range(32, 40)])
+    jittered = []
+    for i in range(8):
+        plain.subpixel_offset = jitter_offset(i, 8)
+        jittered.append(plain.render(scene).image[..., :3].astype(float))
+    raw = np.mean([np.abs(jittered[i] - jittered[i - 1]).mean() for i in range(1, 8)])
+    # measured: settled frames change by 0.089 of the raw jittered frames'
+    # change (1.25 against 14.1 levels a pixel)
+    assert late < 0.12 * raw
+
+
+def _ghost_scene():
+    """A checker floor and wall, and a bright box in front of them."""
+    import math
+
+    from ember.paths.common import look_at
+    from ember.renderer import CameraSpec
+    from ember.scene import shapes
+    from ember.scene.demo import checker_texture
+    from ember.scene.model import Camera, Material, Mesh, Node, Scene, TextureRef
+
+    checker = Material(name="checker", base_color_texture=TextureRef(checker_texture()))
+    s = Scene(name="ghost")
+    s.add(
+        Node(
+            name="floor",
+            mesh=Mesh([shapes.plane((20.0, 20.0), uv_scale=8.0, material=checker)]),
+        )
+    )
+    q = math.sin(math.pi / 4)
+    s.add(
+        Node(
+            name="wall",
+            mesh=Mesh([shapes.plane((20.0, 20.0), uv_scale=8.0, material=checker)]),
+            rotation=(q, 0.0, 0.0, q),
+            translation=(0.0, 0.0, -4.0),
+        )
+    )
+    red = Material(name="red", base_color_factor=(0.9, 0.1, 0.05, 1.0))
+    box = Node(
+        name="box",
+        mesh=Mesh([shapes.box((1.0, 1.0, 1.0), material=red)]),
+        translation=(0.0, 0.5, -1.0),
+    )
+    s.add(box)
+    cam = CameraSpec(look_at((0.0, 1.2, 3.0), (0.0, 0.5, -1.0)), Camera(yfov=0.8), "c")
+    return s, box, cam
+
+
+def test_a_moved_object_leaves_no_ghost(gpu):
+    """A still camera; a box jumps away: where it was, the next frame shows the
+    background as this frame samples it (the history there is another
+    surface's, told by its depth), not a fading copy of the box. The neighbourhood boxes are weak here
+    (``still_gamma`` 8), so the depth alone has to find it."""
+    scene, node, cam = _ghost_scene()
+    start = tuple(node.translation)
+    away = (start[0] + 50.0, start[1], start[2])
+    ghosts = {}
+    for reject in (0.05, 1.0):
+        taa = Taa(still_gamma=8.0, clip_gamma=4.0, depth_reject=reject)
+        view = View(aa=taa, aovs=("depth",))
+        # the background alone, in the same frame's jitter: what a history
+        # that restarts shows there
+        node.translation = away
+        bg = Renderer(128, 72, View(aa=Taa(blend=1.0), aovs=("depth",)))
+        bg.subpixel_offset = jitter_offset(16, taa.phases)
+        truth = bg.render(scene, cam)
+        node.translation = start
+        r = Renderer(128, 72, view)
+        for _ in range(16):
+            before = r.render(scene, cam)
+        node.translation = away
+        after = r.render(scene, cam)
+        node.translation = start
+        # where the box was in front of what is there now
+        uncovered = before.depth < 0.97 * truth.depth
+        diff = np.abs(after.image[..., :3].astype(float) - truth.image[..., :3])
+        ghosts[reject] = float(diff.mean(-1)[uncovered].mean())
+    assert uncovered.sum() > 500
+    # measured: 2.4 levels (of 255) with the depth test, 21.3 without it
+    assert ghosts[0.05] < 4.0 < 15.0 < ghosts[1.0]
+
+
+def test_reset_history_forgets_the_previous_frames(gpu):
+    scene = ember.demo_scene()
+    r = Renderer(96, 54, View(aa=Taa(), aovs=()))
+    for _ in range(10):
+        r.render(scene)
+    r.reset_history()
+    first = r.render(scene).image
+    # blend 1 keeps no history, with the same texture LOD bias
+    plain = Renderer(96, 54, View(aa=Taa(blend=1.0), aovs=()))
+    plain.subpixel_offset = jitter_offset(r.frames - 1, Taa().phases)
+    assert np.array_equal(first, plain.render(scene).image)
+
+
+def test_taa_turns_on_gtao_accumulation(gpu):
+    from ember.ao import Gtao
+
+    scene = ember.demo_scene()
+    frame = Renderer(96, 54, View(aa=Taa(), ao=Gtao(), aovs=())).render(scene)
+    names = {p["name"] for p in frame.passes}
+    assert "gtao_accumulate" in names and "taa" in names
+
+
+# -- against the reference ---------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def aa_results(gpu):
+    pytest.importorskip("flip_evaluator", reason="FLIP needs flip-evaluator")
+    from ember.aa.compare import compare_aa
+
+    _, results = compare_aa(
+        ember.demo_scene(),
+        320,
+        180,
+        View(),
+        methods=("none", "fxaa", "ssaa2", "ssaa3", "taa"),
+    )
+    return {r.method: r for r in results}
+
+
+def test_supersampling_and_taa_approach_the_reference(aa_results):
+    r = aa_results
+    none = r["none"].flip
+    # measured at 320x180: none 0.0300, ssaa2 0.0185, ssaa3 0.0143, taa 0.0149
+    assert r["ssaa2"].flip < 0.66 * none
+    assert r["ssaa3"].flip < 0.52 * none
+    assert r["taa"].flip < 0.55 * none
+    assert r["taa"].flip < 1.15 * r["ssaa3"].flip
+    # and in PSNR: 31.3, 37.0, 40.6 and 39.1 dB
+    assert r["ssaa2"].psnr > r["none"].psnr + 5.0
+    assert r["taa"].psnr > r["none"].psnr + 5.0

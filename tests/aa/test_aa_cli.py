@@ -1,0 +1,69 @@
+"""``--aa``, the TOML ``[aa]`` table and ``ember compare aa``: the methods
+by name, the machine-readable output, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ember.aa import Ssaa, Taa
+from ember.cli.main import main
+from ember.config import view_from_dict
+from ember.errors import InputError
+
+
+def run(capsys, *argv) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_the_aa_table_of_a_config():
+    assert view_from_dict({"aa": {"method": "ssaa", "factor": 3}}).aa == Ssaa(factor=3)
+    view = view_from_dict({"aa": {"method": "taa", "blend": 0.1}})
+    assert view.aa == Taa(blend=0.1)
+    # over a base: the same method keeps its fields, another starts afresh
+    assert view_from_dict({"aa": {"phases": 16}}, base=view).aa == Taa(
+        blend=0.1, phases=16
+    )
+    assert view_from_dict({"aa": False}, base=view).aa is None
+    with pytest.raises(InputError, match=r"'aa\.method' must be one of"):
+        view_from_dict({"aa": {"method": "msaa"}})
+    with pytest.raises(InputError, match=r"Ssaa\.factor"):
+        view_from_dict({"aa": {"method": "ssaa", "factor": 0}})
+
+
+def test_render_with_each_method(gpu, capsys, tmp_path):
+    for method in ("fxaa", "ssaa2", "taa"):
+        out = tmp_path / f"{method}.png"
+        code, _, err = run(
+            capsys, "render", "--size", "64x36", "--aa", method, "-o", out
+        )
+        assert code == 0, err
+        assert out.stat().st_size > 0
+
+
+def test_an_unknown_method_is_refused(capsys):
+    code, _, err = run(capsys, "render", "--aa", "msaa16", "-o", "x.png")
+    assert code == 2 and "--aa: invalid choice: 'msaa16'" in err
+
+
+def test_compare_aa_writes_json_and_a_contact_sheet(gpu, capsys, tmp_path):
+    pytest.importorskip("flip_evaluator", reason="FLIP needs flip-evaluator")
+    js, sheet = tmp_path / "aa.json", tmp_path / "aa.png"
+    argv = ["compare", "aa", "--size", "64x36", "--grid", "4", "--methods"]
+    code, out, err = run(capsys, *argv, "none,ssaa2", "--json", js, "-o", sheet)
+    assert code == 0, err
+    doc = json.loads(js.read_text())
+    assert doc["size"] == [64, 36]
+    assert [r["method"] for r in doc["results"]] == ["none", "ssaa2"]
+    for r in doc["results"]:
+        assert set(r) == {"method", "flip", "psnr", "instability", "ghosting", "gpu_ms"}
+        assert 0.0 < r["flip"] < 1.0 and r["psnr"] > 10.0
+    assert "ssaa2" in out and sheet.stat().st_size > 0
+    # the outputs exist now: not overwritten without --force
+    code, _, err = run(capsys, *argv, "none", "--json", js)
+    assert code == 2 and "--force" in err
+    code, _, err = run(capsys, *argv, "none,bogus")
+    assert code == 2 and "bogus" in err

@@ -6,7 +6,6 @@ display image against the 16x16 supersampled reference of the demo."""
 
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -238,8 +237,9 @@ def _ghost_scene():
 def test_a_moved_object_leaves_no_ghost(gpu):
     """A still camera; a box jumps away: where it was, the next frame shows the
     background as this frame samples it (the history there is another
-    surface's, told by its depth), not a fading copy of the box. The neighbourhood boxes are weak here
-    (``still_gamma`` 8), so the depth alone has to find it."""
+    surface's, told by its depth), not a fading copy of the box. The
+    neighbourhood boxes are weak here (``still_gamma`` 8), so the depth alone
+    has to find it."""
     scene, node, cam = _ghost_scene()
     start = tuple(node.translation)
     away = (start[0] + 50.0, start[1], start[2])

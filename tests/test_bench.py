@@ -304,3 +304,16 @@ def test_ao_benchmark_times_every_method_in_copies(gpu, tmp_path, capsys):
     # half resolution costs less than full
     assert doc["ms"]["gtao_half"] < doc["ms"]["gtao"]
     assert "x copy" in capsys.readouterr().out
+
+
+def test_aa_benchmark_times_each_method(gpu, tmp_path, capsys):
+    out = tmp_path / "aa.json"
+    assert main(["bench", "aa", "--quick", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert set(doc["x_copy"]) == {"none", "fxaa", "taa", "ssaa2"}
+    assert doc["pass_ms"]["none"] == 0.0
+    for name in ("fxaa", "taa", "ssaa2"):
+        assert doc["pass_ms"][name] > 0, name
+    # supersampling shades four times the pixels
+    assert doc["frame_gpu_ms"]["ssaa2"] > 1.5 * doc["frame_gpu_ms"]["none"]
+    assert "x copy" in capsys.readouterr().out

@@ -503,6 +503,25 @@ class Renderer:
         }
         return fg, info
 
+    def sequence(
+        self,
+        scene: Scene,
+        count: int,
+        *,
+        camera=None,
+        fps: float = 30.0,
+        before_frame=None,
+    ):
+        """An iterator over ``count`` frames of ``scene``, frame ``i`` at time
+        ``i / fps`` (see :func:`ember.sequence.render_sequence`): move nodes
+        between two frames, or give ``before_frame(i, t)``, which may return
+        the frame's camera."""
+        from .sequence import render_sequence
+
+        return render_sequence(
+            self, scene, count, camera=camera, fps=fps, before_frame=before_frame
+        )
+
     def _jitter(self, prep, width: int, height: int) -> tuple[float, ...]:
         """Move ``prep``'s projection by this frame's sub-pixel offset (TAA's
         Halton sequence, or :attr:`subpixel_offset`); returns the frame

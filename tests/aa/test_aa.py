@@ -320,3 +320,18 @@ def test_supersampling_and_taa_approach_the_reference(aa_results):
     # and in PSNR: 31.3, 37.0, 40.6 and 39.1 dB
     assert r["ssaa2"].psnr > r["none"].psnr + 5.0
     assert r["taa"].psnr > r["none"].psnr + 5.0
+
+
+def test_taa_on_the_moving_sequence(gpu):
+    """The pan and the crossing sphere at 160x90 over 20 frames: TAA is far
+    steadier than no AA and leaves no more in the sphere's wake."""
+    pytest.importorskip("flip_evaluator", reason="FLIP needs flip-evaluator")
+    pytest.importorskip("scipy", reason="the warp needs scipy")
+    from ember.aa.compare import compare_motion
+
+    r = compare_motion(ember.demo_scene(), 160, 90, View(), ("none", "taa"), frames=20)
+    none, taa = r["none"], r["taa"]
+    # measured: instability 0.0028 without AA, -0.0014 with TAA (below the
+    # reference's own); ghosting 0.073 and 0.069
+    assert taa["instability"] < none["instability"] / 3
+    assert taa["ghosting"] < 1.1 * none["ghosting"]

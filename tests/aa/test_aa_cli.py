@@ -52,18 +52,24 @@ def test_an_unknown_method_is_refused(capsys):
 def test_compare_aa_writes_json_and_a_contact_sheet(gpu, capsys, tmp_path):
     pytest.importorskip("flip_evaluator", reason="FLIP needs flip-evaluator")
     js, sheet = tmp_path / "aa.json", tmp_path / "aa.png"
-    argv = ["compare", "aa", "--size", "64x36", "--grid", "4", "--methods"]
+    argv = ["compare", "aa", "--size", "64x36", "--grid", "4", "--frames", "3"]
+    argv += ["--methods"]
     code, out, err = run(capsys, *argv, "none,ssaa2", "--json", js, "-o", sheet)
     assert code == 0, err
     doc = json.loads(js.read_text())
     assert doc["size"] == [64, 36]
     assert [r["method"] for r in doc["results"]] == ["none", "ssaa2"]
     for r in doc["results"]:
-        assert set(r) == {"method", "flip", "psnr", "instability", "ghosting", "gpu_ms"}
+        keys = {"method", "flip", "psnr", "instability", "motion_flip", "ghosting"}
+        assert set(r) == keys | {"gpu_ms"}
         assert 0.0 < r["flip"] < 1.0 and r["psnr"] > 10.0
+        assert 0.0 < r["motion_flip"] < 1.0 and 0.0 <= r["ghosting"] < 1.0
+        assert abs(r["instability"]) < 0.1
     assert "ssaa2" in out and sheet.stat().st_size > 0
     # the outputs exist now: not overwritten without --force
     code, _, err = run(capsys, *argv, "none", "--json", js)
     assert code == 2 and "--force" in err
     code, _, err = run(capsys, *argv, "none,bogus")
     assert code == 2 and "bogus" in err
+    code, _, err = run(capsys, "compare", "aa", "--frames", "1")
+    assert code == 2 and "at least 2 frames" in err

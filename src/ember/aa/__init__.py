@@ -150,9 +150,11 @@ class Taa(AntiAliasing):
         frames equally), 0.01-1 (1: no history). Default 1/16.
     motion_blend
         The current frame's weight where the surface moves a pixel a frame
-        or more (between, it follows the motion), so that moving surfaces
-        respond quickly and blur less from being resampled, 0.01-1. Default
-        1/8.
+        or more (between, it follows the motion), 0.01-1. Above ``blend``,
+        moving surfaces blur less from being resampled but flicker more:
+        on ``compare aa``'s pan of the demo at 320x180, 1/8 read a mean FLIP
+        of 0.0371 against 0.0392 and an instability of 0.0008 against
+        -0.0002 (no AA: 0.0359 and 0.0015). Default 1/16, as ``blend``.
     phases
         Length of the Halton(2, 3) jitter sequence, 1-64. Default 32.
     clip_gamma
@@ -176,6 +178,13 @@ class Taa(AntiAliasing):
         flicker of very bright, small highlights but darkens the edges of
         bright surfaces against a linear average of the samples. Default
         False.
+    filter_sharpness
+        0 (default) takes this frame's own sample of each pixel; k > 0
+        weighs the 3x3 samples by ``exp(-k d^2)`` of their distance ``d`` in
+        pixels to the pixel's centre (their jittered positions), Karis'
+        reconstruction filter (k = 2.29 near Blackman-Harris), 0-20: steadier
+        under motion, softer everywhere. On the demo at 320x180 k = 8 read a
+        still FLIP of 0.0167 against 0.0149, and k = 2.29 0.0303.
 
     The history is reset on resize and by :meth:`ember.Renderer.reset_history`
     (a camera cut). With GTAO on, TAA turns on GTAO's own temporal
@@ -192,13 +201,14 @@ class Taa(AntiAliasing):
 
     method: ClassVar[str] = "taa"
     blend: float = 0.0625
-    motion_blend: float = 0.125
+    motion_blend: float = 0.0625
     phases: int = 32
     clip_gamma: float = 1.25
     still_gamma: float = 6.0
     depth_reject: float = 0.05
     mip_bias: float = -1.25
     luma_weight: bool = False
+    filter_sharpness: float = 0.0
 
     def __post_init__(self) -> None:
         check_number("Taa", "blend", self.blend, 0.01, 1.0)
@@ -209,6 +219,7 @@ class Taa(AntiAliasing):
         check_number("Taa", "depth_reject", self.depth_reject, 0.001, 1.0)
         check_number("Taa", "mip_bias", self.mip_bias, -3.0, 0.0)
         self._bool("luma_weight")
+        check_number("Taa", "filter_sharpness", self.filter_sharpness, 0.0, 20.0)
 
     @property
     def still_frames(self) -> int:

@@ -26,7 +26,16 @@ from . import METHODS, aa_from_name
 
 log = logging.getLogger("ember")
 
-__all__ = ["AaResult", "compare_aa", "flip_error", "psnr", "reference_image"]
+__all__ = [
+    "AaResult",
+    "MotionSequence",
+    "compare_aa",
+    "compare_motion",
+    "flip_error",
+    "motion_sequence",
+    "psnr",
+    "reference_image",
+]
 
 
 @dataclass
@@ -40,14 +49,21 @@ class AaResult:
     gpu_ms: float | None
     image: np.ndarray
     error: np.ndarray | None = None
+    #: On the moving sequence (:func:`compare_motion`): the temporal
+    #: instability, the mean FLIP against each frame's reference, and the
+    #: ghosting score; None when not measured.
+    instability: float | None = None
+    motion_flip: float | None = None
+    ghosting: float | None = None
 
     def as_dict(self) -> dict:
         return {
             "method": self.method,
             "flip": self.flip,
             "psnr": self.psnr,
-            "instability": None,
-            "ghosting": None,
+            "instability": self.instability,
+            "motion_flip": self.motion_flip,
+            "ghosting": self.ghosting,
             "gpu_ms": self.gpu_ms,
         }
 
@@ -84,6 +100,71 @@ def _display(rgba: np.ndarray) -> np.ndarray:
     return np.asarray(rgba[..., :3], np.float32) / np.float32(255.0)
 
 
+class _Reference:
+    """Renders references of one size and view: ``grid`` x ``grid`` samples a
+    pixel (see :func:`reference_image`), reusing one renderer."""
+
+    def __init__(self, width: int, height: int, view, grid: int, seed=0) -> None:
+        from ..gpu.context import get_context
+        from ..renderer import Renderer
+
+        if not isinstance(grid, int) or isinstance(grid, bool) or not 1 <= grid <= 64:
+            raise InputError(
+                f"compare aa: grid must be an integer in [1, 64], got {grid!r}"
+            )
+        _check_view(view)
+        limit = get_context().max_texture_2d
+        self.scale = next(
+            s for s in (4, 2, 1) if grid % s == 0 and max(width, height) * s <= limit
+        )
+        self.sub = grid // self.scale
+        self.size = (width, height)
+        self.view = view
+        v = dataclasses.replace(view, aa=None, aovs=("hdr",), bloom=None)
+        self.renderer = Renderer(width * self.scale, height * self.scale, v)
+        self.seed = seed
+
+    def image(self, scene, camera=None, *, progress: bool = True) -> np.ndarray:
+        from tqdm import tqdm
+
+        from ..effects.image import run_on_image
+        from ..frame.builder import build_post
+        from ..frame.post import post_from_view, pre_exposure
+
+        r, n, k = self.renderer, self.sub, self.scale
+        w, h = self.size
+        acc = np.zeros((h * k, w * k, 3), np.float64)
+        cells = [(i, j) for j in range(n) for i in range(n)]
+        bar = tqdm(
+            cells,
+            desc="aa reference",
+            unit=" frames",
+            leave=False,
+            mininterval=0.5,
+            disable=not progress,
+        )
+        # the same offsets for every image: a sequence of references does not
+        # flicker by its own sampling
+        rng = np.random.default_rng(self.seed)
+        for i, j in bar:
+            u, v = rng.uniform(0.0, 1.0, 2)
+            r.subpixel_offset = ((i + u) / n - 0.5, (j + v) / n - 0.5)
+            acc += r.render(scene, camera).hdr[..., :3]
+        mean = acc.reshape(h, k, w, k, 3).mean(axis=(1, 3)) / len(cells)
+        sg = r.scene_gpu(scene)
+        lights = [lt for lt, _ in sg.lights] + ([sg.sun[0]] if sg.sun else [])
+        rgba = np.ones((h, w, 4), np.float32)
+        rgba[..., :3] = mean * pre_exposure(self.view, lights)
+        post = post_from_view(dataclasses.replace(self.view, aa=None), r._grading_lut())
+        out = run_on_image(
+            rgba,
+            lambda f, hd: build_post(f, post, hd),
+            rc=r,
+            output_format="rgba8unorm",
+        )
+        return _display(out)
+
+
 def reference_image(
     scene, width: int, height: int, view, *, camera=None, grid: int = 16, seed=0
 ) -> np.ndarray:
@@ -96,46 +177,7 @@ def reference_image(
     the mip level of the samples' own footprint, so the reference is not
     blurred twice (once by the mip chain at the pixel's footprint, again by
     the pixel's area)."""
-    from ..effects.image import run_on_image
-    from ..frame.builder import build_post
-    from ..frame.post import post_from_view, pre_exposure
-    from ..renderer import Renderer
-
-    if not isinstance(grid, int) or isinstance(grid, bool) or not 1 <= grid <= 64:
-        raise InputError(
-            f"compare aa: grid must be an integer in [1, 64], got {grid!r}"
-        )
-    _check_view(view)
-    from ..gpu.context import get_context
-
-    limit = get_context().max_texture_2d
-    scale = next(
-        s for s in (4, 2, 1) if grid % s == 0 and max(width, height) * s <= limit
-    )
-    sub = grid // scale
-    v = dataclasses.replace(view, aa=None, aovs=("hdr",), bloom=None)
-    r = Renderer(width * scale, height * scale, v)
-    rng = np.random.default_rng(seed)
-    acc = np.zeros((height * scale, width * scale, 3), np.float64)
-    cells = [(i, j) for j in range(sub) for i in range(sub)]
-    from tqdm import tqdm
-
-    bar = tqdm(cells, desc="aa reference", unit=" frames", leave=False, mininterval=0.5)
-    for i, j in bar:
-        u, w = rng.uniform(0.0, 1.0, 2)
-        r.subpixel_offset = ((i + u) / sub - 0.5, (j + w) / sub - 0.5)
-        acc += r.render(scene, camera).hdr[..., :3]
-    mean = acc.reshape(height, scale, width, scale, 3).mean(axis=(1, 3)) / len(cells)
-    sg = r.scene_gpu(scene)
-    lights = [lt for lt, _ in sg.lights] + ([sg.sun[0]] if sg.sun else [])
-    pre = pre_exposure(view, lights)
-    rgba = np.ones((height, width, 4), np.float32)
-    rgba[..., :3] = mean * pre
-    post = post_from_view(dataclasses.replace(view, aa=None), r._grading_lut())
-    out = run_on_image(
-        rgba, lambda f, h: build_post(f, post, h), rc=r, output_format="rgba8unorm"
-    )
-    return _display(out)
+    return _Reference(width, height, view, grid, seed).image(scene, camera)
 
 
 def _render_method(scene, width, height, view, camera, settings):
@@ -160,9 +202,14 @@ def compare_aa(
     camera=None,
     grid: int = 16,
     reference: np.ndarray | None = None,
+    motion_frames: int = 0,
+    motion_grid: int = 4,
 ) -> tuple[np.ndarray, list[AaResult]]:
     """Every method of ``methods`` (names from :data:`~ember.aa.METHODS`)
-    against :func:`reference_image`; returns ``(reference, results)``."""
+    against :func:`reference_image`; returns ``(reference, results)``. With
+    ``motion_frames``, also on that many frames of the moving sequence
+    (:func:`compare_motion`, references of ``motion_grid`` x ``motion_grid``
+    samples)."""
     for m in methods:
         if m not in METHODS:
             raise InputError(
@@ -182,7 +229,226 @@ def compare_aa(
         mean, emap = flip_error(image, ref)
         results.append(AaResult(m, mean, psnr(image, ref), gpu_ms, image, emap))
         log.info("compare aa: %s flip %s psnr %.2f", m, mean, results[-1].psnr)
+    if motion_frames:
+        moving = compare_motion(
+            scene,
+            width,
+            height,
+            view,
+            methods,
+            camera=camera,
+            grid=motion_grid,
+            frames=motion_frames,
+        )
+        for r in results:
+            r.instability = moving[r.method]["instability"]
+            r.motion_flip = moving[r.method]["motion_flip"]
+            r.ghosting = moving[r.method]["ghosting"]
     return ref, results
+
+
+# -- the moving sequence ------------------------------------------------------------
+
+#: Frames of the moving sequence.
+MOTION_FRAMES = 60
+#: The camera's sideways travel over the sequence, as a fraction of the view's
+#: width at the scene's median depth.
+PAN_FRACTION = 0.05
+#: Frames after the crossing object has left a pixel that count as its wake.
+WAKE_FRAMES = 10
+
+
+@dataclass
+class MotionSequence:
+    """The moving sequence of ``compare aa``: one camera per frame, panning
+    sideways by :data:`PAN_FRACTION` of the view's width, and a sphere (sized
+    from the scene's bounds) crossing the view in front of the scene."""
+
+    cameras: list
+    sphere: object
+    positions: list
+
+
+def motion_sequence(scene, width: int, height: int, camera=None, frames=MOTION_FRAMES):
+    """The :class:`MotionSequence` of ``scene`` from ``camera``."""
+    from ..renderer import CameraSpec, Renderer, _resolve_camera
+    from ..scene import shapes
+    from ..scene.model import Material, Mesh, Node
+    from ..view import View
+
+    r = Renderer(width, height, View(aovs=("depth",)))
+    first = r.render(scene, camera)
+    spec = _resolve_camera(scene, camera, r.scene_gpu(scene).cameras)
+    depth = first.depth[np.isfinite(first.depth)]
+    focus = float(np.median(depth)) if depth.size else 10.0
+    proj = spec.camera.projection(width / height)
+    half_width = focus / float(proj[0, 0])  # half the view's width at `focus`
+    world = np.linalg.inv(spec.view)
+    right, forward = world[:3, 0], -world[:3, 2]
+    cams = []
+    for t in range(frames):
+        w = world.copy()
+        w[:3, 3] += right * (2.0 * half_width * PAN_FRACTION * t / max(frames - 1, 1))
+        cams.append(CameraSpec(np.linalg.inv(w), spec.camera, spec.name))
+    lo, hi = scene.bounds()
+    diag = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
+    near = 0.6 * focus
+    radius = min(0.02 * diag, 0.15 * near / float(proj[1, 1]))
+    mat = Material(name="crossing", base_color_factor=(0.9, 0.85, 0.8, 1.0))
+    sphere = Node(
+        name="aa_crossing_sphere",
+        mesh=Mesh([shapes.uv_sphere(radius, material=mat)], name="aa_crossing_sphere"),
+    )
+    centre = world[:3, 3] + forward * near
+    span = near / float(proj[0, 0]) + radius
+    positions = [
+        tuple((centre + right * span * (2.0 * t / max(frames - 1, 1) - 1.0)).tolist())
+        for t in range(frames)
+    ]
+    return MotionSequence(cams, sphere, positions)
+
+
+def _run_sequence(scene, width, height, view, seq: MotionSequence, frame_fn):
+    """Render the sequence with ``view``, calling ``frame_fn(t, frame)``; the
+    sphere is in the scene only meanwhile. A temporal method first settles
+    on the first frame (as in the still comparison)."""
+    from ..renderer import Renderer
+
+    r = Renderer(width, height, view)
+    scene.add(seq.sphere)
+    try:
+        seq.sphere.translation = seq.positions[0]
+        settle = getattr(view.aa, "still_frames", 1) if view.aa is not None else 1
+        for _ in range(settle - 1):
+            r.render(scene, seq.cameras[0])
+        for t, cam in enumerate(seq.cameras):
+            seq.sphere.translation = seq.positions[t]
+            frame_fn(t, r.render(scene, cam))
+    finally:
+        scene.nodes.remove(seq.sphere)
+        scene.touch()
+
+
+def _warp(prev: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """``prev`` (H, W, 3) sampled where each pixel was in the previous frame
+    (``motion``: uv now minus uv then), bilinear; NaN outside."""
+    from scipy.ndimage import map_coordinates
+
+    h, w = prev.shape[:2]
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float64)
+    py = ys - motion[..., 1] * h
+    px = xs - motion[..., 0] * w
+    out = np.stack(
+        [
+            map_coordinates(
+                prev[..., c], [py, px], order=1, mode="constant", cval=np.nan
+            )
+            for c in range(prev.shape[2])
+        ],
+        axis=-1,
+    )
+    return out
+
+
+def compare_motion(
+    scene,
+    width: int,
+    height: int,
+    view,
+    methods,
+    *,
+    camera=None,
+    grid: int = 4,
+    frames: int = MOTION_FRAMES,
+) -> dict[str, dict]:
+    """Each method on the moving sequence against per-frame references of
+    ``grid`` x ``grid`` samples a pixel: ``{method: {"instability",
+    "motion_flip", "ghosting"}}``.
+
+    * instability: the mean absolute difference between each frame and the
+      previous one warped by the true motion (display values in [0, 1]; the
+      pixels a moving surface uncovered are left out), minus the reference
+      sequence's own;
+    * motion_flip: the mean FLIP against each frame's reference;
+    * ghosting: the mean FLIP in the sphere's wake (pixels it covered in the
+      :data:`WAKE_FRAMES` frames before, not now).
+    """
+    _check_view(view)
+    from ..renderer import Renderer
+
+    seq = motion_sequence(scene, width, height, camera, frames)
+    plain = dataclasses.replace(view, aa=None, aovs=("motion", "depth"), bloom=None)
+    motion, depths = [], []
+
+    def keep(t, frame):
+        motion.append(frame.motion.copy())
+        depths.append(np.nan_to_num(frame.depth, posinf=1e30))
+
+    _run_sequence(scene, width, height, plain, seq, keep)
+    # where the sphere is: nearer than the scene without it
+    bg = Renderer(width, height, plain)
+    covered = [
+        d < 0.995 * np.nan_to_num(bg.render(scene, cam).depth, posinf=1e30)
+        for d, cam in zip(depths, seq.cameras, strict=True)
+    ]
+    none = np.zeros((height, width), bool)
+    wakes = [
+        np.logical_or.reduce([none, *covered[max(0, t - WAKE_FRAMES) : t]])
+        & ~covered[t]
+        for t in range(frames)
+    ]
+    reference = _Reference(width, height, view, grid)
+    refs = []
+    scene.add(seq.sphere)
+    try:
+        for t, cam in enumerate(seq.cameras):
+            seq.sphere.translation = seq.positions[t]
+            refs.append(reference.image(scene, cam, progress=False))
+    finally:
+        scene.nodes.remove(seq.sphere)
+        scene.touch()
+
+    def stats(images):
+        unstable, flips = [], []
+        ghost_err, ghost_px = 0.0, 0
+        for t, img in enumerate(images):
+            fl, emap = flip_error(img, refs[t])
+            if fl is not None:
+                flips.append(fl)
+                ghost_err += float(emap[wakes[t]].sum())
+                ghost_px += int(wakes[t].sum())
+            if t:
+                warped = _warp(images[t - 1], motion[t])
+                # pixels the sphere covered or uncovered have no past here
+                ok = np.isfinite(warped).all(-1) & (covered[t] == covered[t - 1])
+                unstable.append(float(np.abs(img - warped)[ok].mean()))
+        return (
+            float(np.mean(unstable)),
+            float(np.mean(flips)) if flips else None,
+            ghost_err / ghost_px if ghost_px and flips else None,
+        )
+
+    ref_instability = stats(refs)[0]
+    out = {}
+    for m in methods:
+        images: list = []
+        v = dataclasses.replace(view, aa=aa_from_name(m), aovs=())
+        _run_sequence(
+            scene,
+            width,
+            height,
+            v,
+            seq,
+            lambda t, fr, out=images: out.append(_display(fr.image)),
+        )
+        inst, mflip, ghost = stats(images)
+        out[m] = {
+            "instability": inst - ref_instability,
+            "motion_flip": mflip,
+            "ghosting": ghost,
+        }
+        log.info("compare aa (moving): %s %s", m, out[m])
+    return out
 
 
 def contact_sheet(reference: np.ndarray, results, *, crop=None, zoom: int = 4):
@@ -267,10 +533,24 @@ def add_compare_aa_command(csub, add_scene_args, add_verbose) -> None:
         "--grid", type=int, default=16, help="reference samples a pixel along an axis"
     )
     s.add_argument(
+        "--frames",
+        type=int,
+        default=MOTION_FRAMES,
+        help=f"frames of the moving sequence (default {MOTION_FRAMES}; 0 for the "
+        "still comparison alone)",
+    )
+    s.add_argument(
+        "--motion-grid",
+        type=int,
+        default=4,
+        help="samples a pixel along an axis of each moving frame's reference "
+        "(default 4)",
+    )
+    s.add_argument(
         "--json",
         metavar="PATH",
         help='write {"size", "results": [{"method", "flip", "psnr", '
-        '"instability", "ghosting", "gpu_ms"}]}',
+        '"instability", "motion_flip", "ghosting", "gpu_ms"}]}',
     )
     s.add_argument(
         "-o",
@@ -310,18 +590,45 @@ def cmd_compare_aa(args) -> int:
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     if not methods:
         raise InputError("--methods: name at least one method")
+    if not 0 <= args.frames <= 1000:
+        raise InputError(f"--frames must be 0-1000, got {args.frames}")
+    if args.frames == 1:
+        raise InputError("--frames: a moving sequence needs at least 2 frames")
     _check_demo_lights(args)
     view = _view(args)
     scene = _load_scene(args)
     ref, results = compare_aa(
-        scene, w, h, view, methods=methods, camera=args.camera, grid=args.grid
+        scene,
+        w,
+        h,
+        view,
+        methods=methods,
+        camera=args.camera,
+        grid=args.grid,
+        motion_frames=args.frames,
+        motion_grid=args.motion_grid,
     )
     print(f"anti-aliasing at {w}x{h} against {args.grid}x{args.grid} samples a pixel")
-    print(f"{'method':<14} {'FLIP':>7} {'PSNR':>7} {'GPU ms':>8}")
+    if args.frames:
+        print(
+            f"moving: {args.frames} frames, the camera panning {PAN_FRACTION:.0%} of "
+            f"the view and a sphere crossing it; references of {args.motion_grid}x"
+            f"{args.motion_grid} samples"
+        )
+
+    def num(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
+    print(
+        f"{'method':<14} {'FLIP':>7} {'PSNR':>7} {'unstable':>9} {'FLIP(mv)':>9} "
+        f"{'ghosting':>9} {'GPU ms':>8}"
+    )
     for r in results:
-        fl = "-" if r.flip is None else f"{r.flip:.4f}"
-        ms = "-" if r.gpu_ms is None else f"{r.gpu_ms:.2f}"
-        print(f"{r.method:<14} {fl:>7} {r.psnr:7.2f} {ms:>8}")
+        print(
+            f"{r.method:<14} {num(r.flip, '.4f'):>7} {r.psnr:7.2f} "
+            f"{num(r.instability, '.5f'):>9} {num(r.motion_flip, '.4f'):>9} "
+            f"{num(r.ghosting, '.4f'):>9} {num(r.gpu_ms, '.2f'):>8}"
+        )
     if results and results[0].flip is None:
         print("FLIP needs flip-evaluator: pip install 'ember[reference]'")
     if args.json:

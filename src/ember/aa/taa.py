@@ -78,7 +78,7 @@ def add_taa(f, settings, color):
             settings.depth_reject,
         ),
         flags=(int(settings.luma_weight), round(100 * settings.still_gamma), 0, 0),
-        motion=(settings.motion_blend, 0.0, 0.0, 0.0),
+        motion=(settings.motion_blend, settings.filter_sharpness, 0.0, 0.0),
     )
     pipe = fullscreen_pipeline(
         f,

@@ -165,12 +165,24 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     var m2 = vec3f(0.0);
     var nearest = -1.0;
     var nearest_at = p;
+    // This frame's samples lie at the pixel centres less the jitter: each
+    // weighs by its distance to this pixel's centre (a Gaussian close to
+    // Blackman-Harris, as Karis 2014), so the frame's estimate of the pixel
+    // does not jump with the jitter.
+    let jitter_px = vec2f(frame.jitter.x, -frame.jitter.y) * 0.5 * size;
+    var filtered = vec3f(0.0);
+    var filter_w = 0.0;
     for (var dy = -1; dy <= 1; dy++) {
         for (var dx = -1; dx <= 1; dx++) {
             let q = p + vec2i(dx, dy);
-            let c = to_ycocg(compress(taa_load(q)));
+            let raw = taa_load(q);
+            let c = to_ycocg(compress(raw));
             m1 += c;
             m2 += c * c;
+            let dist = vec2f(f32(dx), f32(dy)) - jitter_px;
+            let wf = exp(-params.motion.y * dot(dist, dist));
+            filtered += wf * raw;
+            filter_w += wf;
             let d = taa_depth(q);
             if (d > nearest) {
                 nearest = d;
@@ -180,11 +192,12 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     }
     let mean = m1 / 9.0;
     let sigma = sqrt(max(m2 / 9.0 - mean * mean, vec3f(0.0)));
-    let cur = taa_load(p);
+    let cur_sample = taa_load(p);
+    let cur = select(cur_sample, filtered / filter_w, params.motion.y > 0.0);
     // The box always holds this frame's own sample: a history that agrees
     // with it is never pulled away (an isolated bright texel outside the
     // neighbourhood's spread would otherwise fade toward its neighbours).
-    let cur_y = to_ycocg(compress(cur));
+    let cur_y = to_ycocg(compress(cur_sample));
     // A still texel's box is wider (flags.y / 100 sigma): its history is the
     // same surface and its neighbourhood differs from frame to frame only by
     // the jitter, so a tight box would throw the average away at every edge.

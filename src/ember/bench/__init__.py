@@ -1,4 +1,5 @@
-"""Benchmarks: the frame, the many-light sweep, the post effects, the tone
+"""Benchmarks: the frame, the many-light sweep, the post effects, AO and
+anti-aliasing, the tone
 mapper contact sheet and the soak run (memory over many frames). Each module
 has ``run_cli(argv)`` (``ember bench <name>``) and ``main()`` (``python
 benchmarks/<script>.py``, which writes into
@@ -17,6 +18,7 @@ __all__ = ["BENCHMARKS", "pyplot", "results_dir", "run_cli"]
 
 #: ``ember bench`` names and their modules.
 BENCHMARKS = {
+    "aa": "ember.bench.aa",
     "ao": "ember.bench.ao",
     "frame": "ember.bench.frame",
     "lighting": "ember.bench.lighting",

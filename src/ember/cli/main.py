@@ -326,6 +326,8 @@ def cmd_render(args) -> int:
 
     out = Path(args.output)
     aov = getattr(args, "aov", None)
+    if args.frames != 1 or out.suffix.lower() == ".mp4":
+        return _render_sequence(args, out, aov)
     _check_outputs(
         args,
         {
@@ -366,6 +368,69 @@ def cmd_render(args) -> int:
     )
     if args.stats_json:
         write_atomic(args.stats_json, json.dumps(frame.stats_json(), indent=2) + "\n")
+    return 0
+
+
+def _render_sequence(args, out: Path, aov) -> int:
+    """``ember render --frames N``: numbered PNGs or an .mp4."""
+    from tqdm import tqdm
+
+    from ..io import check_outputs, write_atomic
+    from ..renderer import Renderer
+    from ..sequence import check_count, frame_paths, write_video
+
+    check_count(args.frames, args.fps)
+    if aov is not None:
+        raise InputError("--aov writes one frame's output; leave out --frames")
+    video = out.suffix.lower() == ".mp4"
+    paths = [out] if video else frame_paths(out, args.frames)
+    outputs = {"--stats-json": (args.stats_json, "stats", (".json",))}
+    if video:
+        outputs["-o"] = (out, "video", (".mp4",))
+    else:
+        # every frame's file is checked before the first is rendered
+        for p in paths:
+            check_outputs({"-o": (p, "image", (".png",))}, overwrite=args.force)
+    _check_outputs(args, outputs)
+    w, h = parse_size(args.size)
+    view = _view(args)
+    scene = _load_scene(args)
+    view = _default_environment(args, view, scene)
+    renderer = Renderer(w, h, view, strict=args.strict)
+    frames = renderer.sequence(scene, args.frames, camera=args.camera, fps=args.fps)
+    bar = tqdm(
+        frames,
+        total=args.frames,
+        desc="render",
+        unit=" frames",
+        disable=not sys.stderr.isatty(),
+    )
+    last = None
+
+    def images():
+        nonlocal last
+        for frame in bar:
+            last = frame
+            yield frame.image
+
+    if video:
+        n = write_video(out, images(), args.fps, overwrite=args.force)
+    else:
+        n = 0
+        for p, image in zip(paths, images(), strict=True):
+            from ..io import save_png
+
+            save_png(image, p, overwrite=args.force)
+            n += 1
+    bar.close()
+    where = out if video else f"{paths[0]} .. {paths[-1]}"
+    print(
+        f"{where}: {n} frames of {w}x{h} at {args.fps:g} fps, "
+        f"{last.stats['objects']} objects, camera {last.stats['camera']!r}, "
+        f"on {last.adapter}"
+    )
+    if args.stats_json:
+        write_atomic(args.stats_json, json.dumps(last.stats_json(), indent=2) + "\n")
     return 0
 
 
@@ -510,7 +575,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("render", help="render a scene to a PNG")
     _add_scene_args(r)
-    r.add_argument("-o", "--output", default="ember.png", help="output PNG")
+    r.add_argument(
+        "-o",
+        "--output",
+        default="ember.png",
+        help="output PNG; with --frames, a pattern such as out/frame_%%04d.png, "
+        "or an .mp4 video",
+    )
+    r.add_argument(
+        "--frames",
+        type=int,
+        default=1,
+        metavar="N",
+        help="render N frames, the clock advancing by 1/FPS (default 1)",
+    )
+    r.add_argument(
+        "--fps", type=float, default=30.0, help="frames a second of --frames (30)"
+    )
     r.add_argument(
         "--aov",
         choices=("depth", "normal", "ao", "motion"),
@@ -634,10 +715,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_max_image_pixels(lm)
     lu.set_defaults(func=cmd_lut)
 
+    from ..bench import BENCHMARKS
+
     b = sub.add_parser("bench", help="benchmarks (see benchmarks/)")
     b.add_argument(
         "what",
-        choices=("ao", "frame", "lighting", "lights", "post", "soak", "tonemap-sheet"),
+        choices=tuple(BENCHMARKS),
         help="which benchmark (see `ember bench WHAT --help`)",
     )
     b.add_argument("rest", nargs=argparse.REMAINDER)

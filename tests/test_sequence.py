@@ -100,6 +100,7 @@ def test_png_and_mp4_sequences(gpu, capsys, tmp_path):
     code, out, err = run(
         capsys, "render", "--size", "64x36", "--frames", "4", "-o", video
     )
+    assert "4 frames of 64x36 at 30 fps" in out
     assert code == 0, err
     reader = imageio_ffmpeg.read_frames(str(video))
     meta = next(reader)

@@ -2,9 +2,9 @@
 numbered PNGs (``out/frame_%04d.png``) or a video (``.mp4``, through
 ``imageio-ffmpeg``, the ``video`` extra).
 
-Between frames the clock advances by ``1 / fps``: what a frame shows at time
-``t`` is up to the caller, who may move nodes (or a camera) between two
-frames of the iterator. Temporal passes (TAA, temporal AO, automatic
+Between frames the clock advances by ``1 / fps``: the scene's animations
+(``Scene.animations``, a glTF file's) are posed at each frame's time, and the
+caller may move nodes (or a camera) between two frames of the iterator. Temporal passes (TAA, temporal AO, automatic
 exposure) carry their history from frame to frame, as in a running engine.
 """
 
@@ -67,13 +67,15 @@ def render_sequence(
     before_frame: Callable[[int, float], object] | None = None,
 ) -> Iterator:
     """Yield ``count`` :class:`~ember.frame.Frame` objects of ``scene``, the
-    clock at ``i / fps`` for frame ``i``. ``before_frame(i, t)`` runs before
-    each (to move things); it may return a camera for that frame."""
+    clock at ``i / fps`` for frame ``i``, its animations posed at that time.
+    ``before_frame(i, t)`` runs before each (to move things); it may return a
+    camera for that frame."""
     check_count(count, fps)
     renderer.frame_seconds = 1.0 / float(fps)
     for i in range(count):
         t = i / float(fps)
         cam = camera
+        scene.animate(t)
         if before_frame is not None:
             got = before_frame(i, t)
             if got is not None:

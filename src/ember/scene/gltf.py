@@ -9,8 +9,9 @@ into a dataclass cost about 2 ms a node, 30 s or more for a 100 000-node file.
 
 What is read: triangle meshes (lists, strips and fans), the metallic-roughness
 material with its five textures, samplers, node hierarchies (matrix or TRS),
-perspective cameras and ``KHR_lights_punctual`` lights. Skins, animations and
-morph targets are skipped with one log line; the bind pose is drawn.
+perspective cameras, ``KHR_lights_punctual`` lights and animations of node
+transforms (``Scene.animations``). Skins and morph targets are skipped with
+one log line; the bind pose is drawn.
 """
 
 from __future__ import annotations
@@ -493,17 +494,74 @@ class _Loader:
         self.g = g = _Document(self.doc, self.label)
         if g.skins:
             self._ignored.add("skins")
-        if g.animations:
-            self._ignored.add("animations")
 
         roots = self._build_nodes()
+        animations = self._animations()
         if self._ignored:
             log.info(
                 "%s: ignoring %s; the static bind pose is drawn",
                 self.label,
                 ", ".join(sorted(self._ignored)),
             )
-        return Scene(nodes=roots, name=self.path.stem)
+        return Scene(nodes=roots, name=self.path.stem, animations=animations)
+
+    def _animations(self) -> list:
+        """The file's animations of node transforms (morph-target weights are
+        skipped with the skins)."""
+        from .animation import INTERPOLATIONS, PATHS, Animation, Channel
+
+        out = []
+        for ai, anim in enumerate(self.g.animations or []):
+            what = f"animation {ai}" + (f" ('{anim.name}')" if anim.name else "")
+            samplers = _objects(anim.samplers, f"{what} samplers", self.label)
+            channels = []
+            chans = _objects(anim.channels, f"{what} channels", self.label)
+            for ci, ch in enumerate(chans):
+                where = f"{what} channel {ci}"
+                target = ch.target
+                if not isinstance(target, dict):
+                    raise InputError(f"{self.label}: {where} has no target")
+                path = target.get("path")
+                if path == "weights":
+                    self._ignored.add("morph-target weights")
+                    continue
+                if path not in PATHS:
+                    raise InputError(
+                        f"{self.label}: {where} target path {path!r} is not one of "
+                        f"{', '.join(PATHS)} or weights"
+                    )
+                index = target.get("node")
+                if index is None:
+                    continue  # an extension's target: not a node's
+                self._ref(index, self.g.nodes, "node", where)
+                node = self._built.get(index)
+                if node is None:
+                    continue  # a node outside the scene drawn
+                smp = self._ref(ch.sampler, samplers, "sampler", where)
+                mode = smp.interpolation or "LINEAR"
+                if mode not in INTERPOLATIONS:
+                    raise InputError(
+                        f"{self.label}: {where} interpolation {mode!r} is not one of "
+                        f"{', '.join(INTERPOLATIONS)}"
+                    )
+                times = self._accessor(smp.input, f"{where} input")
+                values = self._accessor(smp.output, f"{where} output")
+                try:
+                    channels.append(
+                        Channel(
+                            node,
+                            path,
+                            np.asarray(times, np.float64).reshape(-1),
+                            np.asarray(values, np.float64),
+                            mode,
+                        )
+                    )
+                except InputError as exc:
+                    raise InputError(f"{self.label}: {where}: {exc}") from None
+                node.matrix = None  # glTF: an animated node has TRS, not a matrix
+            if channels:
+                out.append(Animation(anim.name or f"animation{ai}", channels))
+        return out
 
     def _check_extensions(self) -> None:
         used = self.doc.get("extensionsUsed") or []
@@ -1660,6 +1718,7 @@ class _Loader:
             built[i] = node
             return node
 
+        self._built = built
         # Iterative, so deep hierarchies do not hit the recursion limit.
         out = []
         expanded: set[int] = set()

@@ -833,6 +833,9 @@ class Scene(_Tracked):
     sky_color, ground_color
         Linear RGB radiance of the ambient hemisphere (zenith and nadir), used for
         the ambient term and the sky background.
+    animations
+        :class:`~ember.scene.animation.Animation` objects (a glTF file's
+        animations); :meth:`animate` poses them.
     """
 
     nodes: list[Node] = field(default_factory=list)
@@ -840,6 +843,7 @@ class Scene(_Tracked):
     sky_color: tuple[float, float, float] = (0.35, 0.45, 0.65)
     ground_color: tuple[float, float, float] = (0.12, 0.11, 0.10)
     version: int = 0
+    animations: list = field(default_factory=list)
 
     _TRACK: ClassVar[dict[str, int]] = {"nodes": _STRUCTURE}
     _LISTS: ClassVar[frozenset[str]] = frozenset({"nodes"})
@@ -853,6 +857,13 @@ class Scene(_Tracked):
     def touch(self) -> None:
         """Mark the scene changed so the renderer re-uploads it."""
         self.version += 1
+
+    def animate(self, t: float, *, loop: bool = True) -> None:
+        """Pose every animation at ``t`` seconds (each looping over its own
+        length when ``loop``): its nodes' translation, rotation and scale
+        change, which the renderer follows in place."""
+        for a in self.animations:
+            a.apply(t, loop=loop)
 
     def walk(self) -> Iterator[tuple[Node, np.ndarray]]:
         """Every node with its world matrix, depth first."""

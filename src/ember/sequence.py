@@ -4,8 +4,9 @@ numbered PNGs (``out/frame_%04d.png``) or a video (``.mp4``, through
 
 Between frames the clock advances by ``1 / fps``: the scene's animations
 (``Scene.animations``, a glTF file's) are posed at each frame's time, and the
-caller may move nodes (or a camera) between two frames of the iterator. Temporal passes (TAA, temporal AO, automatic
-exposure) carry their history from frame to frame, as in a running engine.
+caller may move nodes (or a camera) between two frames of the iterator.
+Temporal passes (TAA, temporal AO, automatic exposure) carry their history
+from frame to frame, as in a running engine.
 """
 
 from __future__ import annotations

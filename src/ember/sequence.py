@@ -69,13 +69,16 @@ def render_sequence(
 ) -> Iterator:
     """Yield ``count`` :class:`~ember.frame.Frame` objects of ``scene``, the
     clock at ``i / fps`` for frame ``i``, its animations posed at that time.
+    ``camera`` may be a :class:`~ember.scene.camera_path.CameraPath`.
     ``before_frame(i, t)`` runs before each (to move things); it may return a
     camera for that frame."""
     check_count(count, fps)
     renderer.frame_seconds = 1.0 / float(fps)
+    from .scene.camera_path import CameraPath
+
     for i in range(count):
         t = i / float(fps)
-        cam = camera
+        cam = camera.camera(t) if isinstance(camera, CameraPath) else camera
         scene.animate(t)
         if before_frame is not None:
             got = before_frame(i, t)

@@ -200,15 +200,15 @@ class Taa(AntiAliasing):
     """
 
     method: ClassVar[str] = "taa"
-    blend: float = 0.0625
-    motion_blend: float = 0.0625
+    blend: float = 0.03125
+    motion_blend: float = 0.03125
     phases: int = 32
     clip_gamma: float = 1.25
     still_gamma: float = 6.0
     depth_reject: float = 0.05
     mip_bias: float = -1.25
     luma_weight: bool = False
-    filter_sharpness: float = 0.0
+    filter_sharpness: float = 12.0
 
     def __post_init__(self) -> None:
         check_number("Taa", "blend", self.blend, 0.01, 1.0)

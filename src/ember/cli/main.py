@@ -326,7 +326,7 @@ def cmd_render(args) -> int:
 
     out = Path(args.output)
     aov = getattr(args, "aov", None)
-    if args.frames != 1 or out.suffix.lower() == ".mp4":
+    if args.frames != 1 or out.suffix.lower() == ".mp4" or args.camera_path:
         return _render_sequence(args, out, aov)
     _check_outputs(
         args,
@@ -396,8 +396,15 @@ def _render_sequence(args, out: Path, aov) -> int:
     view = _view(args)
     scene = _load_scene(args)
     view = _default_environment(args, view, scene)
+    camera = args.camera
+    if args.camera_path is not None:
+        from ..scene.camera_path import load_camera_path
+
+        if args.camera is not None:
+            raise InputError("give --camera or --camera-path, not both")
+        camera = load_camera_path(args.camera_path)
     renderer = Renderer(w, h, view, strict=args.strict)
-    frames = renderer.sequence(scene, args.frames, camera=args.camera, fps=args.fps)
+    frames = renderer.sequence(scene, args.frames, camera=camera, fps=args.fps)
     bar = tqdm(
         frames,
         total=args.frames,
@@ -591,6 +598,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--fps", type=float, default=30.0, help="frames a second of --frames (30)"
+    )
+    r.add_argument(
+        "--camera-path",
+        metavar="TOML",
+        help="with --frames: move the camera along the file's [camera_path] "
+        "(an orbit, a dolly or keyframes)",
     )
     r.add_argument(
         "--aov",

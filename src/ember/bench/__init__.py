@@ -50,6 +50,38 @@ def pyplot(path):
     return plt
 
 
+def copy_pass_setup(name: str, doc: str, argv, *, frames: int):
+    """What the copy-pass benchmarks (``ao``, ``aa``) share: their
+    ``--quick`` and ``--out`` options, the results file (this benchmark's own,
+    replaced each run), a renderer with GPU timestamps and the copy pass's
+    GPU ms. Returns ``(args, out, size, frames, renderer, copy_ms)``."""
+    import sys
+
+    import ember
+
+    from ..io import check_writable
+    from ..options import ArgumentParser
+    from .post import add_copy, synthetic_hdr, time_effect
+
+    ap = ArgumentParser(prog=f"bench_{name}", description=doc.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="320x180, fewer frames")
+    ap.add_argument("--out", default=str(results_dir() / f"{name}.json"))
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    if out == results_dir() / f"{name}.json":
+        out.parent.mkdir(parents=True, exist_ok=True)
+    check_writable(
+        out, overwrite=True, what="results", suffixes=(".json",), flag="--out"
+    )
+    w, h = (320, 180) if args.quick else (1920, 1080)
+    frames = 2 if args.quick else frames
+    rc = ember.Renderer(w, h)
+    if not rc.services.timer.enabled:
+        sys.exit(f"bench_{name}: this adapter has no GPU timestamps")
+    copy_ms, _ = time_effect(synthetic_hdr(w, h), add_copy, rc, frames)
+    return args, out, (w, h), frames, rc, copy_ms
+
+
 def results_dir() -> Path:
     """``benchmarks/results`` of the checkout this package runs from, else
     ``./benchmarks/results``."""

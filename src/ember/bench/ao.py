@@ -90,36 +90,17 @@ def _chart(path, doc) -> None:
 def main(argv: list[str] | None = None) -> None:
     """``ember bench ao`` / ``python benchmarks/bench_ao.py``."""
     import json
-    from pathlib import Path
 
     from tqdm import tqdm
 
     import ember
 
-    from ..io import check_writable, write_atomic
-    from ..options import ArgumentParser
-    from . import results_dir
-    from .post import add_copy, synthetic_hdr, time_effect
+    from ..io import write_atomic
+    from . import copy_pass_setup
 
-    ap = ArgumentParser(prog="bench_ao", description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="320x180, fewer frames")
-    ap.add_argument("--out", default=str(results_dir() / "ao.json"))
-    args = ap.parse_args(argv)
-    out = Path(args.out)
-    if out == results_dir() / "ao.json":
-        out.parent.mkdir(parents=True, exist_ok=True)
-    # The results file is this benchmark's own: replaced each run.
-    check_writable(
-        out, overwrite=True, what="results", suffixes=(".json",), flag="--out"
-    )
-    w, h = (320, 180) if args.quick else (1920, 1080)
-    frames = 2 if args.quick else 8
-    rc = ember.Renderer(w, h)
-    if not rc.services.timer.enabled:
-        sys.exit("bench_ao: this adapter has no GPU timestamps")
-    settings = configs()
     bar = tqdm(total=2, desc="bench_ao", disable=not sys.stderr.isatty())
-    copy_ms, _ = time_effect(synthetic_hdr(w, h), add_copy, rc, frames)
+    _, out, (w, h), frames, rc, copy_ms = copy_pass_setup("ao", __doc__, argv, frames=8)
+    settings = configs()
     bar.update(1)
     ms = _ao_ms(settings, ember.demo_scene(), w, h, frames)
     bar.update(1)

@@ -52,7 +52,7 @@ def test_every_method_name_makes_its_settings():
         "Taa",
     }
     assert Taa().still_frames == 32 and Taa(blend=1.0).still_frames == 1
-    assert Taa(phases=8).still_frames == 16
+    assert Taa(phases=8, blend=0.1).still_frames == 16
 
 
 def test_the_halton_sequence():
@@ -191,9 +191,9 @@ def test_taa_settles_on_a_still_view(gpu):
         plain.subpixel_offset = jitter_offset(i, 8)
         jittered.append(plain.render(scene).image[..., :3].astype(float))
     raw = np.mean([np.abs(jittered[i] - jittered[i - 1]).mean() for i in range(1, 8)])
-    # measured: settled frames change by 0.089 of the raw jittered frames'
-    # change (1.25 against 14.1 levels a pixel)
-    assert late < 0.12 * raw
+    # measured: settled frames change by 0.062 of the raw jittered frames'
+    # change (0.87 against 14.1 levels a pixel)
+    assert late < 0.09 * raw
 
 
 def _ghost_scene():
@@ -312,12 +312,12 @@ def aa_results(gpu):
 def test_supersampling_and_taa_approach_the_reference(aa_results):
     r = aa_results
     none = r["none"].flip
-    # measured at 320x180: none 0.0300, ssaa2 0.0185, ssaa3 0.0143, taa 0.0149
+    # measured at 320x180: none 0.0300, ssaa2 0.0185, ssaa3 0.0143, taa 0.0141
     assert r["ssaa2"].flip < 0.66 * none
     assert r["ssaa3"].flip < 0.52 * none
-    assert r["taa"].flip < 0.55 * none
-    assert r["taa"].flip < 1.15 * r["ssaa3"].flip
-    # and in PSNR: 31.3, 37.0, 40.6 and 39.1 dB
+    assert r["taa"].flip < 0.52 * none
+    assert r["taa"].flip < 1.08 * r["ssaa3"].flip
+    # and in PSNR: 31.3, 37.0, 40.6 and 39.4 dB
     assert r["ssaa2"].psnr > r["none"].psnr + 5.0
     assert r["taa"].psnr > r["none"].psnr + 5.0
 
@@ -331,7 +331,24 @@ def test_taa_on_the_moving_sequence(gpu):
 
     r = compare_motion(ember.demo_scene(), 160, 90, View(), ("none", "taa"), frames=20)
     none, taa = r["none"], r["taa"]
-    # measured: instability 0.0028 without AA, -0.0014 with TAA (below the
+    # measured: instability 0.0028 without AA, -0.0024 with TAA (below the
     # reference's own); ghosting 0.073 and 0.069
     assert taa["instability"] < none["instability"] / 3
     assert taa["ghosting"] < 1.1 * none["ghosting"]
+
+
+def test_the_reconstruction_filter_undoes_the_jitter(gpu):
+    """With no history (blend 1), each frame is its 3x3 samples weighed by
+    their jittered distance to the pixel's centre: frames then move less with
+    the jitter than the raw samples do (and more, were the offsets taken the
+    wrong way)."""
+    scene = ember.demo_scene()
+    change = {}
+    for k in (0.0, 12.0):
+        r = Renderer(128, 72, View(aa=Taa(blend=1.0, filter_sharpness=k), aovs=()))
+        frames = [r.render(scene).image[..., :3].astype(float) for _ in range(9)]
+        change[k] = np.mean(
+            [np.abs(frames[i] - frames[i - 1]).mean() for i in range(1, 9)]
+        )
+    # measured 17.9 against 19.9 levels (20.2 with the offsets reversed)
+    assert change[12.0] < 0.94 * change[0.0]

@@ -147,14 +147,15 @@ class Taa(AntiAliasing):
     blend
         The current frame's weight once a texel's history holds ``1 / blend``
         frames (before that, 1 / frames: a still view averages its first
-        frames equally), 0.01-1 (1: no history). Default 1/16.
+        frames equally), 0.01-1 (1: no history). Default 1/32.
     motion_blend
         The current frame's weight where the surface moves a pixel a frame
         or more (between, it follows the motion), 0.01-1. Above ``blend``,
         moving surfaces blur less from being resampled but flicker more:
-        on ``compare aa``'s pan of the demo at 320x180, 1/8 read a mean FLIP
-        of 0.0371 against 0.0392 and an instability of 0.0008 against
-        -0.0002 (no AA: 0.0359 and 0.0015). Default 1/16, as ``blend``.
+        on ``compare aa``'s pan of the demo at 320x180 (blend 1/16), 1/8
+        read a mean FLIP of 0.0371 against 0.0392 and an instability of
+        0.0008 against -0.0002 (no AA: 0.0359 and 0.0015). Default 1/32, as
+        ``blend``.
     phases
         Length of the Halton(2, 3) jitter sequence, 1-64. Default 32.
     clip_gamma
@@ -179,24 +180,26 @@ class Taa(AntiAliasing):
         bright surfaces against a linear average of the samples. Default
         False.
     filter_sharpness
-        0 (default) takes this frame's own sample of each pixel; k > 0
-        weighs the 3x3 samples by ``exp(-k d^2)`` of their distance ``d`` in
-        pixels to the pixel's centre (their jittered positions), Karis'
-        reconstruction filter (k = 2.29 near Blackman-Harris), 0-20: steadier
-        under motion, softer everywhere. On the demo at 320x180 k = 8 read a
-        still FLIP of 0.0167 against 0.0149, and k = 2.29 0.0303.
+        k > 0 weighs this frame's 3x3 samples by ``exp(-k d^2)`` of their
+        distance ``d`` in pixels to the pixel's centre (their jittered
+        positions), as Karis' reconstruction filter does (k = 2.29 is near
+        its Blackman-Harris, and blurs); 0 takes each pixel's own sample,
+        0-20. Default 12: the frame's estimate stays at the pixel's centre
+        whatever the jitter, steadier under motion and, still, closer to the
+        reference (figures below).
 
     The history is reset on resize and by :meth:`ember.Renderer.reset_history`
     (a camera cut). With GTAO on, TAA turns on GTAO's own temporal
     accumulation (``Gtao.temporal``).
 
     The defaults were measured with ``ember compare aa`` (FLIP against the 16
-    x 16 supersampled reference of the demo at 640x360, a still camera): 0.0125
+    x 16 supersampled reference of the demo at 640x360, a still camera): 0.0119
     with them, SSAA 3 x 3 0.0115, no AA 0.0238. One change at a time: 16
-    phases 0.0180 (8 phases with blend 1/16: 0.0179), blend 1/32 0.0134,
-    still_gamma 4 0.0138 and 1.25 (the moving box everywhere) 0.0200,
-    mip_bias -1 0.0140 and 0 0.0229, luma_weight 0.0157; a 16-bit history
-    0.0151 (the average's small steps round away in half floats).
+    phases 0.0149, blend 1/16 0.0129, still_gamma 4 0.0124 and 1.25 (the
+    moving box everywhere) 0.0188, mip_bias -1 0.0129 and 0 0.0228,
+    luma_weight 0.0139, filter_sharpness 0 0.0134 and 4 0.0167. On the pan,
+    blend 1/16 (with motion_blend 1/16) flickered: instability 0.0003 against
+    -0.00025 (no AA 0.00045).
     """
 
     method: ClassVar[str] = "taa"

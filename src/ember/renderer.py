@@ -166,6 +166,11 @@ def _resolve_camera(scene: Scene, camera, cams=None) -> CameraSpec:
     )
 
 
+#: The most pixels a supersampled frame renders: 8192x8192, about 2 GiB of
+#: the frame's targets (SSAA 4x4 of 2048x2048, or of 1920x1080 at 33 M).
+MAX_SUPERSAMPLED_PIXELS = 8192 * 8192
+
+
 class Renderer:
     """Renders scenes at a fixed size with one :class:`~ember.View`.
 
@@ -399,12 +404,13 @@ class Renderer:
         svc = self.services
         gpu_cull = svc.gpu_culling and sg.n_items > 0
         rw, rh = self.render_size
-        if max(rw, rh) > self.ctx.max_texture_2d:
+        if max(rw, rh) > self.ctx.max_texture_2d or rw * rh > MAX_SUPERSAMPLED_PIXELS:
             raise InputError(
                 f"View.aa: Ssaa(factor={self.supersampling}) renders "
                 f"{self.width}x{self.height} at {rw}x{rh}, beyond this device's "
-                f"largest texture ({self.ctx.max_texture_2d}); use a smaller "
-                "factor or size"
+                f"largest texture ({self.ctx.max_texture_2d}) or ember's "
+                f"{MAX_SUPERSAMPLED_PIXELS:,} supersampled pixels (8192x8192); "
+                "use a smaller factor or size"
             )
         prep = prepare_frame(
             sg,

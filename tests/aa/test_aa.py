@@ -153,9 +153,10 @@ def test_supersampling_renders_at_k_times_and_returns_the_output_size(gpu):
 
 
 def test_supersampling_beyond_the_device_is_refused(gpu):
-    r = Renderer(8192, 8, View(aa=Ssaa(factor=4), aovs=()))
-    with pytest.raises(InputError, match=r"View\.aa: Ssaa\(factor=4\)"):
-        r.render(ember.demo_scene())
+    for w, h in ((8192, 8), (4096, 4096)):
+        r = Renderer(w, h, View(aa=Ssaa(factor=4), aovs=()))
+        with pytest.raises(InputError, match=r"View\.aa: Ssaa\(factor=4\)"):
+            r.render(ember.demo_scene())
 
 
 def test_supersampling_of_a_smooth_image_is_the_image(gpu):

@@ -310,9 +310,9 @@ def test_aa_benchmark_times_each_method(gpu, tmp_path, capsys):
     out = tmp_path / "aa.json"
     assert main(["bench", "aa", "--quick", "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
-    assert set(doc["x_copy"]) == {"none", "fxaa", "taa", "ssaa2"}
+    assert set(doc["x_copy"]) == {"none", "fxaa", "taa", "taa_upscale67", "ssaa2"}
     assert doc["pass_ms"]["none"] == 0.0
-    for name in ("fxaa", "taa", "ssaa2"):
+    for name in ("fxaa", "taa", "taa_upscale67", "ssaa2"):
         assert doc["pass_ms"][name] > 0, name
     # supersampling shades four times the pixels
     assert doc["frame_gpu_ms"]["ssaa2"] > 1.5 * doc["frame_gpu_ms"]["none"]

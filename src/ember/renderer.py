@@ -238,6 +238,12 @@ class Renderer:
         """The size the frame's passes run at, before any resolve to the
         output size."""
         k = self.supersampling
+        scale = getattr(self.view.aa, "render_scale", 1.0)
+        if scale != 1.0:
+            return (
+                max(1, round(self.width * scale)),
+                max(1, round(self.height * scale)),
+            )
         return self.width * k, self.height * k
 
     def reset_history(self) -> None:
@@ -443,7 +449,7 @@ class Renderer:
                     view_proj if self._prev_view_proj is None else self._prev_view_proj
                 ),
                 jitter=jitter,
-                lod_bias=getattr(self.view.aa, "mip_bias", 0.0),
+                lod_bias=self._lod_bias(),
                 environment=svc.environment_maps(self.view.environment, sg),
                 out=self._uniform_writer,
             ),
@@ -462,6 +468,7 @@ class Renderer:
             svc,
             fg,
             size=(rw, rh),
+            output_size=(self.width, self.height),
             view=self.view,
             scene=sg,
             prep=prep,
@@ -527,6 +534,14 @@ class Renderer:
         return render_sequence(
             self, scene, count, camera=camera, fps=fps, before_frame=before_frame
         )
+
+    def _lod_bias(self) -> float:
+        """The material textures' mip bias: TAA's, less the octaves its
+        upscaling renders below the output (FSR 2: log2(render / output))."""
+        aa = self.view.aa
+        if getattr(aa, "method", None) != "taa":
+            return 0.0
+        return aa.mip_bias + float(np.log2(self.render_size[0] / self.width))
 
     def _jitter(self, prep, width: int, height: int) -> tuple[float, ...]:
         """Move ``prep``'s projection by this frame's sub-pixel offset (TAA's
@@ -598,9 +613,17 @@ class Renderer:
                 pre = pre_exposure(self.view)
             hdr = svc.read("hdr").astype(np.float32) / np.float32(pre)
         depth = normal = motion = None
-        k = self.supersampling
-        # Supersampled outputs: the sample nearest each pixel's centre.
-        pick = (slice(k // 2, None, k), slice(k // 2, None, k))
+        # Outputs of another render size (supersampled, or upscaled by TAA):
+        # the sample nearest each pixel's centre.
+        rw, rh = self.render_size
+        pick = (
+            np.minimum(
+                ((np.arange(self.height) + 0.5) * rh / self.height).astype(int), rh - 1
+            )[:, None],
+            np.minimum(
+                ((np.arange(self.width) + 0.5) * rw / self.width).astype(int), rw - 1
+            )[None, :],
+        )
         if "depth" in aovs:
             z = svc.read("depth")[pick]
             depth = _linear_depth(z, info["camera"].camera)
@@ -616,7 +639,6 @@ class Renderer:
             raw = raw.reshape(raw.shape[0] if raw.ndim == 2 else 1, -1)
             if raw.dtype == np.uint8:  # the neutral 1x1 r8unorm texture
                 raw = raw / np.float32(255.0)
-            rw, rh = self.render_size
             ao = _full_size(raw.astype(np.float32), rh, rw)[pick]
         st = fg.stats
         passes = [

@@ -353,3 +353,26 @@ def test_the_reconstruction_filter_undoes_the_jitter(gpu):
         )
     # measured 17.9 against 19.9 levels (20.2 with the offsets reversed)
     assert change[12.0] < 0.94 * change[0.0]
+
+
+def test_taa_upscaling_reconstructs_the_output_size(gpu):
+    """At render scale 0.67 every pass runs at 107x60 for a 160x90 output;
+    settled, TAA's output is far closer to native TAA's than the 107x60
+    frame enlarged is."""
+    scene = ember.demo_scene()
+    up = Renderer(160, 90, View(aa=Taa(render_scale=0.67), aovs=("depth",)))
+    assert up.render_size == (107, 60)
+    native = Renderer(160, 90, View(aa=Taa(), aovs=()))
+    for _ in range(32):
+        a = up.render(scene)
+        b = native.render(scene)
+    assert a.image.shape == (90, 160, 4) and a.depth.shape == (90, 160)
+    low = Renderer(107, 60, View(aovs=())).render(scene).image
+    ys = np.minimum(((np.arange(90) + 0.5) * 60 / 90).astype(int), 59)
+    xs = np.minimum(((np.arange(160) + 0.5) * 107 / 160).astype(int), 106)
+    enlarged = low[ys][:, xs]
+    err_up = np.abs(a.image[..., :3].astype(float) - b.image[..., :3]).mean()
+    err_low = np.abs(enlarged[..., :3].astype(float) - b.image[..., :3]).mean()
+    # measured 2.6 against 11.9 levels (5.2 with each frame weighed fully
+    # wherever its samples fell)
+    assert err_up < 0.35 * err_low

@@ -187,6 +187,12 @@ class Taa(AntiAliasing):
         0-20. Default 12: the frame's estimate stays at the pixel's centre
         whatever the jitter, steadier under motion and, still, closer to the
         reference (figures below).
+    render_scale
+        Temporal upscaling (as FSR 2 and Unreal's TSR): every pass before the
+        post chain runs at this fraction of the output size along each axis,
+        0.5-1, and TAA reconstructs the output from the jittered frames, its
+        history at the output size; the mip bias falls by the octaves it
+        renders below the output. Default 1 (native).
 
     The history is reset on resize and by :meth:`ember.Renderer.reset_history`
     (a camera cut). With GTAO on, TAA turns on GTAO's own temporal
@@ -212,6 +218,7 @@ class Taa(AntiAliasing):
     mip_bias: float = -1.25
     luma_weight: bool = False
     filter_sharpness: float = 12.0
+    render_scale: float = 1.0
 
     def __post_init__(self) -> None:
         check_number("Taa", "blend", self.blend, 0.01, 1.0)
@@ -223,6 +230,7 @@ class Taa(AntiAliasing):
         check_number("Taa", "mip_bias", self.mip_bias, -3.0, 0.0)
         self._bool("luma_weight")
         check_number("Taa", "filter_sharpness", self.filter_sharpness, 0.0, 20.0)
+        check_number("Taa", "render_scale", self.render_scale, 0.5, 1.0)
 
     @property
     def still_frames(self) -> int:
@@ -246,6 +254,7 @@ METHODS = {
     "ssaa3": lambda: Ssaa(factor=3),
     "ssaa4": lambda: Ssaa(factor=4),
     "taa": Taa,
+    "taa_upscale67": lambda: Taa(render_scale=0.67),
 }
 
 

@@ -63,8 +63,10 @@ def add_taa(f, settings, color):
     anti-aliased colour (same size and format)."""
     r = f.resources
     d = f.desc(color)
-    desc = TextureDesc(width=d.width, height=d.height, format=HISTORY_FORMAT)
-    desc_w = TextureDesc(width=d.width, height=d.height, format=HISTORY_DEPTH_FORMAT)
+    # the output's size: the frame's, or larger when TAA upscales
+    ow, oh = f.output_size if settings.render_scale != 1.0 else (d.width, d.height)
+    desc = TextureDesc(width=ow, height=oh, format=HISTORY_FORMAT)
+    desc_w = TextureDesc(width=ow, height=oh, format=HISTORY_DEPTH_FORMAT)
     parity = f.frame_index % 2
     read_h, read = f.history.import_texture(f.graph, f"taa-{1 - parity}", desc)
     write_h, written = f.history.import_texture(f.graph, f"taa-{parity}", desc)
@@ -78,7 +80,12 @@ def add_taa(f, settings, color):
             settings.depth_reject,
         ),
         flags=(int(settings.luma_weight), round(100 * settings.still_gamma), 0, 0),
-        motion=(settings.motion_blend, settings.filter_sharpness, 0.0, 0.0),
+        motion=(
+            settings.motion_blend,
+            settings.filter_sharpness,
+            float(settings.render_scale != 1.0),
+            0.0,
+        ),
     )
     pipe = fullscreen_pipeline(
         f,
@@ -91,7 +98,7 @@ def add_taa(f, settings, color):
         f,
         "taa",
         pipeline=pipe,
-        output=TextureDesc(width=d.width, height=d.height, format=d.format),
+        output=TextureDesc(width=ow, height=oh, format=d.format),
         more_outputs=(write_h, write_w),
         bindings={
             0: r.depth,

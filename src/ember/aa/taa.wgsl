@@ -27,6 +27,10 @@
 // Where the surface moves, the weight rises toward `motion_blend` (at a
 // pixel a frame).
 //
+// With upscaling the frame's textures are smaller than the output: each
+// output pixel reads the 3x3 frame texels around its centre, weighed by
+// their jittered distance to it.
+//
 // Bindings: 0 depth, 1 this frame's colour, 2 frame uniforms, 3 TaaParams,
 // 4 the history (rgb colour, a frames), 5 motion, 6 a linear sampler, 7 the
 // history's depth (clip w).
@@ -156,33 +160,41 @@ fn clip_to_box(h: vec3f, lo: vec3f, hi: vec3f) -> vec3f {
 
 @fragment
 fn fs_main(in: FullscreenOut) -> TaaOut {
+    // p is an output pixel; the frame's own textures may be smaller (TAA's
+    // upscaling): `rsize` is theirs, `size` the output's.
     let p = vec2i(in.position.xy);
-    let size = vec2f(textureDimensions(current));
+    let size = vec2f(textureDimensions(history));
+    let rsize = vec2f(textureDimensions(current));
     let uv = (vec2f(p) + 0.5) / size;
+    let centre = uv * rsize;
+    let q0 = vec2i(floor(centre));
+    let offset = centre - (vec2f(q0) + 0.5);
 
     // The neighbourhood's moments, and its nearest surface.
     var m1 = vec3f(0.0);
     var m2 = vec3f(0.0);
     var nearest = -1.0;
-    var nearest_at = p;
+    var nearest_at = q0;
     // This frame's samples lie at the pixel centres less the jitter: each
     // weighs by its distance to this pixel's centre (a Gaussian close to
     // Blackman-Harris, as Karis 2014), so the frame's estimate of the pixel
     // does not jump with the jitter.
-    let jitter_px = vec2f(frame.jitter.x, -frame.jitter.y) * 0.5 * size;
+    let jitter_px = vec2f(frame.jitter.x, -frame.jitter.y) * 0.5 * rsize;
     var filtered = vec3f(0.0);
     var filter_w = 0.0;
+    var coverage = 0.0;
     for (var dy = -1; dy <= 1; dy++) {
         for (var dx = -1; dx <= 1; dx++) {
-            let q = p + vec2i(dx, dy);
+            let q = q0 + vec2i(dx, dy);
             let raw = taa_load(q);
             let c = to_ycocg(compress(raw));
             m1 += c;
             m2 += c * c;
-            let dist = vec2f(f32(dx), f32(dy)) - jitter_px;
+            let dist = vec2f(f32(dx), f32(dy)) - jitter_px - offset;
             let wf = exp(-params.motion.y * dot(dist, dist));
             filtered += wf * raw;
             filter_w += wf;
+            coverage = max(coverage, wf);
             let d = taa_depth(q);
             if (d > nearest) {
                 nearest = d;
@@ -192,7 +204,7 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     }
     let mean = m1 / 9.0;
     let sigma = sqrt(max(m2 / 9.0 - mean * mean, vec3f(0.0)));
-    let cur_sample = taa_load(p);
+    let cur_sample = taa_load(q0);
     let cur = select(cur_sample, filtered / filter_w, params.motion.y > 0.0);
     // The box always holds this frame's own sample: a history that agrees
     // with it is never pulled away (an isolated bright texel outside the
@@ -202,15 +214,14 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     // same surface and its neighbourhood differs from frame to frame only by
     // the jitter, so a tight box would throw the average away at every edge.
     // The width follows the motion down to `clip_gamma` at one pixel a frame.
-    let last_px = vec2i(size) - 1;
-    let mv_here = textureLoad(motion, clamp(nearest_at, vec2i(0), last_px), 0).xy;
-    let speed = length(mv_here * size);
+    let last_r = vec2i(rsize) - 1;
+    let mv = textureLoad(motion, clamp(nearest_at, vec2i(0), last_r), 0).xy;
+    let speed = length(mv * size);
     let gamma = mix(f32(params.flags.y) / 100.0, params.taa.z, saturate(speed));
     let lo = min(mean - gamma * sigma, cur_y);
     let hi = max(mean + gamma * sigma, cur_y);
 
     let last = vec2i(size) - 1;
-    let mv = textureLoad(motion, clamp(nearest_at, vec2i(0), last), 0).xy;
     let prev_uv = uv - mv;
 
     // The nearest surface's previous depth, from the previous view-projection
@@ -219,7 +230,7 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     // not).
     let depth = nearest;
     let here_w = clip_w(depth);
-    let at = (vec2f(nearest_at) + 0.5) / size;
+    let at = (vec2f(nearest_at) + 0.5) / rsize;
     let ndc = vec2f(at.x * 2.0 - 1.0, 1.0 - at.y * 2.0);
     let wp = frame.inv_view_proj * vec4f(ndc, max(depth, 1e-7), 1.0);
     let prev = frame.prev_view_proj * vec4f(wp.xyz / wp.w, 1.0);
@@ -243,10 +254,14 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     let h_clipped = expand(from_ycocg(clip_to_box(to_ycocg(compress(h_ok)), lo, hi)));
     let h = max(h_clipped, vec3f(0.0));
 
-    let n = select(1.0, min(frames + 1.0, 1.0 / params.taa.x), valid);
+    // Upscaling: this frame's weight is its nearest sample's (how well a
+    // sample covers this output pixel), and the history counts weight, not
+    // frames, so each output pixel averages the samples that fell near it.
+    let cov = select(1.0, max(coverage, 1e-3), params.motion.z > 0.5);
+    let n = select(cov, min(frames + cov, 1.0 / params.taa.x), valid);
     // A moving surface's history is resampled every frame (and blurs a
     // little each time): it takes the larger motion weight.
-    let alpha = max(1.0 / n, mix(params.taa.x, params.motion.x, saturate(speed)));
+    let alpha = max(cov / n, cov * mix(params.taa.x, params.motion.x, saturate(speed)));
     let wc = alpha * blend_weight(cur);
     let wh = (1.0 - alpha) * blend_weight(h);
     let res = (cur * wc + h * wh) / (wc + wh);

@@ -26,12 +26,19 @@ import numpy as np
 __all__ = ["CONFIGS", "main"]
 
 #: Name -> the method's name in ``ember.aa.METHODS``.
-CONFIGS = {"none": "none", "fxaa": "fxaa", "taa": "taa", "ssaa2": "ssaa2"}
+CONFIGS = {
+    "none": "none",
+    "fxaa": "fxaa",
+    "taa": "taa",
+    "taa_upscale67": "taa_upscale67",
+    "ssaa2": "ssaa2",
+}
 
 #: Each method's own passes.
 _OWN = {
     "fxaa": ("fxaa",),
     "taa": ("taa",),
+    "taa_upscale67": ("taa",),
     "ssaa2": ("ssaa_resolve",),
     "none": (),
 }

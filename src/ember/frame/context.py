@@ -326,12 +326,16 @@ class FrameContext:
         time: float = 0.0,
         delta_time: float = 1.0 / 60.0,
         strict: bool = False,
+        output_size: tuple[int, int] | None = None,
     ) -> None:
         self.services = services
         self.graph = graph
         self.resources = FrameResources(graph)
         self.view = view
         self.size = (int(size[0]), int(size[1]))
+        #: The display image's size: ``size`` unless the frame is resolved to
+        #: another (supersampled, or upscaled by TAA).
+        self.output_size = self.size if output_size is None else tuple(output_size)
         self.scene = scene
         self.prep = prep
         self.frame_index = int(frame_index)

@@ -376,3 +376,25 @@ def test_taa_upscaling_reconstructs_the_output_size(gpu):
     # measured 2.6 against 11.9 levels (5.2 with each frame weighed fully
     # wherever its samples fell)
     assert err_up < 0.35 * err_low
+
+
+def test_taa_can_sharpen_its_output(gpu):
+    """``Taa(sharpen=s)`` runs CAS on the display image after TAA: the image
+    gains local contrast (measured by the mean absolute Laplacian)."""
+    scene = ember.demo_scene()
+
+    def laplacian(img):
+        g = img[..., :3].astype(float).mean(-1)
+        return np.abs(
+            4 * g[1:-1, 1:-1] - g[:-2, 1:-1] - g[2:, 1:-1] - g[1:-1, :-2] - g[1:-1, 2:]
+        ).mean()
+
+    out = {}
+    for s in (0.0, 1.0):
+        r = Renderer(128, 72, View(aa=Taa(sharpen=s), aovs=()))
+        for _ in range(4):
+            frame = r.render(scene)
+        out[s] = (laplacian(frame.image), [p["name"] for p in frame.passes])
+    assert "cas" in out[1.0][1] and "cas" not in out[0.0][1]
+    # measured 95.2 against 55.4
+    assert out[1.0][0] > 1.4 * out[0.0][0]

@@ -193,6 +193,11 @@ class Taa(AntiAliasing):
         0.5-1, and TAA reconstructs the output from the jittered frames, its
         history at the output size; the mip bias falls by the octaves it
         renders below the output. Default 1 (native).
+    sharpen
+        Contrast Adaptive Sharpening of the display image after TAA (at the
+        ``fxaa`` point, :class:`ember.effects.cas.ContrastAdaptiveSharpening`
+        with this ``sharpness``), 0-1; 0 (default) for none. CAS sharpens a
+        little even at its lowest strength, so 0 leaves it out.
 
     The history is reset on resize and by :meth:`ember.Renderer.reset_history`
     (a camera cut). With GTAO on, TAA turns on GTAO's own temporal
@@ -219,6 +224,7 @@ class Taa(AntiAliasing):
     luma_weight: bool = False
     filter_sharpness: float = 12.0
     render_scale: float = 1.0
+    sharpen: float = 0.0
 
     def __post_init__(self) -> None:
         check_number("Taa", "blend", self.blend, 0.01, 1.0)
@@ -231,6 +237,7 @@ class Taa(AntiAliasing):
         self._bool("luma_weight")
         check_number("Taa", "filter_sharpness", self.filter_sharpness, 0.0, 20.0)
         check_number("Taa", "render_scale", self.render_scale, 0.5, 1.0)
+        check_number("Taa", "sharpen", self.sharpen, 0.0, 1.0)
 
     @property
     def still_frames(self) -> int:

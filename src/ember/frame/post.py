@@ -12,7 +12,8 @@ their sizes from the handles they read, so the chain works on any input size.
 
 Anti-aliasing sits at two points of the same list: ``taa`` first (temporal
 anti-aliasing on scene-linear HDR, before exposure is metered and bloom is
-added, as in Filament and Unreal), ``fxaa`` last, on the display image.
+added, as in Filament and Unreal), ``fxaa`` last, on the display image (FXAA,
+or TAA's optional sharpening).
 Supersampling's resolve runs before the chain (it changes the image's size).
 """
 
@@ -114,7 +115,13 @@ def _taa(f, post: Post, color):
 
 
 def _fxaa(f, post: Post, color):
-    if getattr(post.aa, "method", None) != "fxaa":
+    method = getattr(post.aa, "method", None)
+    if method == "taa" and post.aa.sharpen > 0.0:
+        # TAA's optional sharpening: CAS on the display image
+        from ..effects.cas import ContrastAdaptiveSharpening
+
+        return ContrastAdaptiveSharpening(sharpness=post.aa.sharpen).add(f, color)
+    if method != "fxaa":
         return color
     from ..aa.fxaa import add_fxaa
 

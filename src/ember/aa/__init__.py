@@ -208,7 +208,8 @@ class Taa(AntiAliasing):
     with them, SSAA 3 x 3 0.0115, no AA 0.0238. One change at a time: 16
     phases 0.0149, blend 1/16 0.0129, still_gamma 4 0.0124 and 1.25 (the
     moving box everywhere) 0.0188, mip_bias -1 0.0129 and 0 0.0228,
-    luma_weight 0.0139, filter_sharpness 0 0.0134 and 4 0.0167. On the pan,
+    luma_weight 0.0139, filter_sharpness 0 0.0134 and 4 0.0167, a 16-bit
+    history (``taa.HISTORY_FORMAT``) 0.0159. On the pan,
     blend 1/16 (with motion_blend 1/16) flickered: instability 0.0003 against
     -0.00025 (no AA 0.00045).
     """
@@ -242,7 +243,7 @@ class Taa(AntiAliasing):
     @property
     def still_frames(self) -> int:
         """Frames of a still camera after which the history is established:
-        ``1 / blend`` rounded up to whole jitter sequences (16 by default).
+        ``1 / blend`` rounded up to whole jitter sequences (32 by default).
         ``ember render`` renders this many of a still image."""
         if self.blend >= 1.0:
             return 1

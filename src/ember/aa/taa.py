@@ -19,7 +19,7 @@ from ..graph import TextureDesc
 __all__ = ["HISTORY_FORMAT", "add_taa", "halton", "jitter_matrix", "jitter_offset"]
 
 #: The history: colour and the frames it holds. In half floats the average's
-#: small steps round away (FLIP 0.0151 against 0.0125 on the demo).
+#: small steps round away (FLIP 0.0159 against 0.0119 on the demo at 640x360).
 HISTORY_FORMAT = "rgba32float"
 #: The history's view depth (clip w), for disocclusions.
 HISTORY_DEPTH_FORMAT = "r32float"

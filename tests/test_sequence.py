@@ -29,6 +29,11 @@ def test_frame_paths():
         Path("out/f_0002.png"),
     ]
     assert frame_paths("one.png", 1) == [Path("one.png")]
+    # other % signs are part of the name
+    assert frame_paths("a_%s_100%_%02d.png", 2) == [
+        Path("a_%s_100%_00.png"),
+        Path("a_%s_100%_01.png"),
+    ]
     with pytest.raises(InputError, match="need a frame number"):
         frame_paths("one.png", 2)
     with pytest.raises(InputError, match="once"):

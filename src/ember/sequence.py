@@ -42,8 +42,10 @@ def frame_paths(pattern, count: int) -> list[Path]:
                 "e.g. out/frame_%04d.png"
             )
         return [Path(text)]
-    names = [Path(text % i) for i in range(count)]
-    return names
+    # Only the frame number is substituted: any other % in the name is kept.
+    return [
+        Path(_PRINTF.sub(lambda m, i=i: m.group(0) % i, text)) for i in range(count)
+    ]
 
 
 def check_count(count, fps) -> None:

@@ -613,17 +613,8 @@ class Renderer:
                 pre = pre_exposure(self.view)
             hdr = svc.read("hdr").astype(np.float32) / np.float32(pre)
         depth = normal = motion = None
-        # Outputs of another render size (supersampled, or upscaled by TAA):
-        # the sample nearest each pixel's centre.
         rw, rh = self.render_size
-        pick = (
-            np.minimum(
-                ((np.arange(self.height) + 0.5) * rh / self.height).astype(int), rh - 1
-            )[:, None],
-            np.minimum(
-                ((np.arange(self.width) + 0.5) * rw / self.width).astype(int), rw - 1
-            )[None, :],
-        )
+        pick = _nearest_pick(rw, rh, self.width, self.height)
         if "depth" in aovs:
             z = svc.read("depth")[pick]
             depth = _linear_depth(z, info["camera"].camera)
@@ -686,6 +677,17 @@ class Renderer:
                 **extra_stats,
             },
         )
+
+
+def _nearest_pick(rw: int, rh: int, width: int, height: int):
+    """An index of a ``(rh, rw)`` output that picks, for each of ``(height,
+    width)`` pixels, the sample nearest its centre (supersampled, or upscaled
+    by TAA); ``...`` (no copy) at the output size."""
+    if (rw, rh) == (width, height):
+        return ...
+    ys = np.minimum(((np.arange(height) + 0.5) * rh / height).astype(int), rh - 1)
+    xs = np.minimum(((np.arange(width) + 0.5) * rw / width).astype(int), rw - 1)
+    return ys[:, None], xs[None, :]
 
 
 def _full_size(a: np.ndarray, height: int, width: int) -> np.ndarray:

@@ -374,6 +374,13 @@ def compare_motion(
       :data:`WAKE_FRAMES` frames before, not now).
     """
     _check_view(view)
+    try:
+        import scipy.ndimage  # noqa: F401 - the warp by the true motion
+    except ImportError:
+        raise InputError(
+            "compare aa: the moving sequence needs SciPy (pip install "
+            "'ember[reference]'), or --frames 0 for the still comparison alone"
+        ) from None
     from ..renderer import Renderer
 
     seq = motion_sequence(scene, width, height, camera, frames)

@@ -73,3 +73,5 @@ def test_compare_aa_writes_json_and_a_contact_sheet(gpu, capsys, tmp_path):
     assert code == 2 and "bogus" in err
     code, _, err = run(capsys, "compare", "aa", "--frames", "1")
     assert code == 2 and "at least 2 frames" in err
+    code, _, err = run(capsys, "compare", "aa", "--motion-grid", "64")
+    assert code == 2 and "--motion-grid must be 1-16" in err

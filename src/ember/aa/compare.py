@@ -601,6 +601,9 @@ def cmd_compare_aa(args) -> int:
         raise InputError(f"--frames must be 0-1000, got {args.frames}")
     if args.frames == 1:
         raise InputError("--frames: a moving sequence needs at least 2 frames")
+    # each moving frame renders its own reference: (grid / 4)^2 frames at 4x
+    if not 1 <= args.motion_grid <= 16:
+        raise InputError(f"--motion-grid must be 1-16, got {args.motion_grid}")
     _check_demo_lights(args)
     view = _view(args)
     scene = _load_scene(args)

@@ -310,9 +310,11 @@ def test_aa_benchmark_times_each_method(gpu, tmp_path, capsys):
     out = tmp_path / "aa.json"
     assert main(["bench", "aa", "--quick", "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
-    assert set(doc["x_copy"]) == {"none", "fxaa", "taa", "taa_upscale67", "ssaa2"}
+    methods = {"none", "fxaa", "smaa", "smaa_t2x", "taa", "taa_upscale67", "ssaa2"}
+    methods |= {"msaa4"}
+    assert set(doc["x_copy"]) == methods
     assert doc["pass_ms"]["none"] == 0.0
-    for name in ("fxaa", "taa", "taa_upscale67", "ssaa2"):
+    for name in methods - {"none"}:
         assert doc["pass_ms"][name] > 0, name
     for name, ms in doc["frame_gpu_ms"].items():
         assert ms > 0 and doc["frame_x_none"][name] == pytest.approx(

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .aa.msaa import check_msaa
 from .errors import InputError
 from .frame.builder import build_frame
 from .frame.context import FrameContext, RenderServices
@@ -207,6 +208,7 @@ class Renderer:
             raise InputError(f"view must be an ember.View, got {type(view).__name__}")
         self.view = view or View()
         check_atlas_size(self.view.shadows, self.ctx)
+        check_msaa(self.view, self.ctx)
         self.strict = bool(strict)
         self.services = RenderServices(self.ctx)
         self._scene_gpu: SceneGpu | None = None
@@ -409,6 +411,7 @@ class Renderer:
         proj = cam.projection(self.width / self.height)
         svc = self.services
         gpu_cull = svc.gpu_culling and sg.n_items > 0
+        check_msaa(self.view, self.ctx)
         rw, rh = self.render_size
         if max(rw, rh) > self.ctx.max_texture_2d or rw * rh > MAX_SUPERSAMPLED_PIXELS:
             raise InputError(
@@ -545,7 +548,8 @@ class Renderer:
 
     def _jitter(self, prep, width: int, height: int) -> tuple[float, ...]:
         """Move ``prep``'s projection by this frame's sub-pixel offset (TAA's
-        Halton sequence, or :attr:`subpixel_offset`); returns the frame
+        Halton sequence, SMAA T2x's two positions, or
+        :attr:`subpixel_offset`); returns the frame
         uniforms' ``jitter``: this and the previous frame's offsets in NDC."""
         aa = self.view.aa
         if self.subpixel_offset is not None:
@@ -554,6 +558,10 @@ class Renderer:
             from .aa.taa import jitter_offset
 
             dx, dy = jitter_offset(self.frames, aa.phases)
+        elif getattr(aa, "temporal", False):  # SMAA T2x's two positions
+            from .aa.smaa import T2X_JITTER
+
+            dx, dy = T2X_JITTER[self.frames % 2]
         else:
             dx = dy = 0.0
         prev = self._prev_jitter

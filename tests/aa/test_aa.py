@@ -48,9 +48,12 @@ def test_every_method_name_makes_its_settings():
     assert aa_from_name("ssaa3") == Ssaa(factor=3)
     assert {type(aa_from_name(m)).__name__ for m in METHODS if m != "none"} == {
         "Fxaa",
+        "Msaa",
+        "Smaa",
         "Ssaa",
         "Taa",
     }
+    assert aa_from_name("msaa8").samples == 8
     assert Taa().still_frames == 32 and Taa(blend=1.0).still_frames == 1
     assert Taa(phases=8, blend=0.1).still_frames == 16
 
@@ -305,7 +308,7 @@ def aa_results(gpu):
         320,
         180,
         View(),
-        methods=("none", "fxaa", "ssaa2", "ssaa3", "taa"),
+        methods=("none", "fxaa", "ssaa2", "ssaa3", "msaa4", "taa"),
     )
     return {r.method: r for r in results}
 
@@ -321,6 +324,17 @@ def test_supersampling_and_taa_approach_the_reference(aa_results):
     # and in PSNR: 31.3, 37.0, 40.6 and 39.4 dB
     assert r["ssaa2"].psnr > r["none"].psnr + 5.0
     assert r["taa"].psnr > r["none"].psnr + 5.0
+
+
+def test_msaa_approaches_the_reference_on_edges_only(aa_results):
+    """MSAA x4 smooths the geometric edges; the textures and the shading are
+    sampled once a pixel as without AA, and they hold most of the demo's
+    error, so MSAA gains less than SSAA 2x2 (which samples them 4 times)."""
+    r = aa_results
+    # measured at 320x180: none 0.0300 (31.34 dB), msaa4 0.0232 (35.69 dB)
+    assert r["msaa4"].flip < 0.82 * r["none"].flip
+    assert r["msaa4"].flip > r["ssaa2"].flip
+    assert r["msaa4"].psnr > r["none"].psnr + 3.5
 
 
 def test_taa_on_the_moving_sequence(gpu):

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from ember.aa import Ssaa, Taa
+from ember.aa import Msaa, Smaa, Ssaa, Taa
 from ember.cli.main import main
 from ember.config import view_from_dict
 from ember.errors import InputError
@@ -28,14 +28,20 @@ def test_the_aa_table_of_a_config():
         blend=0.1, phases=16
     )
     assert view_from_dict({"aa": False}, base=view).aa is None
+    assert view_from_dict({"aa": {"method": "msaa", "samples": 4}}).aa == Msaa()
+    assert view_from_dict({"aa": {"method": "smaa", "temporal": True}}).aa == Smaa(
+        temporal=True
+    )
     with pytest.raises(InputError, match=r"'aa\.method' must be one of"):
-        view_from_dict({"aa": {"method": "msaa"}})
+        view_from_dict({"aa": {"method": "mlaa"}})
+    with pytest.raises(InputError, match=r"Msaa\.samples"):
+        view_from_dict({"aa": {"method": "msaa", "samples": 0}})
     with pytest.raises(InputError, match=r"Ssaa\.factor"):
         view_from_dict({"aa": {"method": "ssaa", "factor": 0}})
 
 
 def test_render_with_each_method(gpu, capsys, tmp_path):
-    for method in ("fxaa", "ssaa2", "taa"):
+    for method in ("fxaa", "ssaa2", "msaa4", "smaa", "smaa_t2x", "taa"):
         out = tmp_path / f"{method}.png"
         code, _, err = run(
             capsys, "render", "--size", "64x36", "--aa", method, "-o", out

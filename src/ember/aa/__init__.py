@@ -4,16 +4,25 @@
     Supersampling: the whole frame is rendered at ``factor`` x ``factor``
     the output size and filtered down (box, tent, Lanczos-2 or Mitchell) in a
     tone-compressed space, before the post chain (:mod:`ember.aa.ssaa`).
+``msaa``
+    Multisampling: the forward family's opaque, sky and transparent passes
+    draw into 2, 4 or 8 samples a pixel, shaded once a pixel and a triangle,
+    and are resolved in a tone-compressed space before the post chain
+    (:mod:`ember.aa.msaa`).
 ``fxaa``
     Lottes' FXAA 3.11 "quality" algorithm on the display image, after the
     display transform (:mod:`ember.aa.fxaa`).
+``smaa``
+    SMAA 1x (morphological: edges, their patterns' areas, neighbourhood
+    blending) on the display image, and SMAA T2x with two jittered frames
+    (:mod:`ember.aa.smaa`).
 ``taa``
     Temporal anti-aliasing: the projection is jittered by a Halton(2, 3)
     sequence and each frame is blended with its reprojected, clipped history
     on scene-linear HDR colour, before bloom (:mod:`ember.aa.taa`).
 
-Each method sits at its named point of the post chain (``ssaa`` and ``taa``
-first, on the HDR colour; ``fxaa`` last, on the display image).
+Each method sits at its named point of the post chain (``ssaa``, ``msaa``
+and ``taa`` first, on the HDR colour; ``fxaa`` last, on the display image).
 """
 
 from __future__ import annotations
@@ -30,6 +39,8 @@ __all__ = [
     "METHODS",
     "AntiAliasing",
     "Fxaa",
+    "Msaa",
+    "Smaa",
     "Ssaa",
     "Taa",
     "aa_from_name",
@@ -93,6 +104,53 @@ class Ssaa(AntiAliasing):
         self._bool("compress")
 
 
+#: The forward-family paths, whose colour passes rasterise the meshes (the
+#: paths MSAA multisamples).
+MSAA_PATHS = ("forward", "forward_plus", "clustered")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Msaa(AntiAliasing):
+    """Multisample anti-aliasing in the forward-family paths
+    (:data:`MSAA_PATHS`): depth, opaque lighting, sky and transparent
+    surfaces are drawn into ``samples`` samples a pixel (the fragment shader
+    runs once a pixel for each triangle covering one of its samples), then
+    resolved to one colour a pixel before the post chain. The deferred,
+    tiled and visibility paths shade once a pixel from a G-buffer or IDs,
+    where multisampling does not fit, and refuse it.
+
+    Attributes
+    ----------
+    samples
+        Samples a pixel: 2, 4 or 8. WebGPU guarantees 4; 2 and 8 only where
+        the adapter offers them for every target format
+        (:func:`ember.aa.msaa.supported_samples` says which). Default 4.
+    compress
+        Resolve in a tone-compressed space, as :attr:`Ssaa.compress`: each
+        channel above 1 (the display range of the pre-exposed colour) rolled
+        off as ``2 - 1/v`` before the samples are averaged and expanded
+        after, so that an edge between a highlight and a dark surface is as
+        smooth on screen as any other; False takes the samples' linear mean,
+        the exact area average, which the display transform bends so that
+        bright edges look stepped again. Default True.
+    alpha_to_coverage
+        Alpha-masked materials write coverage from their alpha (each sample
+        kept where alpha passes its own threshold) instead of cutting whole
+        pixels at the cutoff, which smooths foliage and fences. Default True.
+    """
+
+    method: ClassVar[str] = "msaa"
+    samples: int = 4
+    compress: bool = True
+    alpha_to_coverage: bool = True
+
+    def __post_init__(self) -> None:
+        check_number("Msaa", "samples", self.samples, 2, 8, integer=True)
+        check_choice("Msaa", "samples", self.samples, (2, 4, 8))
+        self._bool("compress")
+        self._bool("alpha_to_coverage")
+
+
 #: FXAA 3.11's quality presets: the edge-end search's steps in pixels, each
 #: added to the last (the reference's FXAA_QUALITY__P0.. of its presets 12,
 #: 15, 29 and 39).
@@ -136,6 +194,78 @@ class Fxaa(AntiAliasing):
         check_number("Fxaa", "edge_threshold", self.edge_threshold, 0.063, 0.333)
         check_number("Fxaa", "edge_threshold_min", self.edge_threshold_min, 0.0, 0.1)
         check_number("Fxaa", "subpixel", self.subpixel, 0.0, 1.0)
+
+
+#: SMAA's quality presets: the luma threshold and the longest edge end
+#: search in pixels each way (the reference's presets' thresholds, and twice
+#: their search steps, which read two pixels a step).
+SMAA_PRESETS = {
+    "low": (0.15, 8),
+    "medium": (0.1, 16),
+    "high": (0.1, 32),
+    "ultra": (0.05, 64),
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Smaa(AntiAliasing):
+    """SMAA (Jimenez et al. 2012) on the display image, after the display
+    transform; 1x, or T2x with ``temporal``.
+
+    Attributes
+    ----------
+    quality
+        ``"low"``, ``"medium"``, ``"high"`` (default) or ``"ultra"``: the luma
+        threshold and the longest edge the search follows
+        (:data:`SMAA_PRESETS`).
+    threshold
+        The luma step that makes an edge, 0.01-0.5, replacing the preset's;
+        None (default) keeps it.
+    contrast_adaptation
+        An edge is kept only where its step is at least 1/this of the
+        largest step around the pixel, 1-8; 0 keeps every edge. Default 2
+        (the reference's).
+    corner_rounding
+        How much of a pattern's blend is kept at the corners of shapes (where
+        a crossing edge goes on beyond one pixel), 0 (sharp corners) to 1
+        (rounded as any step). Default 0.25 (the reference's).
+    temporal
+        SMAA T2x: the projection alternates between two sub-pixel positions
+        a quarter pixel apart along each axis, and each frame's SMAA image is
+        averaged with the previous frame's, reprojected by the motion
+        vectors and clamped to the neighbourhood. Default False (1x).
+    motion_falloff
+        T2x: the motion, in pixels a frame, at which the previous frame's
+        weight (1/2 when still) falls to 0, 0.5-64. Default 8.
+    """
+
+    method: ClassVar[str] = "smaa"
+    quality: str = "high"
+    threshold: float | None = None
+    contrast_adaptation: float = 2.0
+    corner_rounding: float = 0.25
+    temporal: bool = False
+    motion_falloff: float = 8.0
+
+    def __post_init__(self) -> None:
+        check_choice("Smaa", "quality", self.quality, tuple(SMAA_PRESETS))
+        if self.threshold is not None:
+            check_number("Smaa", "threshold", self.threshold, 0.01, 0.5)
+        check_number("Smaa", "contrast_adaptation", self.contrast_adaptation, 0.0, 8.0)
+        if 0.0 < self.contrast_adaptation < 1.0:
+            raise InputError(
+                "Smaa.contrast_adaptation must be 0 (off) or in [1, 8], "
+                f"got {self.contrast_adaptation!r}"
+            )
+        check_number("Smaa", "corner_rounding", self.corner_rounding, 0.0, 1.0)
+        self._bool("temporal")
+        check_number("Smaa", "motion_falloff", self.motion_falloff, 0.5, 64.0)
+
+    @property
+    def still_frames(self) -> int:
+        """Frames of a still camera after which the image is established: 2
+        for T2x (both sub-pixel positions), else 1."""
+        return 2 if self.temporal else 1
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -252,7 +382,7 @@ class Taa(AntiAliasing):
 
 
 #: The settings class of each method (a TOML ``[aa]`` table's ``method``).
-CLASSES = {"ssaa": Ssaa, "fxaa": Fxaa, "taa": Taa}
+CLASSES = {"ssaa": Ssaa, "msaa": Msaa, "fxaa": Fxaa, "smaa": Smaa, "taa": Taa}
 
 #: Method names (``--aa``) and what each makes.
 METHODS = {
@@ -261,6 +391,11 @@ METHODS = {
     "ssaa2": lambda: Ssaa(factor=2),
     "ssaa3": lambda: Ssaa(factor=3),
     "ssaa4": lambda: Ssaa(factor=4),
+    "msaa2": lambda: Msaa(samples=2),
+    "msaa4": lambda: Msaa(samples=4),
+    "msaa8": lambda: Msaa(samples=8),
+    "smaa": Smaa,
+    "smaa_t2x": lambda: Smaa(temporal=True),
     "taa": Taa,
     "taa_upscale67": lambda: Taa(render_scale=0.67),
 }

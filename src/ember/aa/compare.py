@@ -184,8 +184,8 @@ def _render_method(scene, width, height, view, camera, settings):
     from ..renderer import Renderer
 
     r = Renderer(width, height, dataclasses.replace(view, aa=settings, aovs=()))
-    taa = getattr(settings, "method", "") == "taa"
-    frames = 2 * settings.still_frames if taa else 1
+    # the temporal methods (TAA, SMAA T2x) once their history is established
+    frames = 2 * getattr(settings, "still_frames", 0) or 1
     for _ in range(frames):
         frame = r.render(scene, camera)
     gpu = [p["gpu_ms"] for p in frame.passes if p["gpu_ms"] is not None]
@@ -532,8 +532,8 @@ def add_compare_aa_command(csub, add_scene_args, add_verbose) -> None:
     s.set_defaults(size="640x360")
     s.add_argument(
         "--methods",
-        default="none,fxaa,ssaa2,ssaa3,taa",
-        help=f"comma-separated methods (default none,fxaa,ssaa2,ssaa3,taa): "
+        default="none,fxaa,ssaa2,ssaa3,msaa4,taa",
+        help=f"comma-separated methods (default none,fxaa,ssaa2,ssaa3,msaa4,taa): "
         f"{', '.join(METHODS)}",
     )
     s.add_argument(

@@ -61,14 +61,14 @@ fn weight(x: f32) -> f32 {
     return select(0.0, sinc(t) * sinc(t * 0.5), t < 2.0);
 }
 
+#include "tone_compress.wgsl"
+
 fn compress(c: vec3f) -> vec3f {
-    let k = select(c, 2.0 - 1.0 / max(c, vec3f(1e-6)), c > vec3f(1.0));
-    return select(c, k, COMPRESS);
+    return select(c, tone_compress(c), COMPRESS);
 }
 
 fn expand(c: vec3f) -> vec3f {
-    let e = select(c, 1.0 / (2.0 - min(c, vec3f(1.999))), c > vec3f(1.0));
-    return select(c, e, COMPRESS);
+    return select(c, tone_expand(c), COMPRESS);
 }
 
 @fragment

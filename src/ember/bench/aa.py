@@ -1,6 +1,6 @@
-"""Anti-aliasing benchmark: FXAA's and TAA's passes in units of a full-screen
-copy pass, and the frame cost of supersampling, at 1920x1080 on the demo
-scene, all in one run.
+"""Anti-aliasing benchmark: FXAA's, SMAA's and TAA's passes in units of a
+full-screen copy pass, and the frame cost of supersampling and multisampling, at
+1920x1080 on the demo scene, all in one run.
 
     ember bench aa            # 1920x1080
     ember bench aa --quick    # 320x180 smoke run
@@ -9,7 +9,9 @@ scene, all in one run.
 Each configuration renders the demo scene on the forward path with GPU
 timestamps, the configurations taking turns frame by frame (medians over the
 timed frames after two warm-up frames). A method's pass cost is the sum of
-its own passes (``fxaa``, ``taa``, ``ssaa_resolve``; the motion vectors TAA
+its own passes (``fxaa``, SMAA's three and T2x's resolve, ``taa``,
+``ssaa_resolve``, ``msaa_resolve`` with MSAA's multisampled prepass; the
+motion vectors TAA and T2x
 reads, a draw of the scene that nothing else asks for here, are listed
 apart); the frame cost is the sum of every pass and the wall time of
 ``Renderer.render``. The copy pass is ``ember
@@ -29,17 +31,23 @@ __all__ = ["CONFIGS", "main"]
 CONFIGS = {
     "none": "none",
     "fxaa": "fxaa",
+    "smaa": "smaa",
+    "smaa_t2x": "smaa_t2x",
     "taa": "taa",
     "taa_upscale67": "taa_upscale67",
     "ssaa2": "ssaa2",
+    "msaa4": "msaa4",
 }
 
 #: Each method's own passes.
 _OWN = {
     "fxaa": ("fxaa",),
+    "smaa": ("smaa_edges", "smaa_weights", "smaa_blend"),
+    "smaa_t2x": ("smaa_edges", "smaa_weights", "smaa_blend", "smaa_temporal"),
     "taa": ("taa",),
     "taa_upscale67": ("taa",),
     "ssaa2": ("ssaa_resolve",),
+    "msaa4": ("depth_prepass_msaa", "msaa_resolve"),
     "none": (),
 }
 
@@ -134,12 +142,12 @@ def main(argv: list[str] | None = None) -> None:
     }
     print(f"\nanti-aliasing ({w}x{h}, {rc.ctx.name}): copy pass {copy_ms:.2f} ms GPU")
     print(
-        f"  {'method':8s} {'passes ms':>10s} {'x copy':>7s} {'frame GPU ms':>13s} "
+        f"  {'method':13s} {'passes ms':>10s} {'x copy':>7s} {'frame GPU ms':>13s} "
         f"{'x none':>7s} {'wall ms':>8s} {'x none':>7s}"
     )
     for n in CONFIGS:
         print(
-            f"  {n:8s} {med['own'][n]:10.2f} {doc['x_copy'][n]:7.2f} "
+            f"  {n:13s} {med['own'][n]:10.2f} {doc['x_copy'][n]:7.2f} "
             f"{med['gpu'][n]:13.2f} {doc['frame_x_none'][n]:7.2f} "
             f"{med['wall'][n]:8.1f} {doc['wall_x_none'][n]:7.2f}"
         )

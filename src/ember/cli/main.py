@@ -347,7 +347,7 @@ def cmd_render(args) -> int:
 
     renderer = Renderer(w, h, view, strict=args.strict)
     # TAA's image of a still camera builds up over its jitter sequence.
-    still = view.aa.still_frames if getattr(view.aa, "method", "") == "taa" else 1
+    still = getattr(view.aa, "still_frames", 1)
     for _ in range(still - 1):
         renderer.render(scene, args.camera)
     frame = renderer.render(scene, args.camera)

@@ -11,7 +11,8 @@
     sky                the background, once for every path      -> hdr
     before_transparent a slot (volumetric fog goes here)
     transparent        sorted, forward, shared by every path    -> hdr
-    post               supersampling's resolve, then POST_STAGES: taa,
+    post               supersampling's resolve (MSAA's closes transparent),
+                       then POST_STAGES: taa,
                        auto_exposure, bloom, grading, tonemap,
                        display_grading, fxaa                    -> display
     output             readbacks of the asked-for outputs, or a target texture
@@ -85,6 +86,13 @@ def _run_user(f, placed, where: str, point: str, color):
     """Run the users' passes placed ``where`` ``point`` on ``color``."""
     if not placed:
         return color
+    if f.resources.msaa is not None and placed.get((where, point)):
+        # A user's pass reads the colour as a plain texture: resolve MSAA
+        # here; the scene stages after this one draw single-sampled.
+        from ..aa.msaa import add_msaa_resolve
+
+        add_msaa_resolve(f)
+        color = f.resources.hdr
     for effect in placed.get((where, point), ()):
         try:
             color = effect.add(f, color)
@@ -155,8 +163,13 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
             r.hdr = _run_user(f, placed, "after", point, r.hdr)
 
     # The count reads the finished lit colour, so it closes the last colour
-    # stage (there is no stage between transparent and post).
+    # stage (there is no stage between transparent and post), after MSAA's
+    # resolve to one colour a pixel.
     with f.stage("transparent"):
+        if r.msaa is not None:
+            from ..aa.msaa import add_msaa_resolve
+
+            add_msaa_resolve(f)
         add_nonfinite_count(f, r.hdr)
 
     with f.stage("post"):

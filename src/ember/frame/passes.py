@@ -50,6 +50,7 @@ def fullscreen_pipeline(
     entry: str = "fs_main",
     depth: dict | None = None,
     vertex: str = "vs_fullscreen",
+    samples: int = 1,
 ):
     """A full-screen-triangle render pipeline, built once per ``key``.
 
@@ -73,6 +74,8 @@ def fullscreen_pipeline(
     vertex
         The vertex entry point, which takes no vertex buffers (the sky's puts
         the triangle on the far plane; the visibility resolve's draws tiles).
+    samples
+        The targets' sample count (the sky under MSAA).
     """
 
     def build():
@@ -86,6 +89,7 @@ def fullscreen_pipeline(
             vertex={"module": mod, "entry_point": vertex, "buffers": []},
             primitive={"topology": "triangle-list"},
             depth_stencil=depth,
+            multisample={"count": samples},
             fragment={
                 "module": mod,
                 "entry_point": entry,
@@ -95,7 +99,7 @@ def fullscreen_pipeline(
             },
         )
 
-    return f.cache.get(("fullscreen", label, *key), build)
+    return f.cache.get(("fullscreen", label, samples, *key), build)
 
 
 def compute_pipeline(

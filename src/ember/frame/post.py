@@ -121,6 +121,10 @@ def _fxaa(f, post: Post, color):
         from ..effects.cas import ContrastAdaptiveSharpening
 
         return ContrastAdaptiveSharpening(sharpness=post.aa.sharpen).add(f, color)
+    if method == "smaa":
+        from ..aa.smaa import add_smaa
+
+        return add_smaa(f, post.aa, color)
     if method != "fxaa":
         return color
     from ..aa.fxaa import add_fxaa

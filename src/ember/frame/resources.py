@@ -36,6 +36,7 @@ RESOURCE_NAMES = (
     "motion",
     "gbuffer",
     "visibility",
+    "msaa",
     "ao",
     "ao_output",
     "light_grid",
@@ -97,6 +98,11 @@ class FrameResources:
     gbuffer, visibility
         The deferred paths' G-buffer and the visibility path's ID target, or
         None in other paths.
+    msaa
+        Under MSAA, while ``hdr`` is multisampled: its sample count and the
+        multisampled depth the colour passes attach
+        (:class:`~ember.aa.msaa.MsaaTargets`); None otherwise, and once the
+        colour is resolved.
     ao
         Ambient occlusion, 1 = unoccluded, read by the lighting stage. A 1x1
         texture of 1.0 when no AO method is on; otherwise the screen-space

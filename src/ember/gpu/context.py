@@ -26,6 +26,8 @@ _WANTED_FEATURES = (
     "shader-f16",
     "indirect-first-instance",
     "primitive-index",
+    # MSAA's 2 and 8 samples, where the adapter offers them (WebGPU has 4).
+    "texture-adapter-specific-format-features",
 )
 
 

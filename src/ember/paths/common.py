@@ -15,6 +15,7 @@ import numpy as np
 
 from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
+from ..aa.msaa import add_msaa_prepass, msaa_samples, scene_depth, scene_samples
 from .scene_gpu import VERTEX_BUFFERS, SceneGpu
 
 
@@ -343,10 +344,21 @@ def mesh_pipeline(
     depth: dict,
     vertex: str = "vs_main",
     buffers=VERTEX_BUFFERS,
+    samples: int = 1,
+    constants: dict | None = None,
 ):
     """A triangle-list pipeline for the scene's meshes (counter-clockwise front
     faces, back faces culled unless ``double_sided``); ``targets`` are formats
-    or wgpu target dicts, ``depth`` a :func:`depth_test` state."""
+    or wgpu target dicts, ``depth`` a :func:`depth_test` state, ``samples``
+    the attachments' sample count (MSAA), ``constants`` the fragment
+    shader's override values."""
+    fragment = {
+        "module": module,
+        "entry_point": fragment,
+        "targets": [t if isinstance(t, dict) else {"format": t} for t in targets],
+    }
+    if constants:
+        fragment["constants"] = constants
     return f.device.create_render_pipeline(
         label=label,
         layout=layout,
@@ -357,11 +369,8 @@ def mesh_pipeline(
             "cull_mode": "none" if double_sided else "back",
         },
         depth_stencil=depth,
-        fragment={
-            "module": module,
-            "entry_point": fragment,
-            "targets": [t if isinstance(t, dict) else {"format": t} for t in targets],
-        },
+        multisample={"count": samples},
+        fragment=fragment,
     )
 
 
@@ -373,16 +382,25 @@ def prepass_pipeline(
     normals: bool,
     shadow: bool,
     cascade: int = 0,
+    samples: int = 1,
+    coverage: bool = False,
 ):
     """Depth (+ normals) prepass, or the shadow-caster variant (into shadow
-    cascade ``cascade``)."""
+    cascade ``cascade``); ``samples`` per pixel (MSAA), and with ``coverage``
+    an alpha-masked material's alpha written as sample coverage."""
+    coverage = coverage and alpha_mask and samples > 1
     key = ("prepass", alpha_mask, double_sided, normals, shadow, cascade)
+    key += (samples, coverage)
 
     def build():
         code = load_wgsl(
             "ember.shaders",
             "common/prepass.wgsl",
-            {"ALPHA_MASK": alpha_mask, "WRITE_NORMALS": normals and not shadow},
+            {
+                "ALPHA_MASK": alpha_mask,
+                "WRITE_NORMALS": normals and not shadow,
+                "ALPHA_COVERAGE": coverage,
+            },
         )
         mod = f.cache.module(code, "prepass")
         depth = depth_test(
@@ -402,6 +420,8 @@ def prepass_pipeline(
             targets=[NORMAL_FORMAT] if (normals and not shadow) else [],
             double_sided=double_sided or shadow,
             depth=depth,
+            samples=samples,
+            constants={"SAMPLES": samples} if coverage else None,
         )
 
     return f.cache.get(key, build)
@@ -483,11 +503,13 @@ def lit_mesh_pipeline(
     double_sided: bool,
     blend: bool,
     clearcoat: bool = False,
+    samples: int = 1,
 ):
     """A lit mesh pipeline (``common/lit_mesh.wgsl``): opaque surfaces drawn
     where the depth equals the geometry stage's, or blended ones (premultiplied,
     in front of it). ``light_grid`` shades with a tile or cluster light grid
-    bound in group 3; otherwise every light is looped over.
+    bound in group 3; otherwise every light is looped over. ``samples`` is
+    the targets' sample count (MSAA).
     """
     key = (
         "lit-mesh",
@@ -496,6 +518,7 @@ def lit_mesh_pipeline(
         double_sided,
         blend,
         shading_key(f.view, clearcoat),
+        samples,
     )
 
     def build():
@@ -529,6 +552,7 @@ def lit_mesh_pipeline(
             # Opaque: only the surface the geometry stage kept. Blended: in
             # front of it.
             depth=depth_test("greater-equal" if blend else "equal"),
+            samples=samples,
         )
 
     return f.cache.get(key, build)
@@ -581,6 +605,7 @@ def draw_opaque(
     bind3=None,
     scene=None,
     depth_read_only: bool = False,
+    samples: int = 1,
 ) -> None:
     """Draw the opaque/masked batches of ``segment`` (0 camera, 1 shadow).
 
@@ -590,8 +615,8 @@ def draw_opaque(
     buffer; a steady frame then records one call here instead of one per batch.
     Without the feature the draws are recorded directly. ``bind3`` is the light
     grid group of the paths that have one; ``scene`` replaces ``f.scene`` (a
-    view of it through other buffers); ``depth_read_only`` must match the render
-    pass's depth attachment.
+    view of it through other buffers); ``depth_read_only`` and ``samples`` must
+    match the render pass's attachments.
     """
     sg = f.scene if scene is None else scene
     prep = f.prep
@@ -607,7 +632,7 @@ def draw_opaque(
             label=f"bundle-{key[0]}",
             color_formats=color_formats,
             depth_stencil_format=depth_format,
-            sample_count=1,
+            sample_count=samples,
             depth_read_only=depth_read_only,
             stencil_read_only=depth_read_only,
         )
@@ -632,7 +657,9 @@ def draw_opaque(
             enc.draw_indexed_indirect(sg.indirect_buffer, 20 * (segment * nb + i))
         return enc.finish()
 
-    bundle = f.bind_group(("bundle", *key, sg, bind0, bind3, depth_read_only), build)
+    bundle = f.bind_group(
+        ("bundle", *key, sg, bind0, bind3, depth_read_only, samples), build
+    )
     rp.execute_bundles([bundle])
 
 
@@ -699,6 +726,32 @@ def add_prepass(f) -> None:
         rp.end()
 
     r.depth, r.normals = f.add_pass("depth_prepass", setup, execute)
+    samples = msaa_samples(f.view)
+    if samples > 1:
+        # The scene colour's own depth; the single-sampled one above is for
+        # the stages that read depth or normals as textures.
+        coverage = bool(f.view.aa.alpha_to_coverage)
+        add_msaa_prepass(
+            f,
+            samples,
+            lambda bt: prepass_pipeline(
+                f,
+                alpha_mask=bt.alpha_mask,
+                double_sided=bt.double_sided,
+                normals=False,
+                shadow=False,
+                samples=samples,
+                coverage=coverage,
+            ),
+            coverage,
+        )
+
+
+def lit_alpha_mask(f) -> bool:
+    """Whether the lit opaque pass alpha-tests the masked materials: not where
+    MSAA's prepass wrote their alpha as coverage (the depth test keeps the
+    covered samples, and a test at the pixel's centre would drop the rest)."""
+    return f.resources.msaa is None or not f.view.aa.alpha_to_coverage
 
 
 def add_lit_opaque_pass(f, *, name: str, light_grid: bool) -> None:
@@ -710,14 +763,15 @@ def add_lit_opaque_pass(f, *, name: str, light_grid: bool) -> None:
     w, h = f.size
     r = f.resources
     grid = r.light_grid if light_grid else None
+    samples = scene_samples(f)
+    depth = scene_depth(f)
+    # Decided now: the graph records the pass after MSAA's resolve was added.
+    test_masked = lit_alpha_mask(f)
 
     def setup(b):
-        hdr = b.write(
-            b.create_texture(
-                "hdr_color", TextureDesc(width=w, height=h, format=HDR_FORMAT)
-            )
-        )
-        b.read(r.depth, "attachment")
+        desc = TextureDesc(width=w, height=h, format=HDR_FORMAT, sample_count=samples)
+        hdr = b.write(b.create_texture("hdr_color", desc))
+        b.read(depth, "attachment")
         f.read_draw_lists(b)
         f.read_lighting_inputs(b)
         if grid is not None:
@@ -738,7 +792,7 @@ def add_lit_opaque_pass(f, *, name: str, light_grid: bool) -> None:
                 }
             ],
             depth_stencil_attachment={
-                "view": ctx.view(r.depth),
+                "view": ctx.view(depth),
                 "depth_read_only": True,
             },
         )
@@ -750,16 +804,18 @@ def add_lit_opaque_pass(f, *, name: str, light_grid: bool) -> None:
             pipeline_for=lambda bt: lit_mesh_pipeline(
                 f,
                 light_grid=grid is not None,
-                alpha_mask=bt.alpha_mask,
+                alpha_mask=bt.alpha_mask and test_masked,
                 double_sided=bt.double_sided,
                 blend=False,
                 clearcoat=bt.clearcoat,
+                samples=samples,
             ),
-            key=("lit-mesh", grid is not None),
+            key=("lit-mesh", grid is not None, test_masked),
             color_formats=[HDR_FORMAT],
             depth_format=DEPTH_FORMAT,
             bind3=g3,
             depth_read_only=True,
+            samples=samples,
         )
         rp.end()
 

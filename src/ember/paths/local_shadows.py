@@ -376,7 +376,7 @@ def _caster_pipeline(f, *, alpha_mask: bool):
         code = load_wgsl(
             "ember.shaders",
             "common/local_shadow_caster.wgsl",
-            {"ALPHA_MASK": alpha_mask, "WRITE_NORMALS": False},
+            {"ALPHA_MASK": alpha_mask, "WRITE_NORMALS": False, "ALPHA_COVERAGE": False},
         )
         layout = f.device.create_pipeline_layout(
             label="local-shadow-casters",

@@ -8,6 +8,7 @@ writes :class:`~ember.frame.FrameResources`; the frame builder
 
 from __future__ import annotations
 
+from ..aa.msaa import scene_depth, scene_samples
 from ..frame.resources import ShadowMap
 from ..gpu.shaders import load_wgsl
 from ..graph import TextureDesc
@@ -154,7 +155,7 @@ def add_neutral_ao(f) -> None:
     )
 
 
-def _sky_pipeline(f):
+def _sky_pipeline(f, samples: int):
     # The sky shades no surface: common/lighting.wgsl's coat lobe is left out.
     env = {**environment_variant(f.view), "CLEARCOAT": False}
     return fullscreen_pipeline(
@@ -167,6 +168,7 @@ def _sky_pipeline(f):
         vertex="vs_sky",
         entry="fs_sky",
         depth=depth_test("equal"),
+        samples=samples,
     )
 
 
@@ -174,9 +176,11 @@ def add_sky(f) -> None:
     """The background, once for every path: drawn on the far plane where the
     depth still holds it (reversed Z 0), so covered pixels are never shaded."""
     r = f.resources
+    depth = scene_depth(f)
+    samples = scene_samples(f)
 
     def setup(b):
-        b.read(r.depth, "attachment")
+        b.read(depth, "attachment")
         f.read_lighting_inputs(b)  # the sky's group 0 is the lit passes'
         # Drawn into the lighting pass's render pass when that one draws to the
         # HDR colour over the same depth (every path but tiled's compute).
@@ -189,12 +193,12 @@ def add_sky(f) -> None:
                 {"view": ctx.view(hdr), "load_op": "load", "store_op": "store"}
             ],
             depth_stencil_attachment={
-                "view": ctx.view(r.depth),
+                "view": ctx.view(depth),
                 "depth_read_only": True,
             },
         )
         rp.set_bind_group(0, f.lit_bind_group(ctx))
-        rp.set_pipeline(_sky_pipeline(f))
+        rp.set_pipeline(_sky_pipeline(f, samples))
         rp.draw(3)
         rp.end()
 
@@ -212,10 +216,12 @@ def add_transparent(f) -> None:
     if not prep.transparent:
         return
     grid = r.light_grid
+    depth = scene_depth(f)
+    samples = scene_samples(f)
 
     def setup(b):
         out = b.write(r.hdr)
-        b.read(r.depth, "attachment")
+        b.read(depth, "attachment")
         f.read_draw_lists(b)
         f.read_lighting_inputs(b)
         b.merge_render_pass()  # after the sky, unless a pass sits between
@@ -230,7 +236,7 @@ def add_transparent(f) -> None:
                 {"view": ctx.view(out), "load_op": "load", "store_op": "store"}
             ],
             depth_stencil_attachment={
-                "view": ctx.view(r.depth),
+                "view": ctx.view(depth),
                 "depth_read_only": True,
             },
         )
@@ -248,6 +254,7 @@ def add_transparent(f) -> None:
                 double_sided=bt.double_sided,
                 blend=True,
                 clearcoat=bt.clearcoat,
+                samples=samples,
             ),
         )
         rp.end()
@@ -298,7 +305,7 @@ def _normals_pipeline(f, *, alpha_mask: bool, double_sided: bool):
         "mesh-normals",
         "ember.shaders",
         "common/prepass.wgsl",
-        {"WRITE_NORMALS": True},
+        {"WRITE_NORMALS": True, "ALPHA_COVERAGE": False},
         fragment="fs_prepass",
         fmt=NORMAL_FORMAT,
         alpha_mask=alpha_mask,

@@ -6,6 +6,8 @@ display image against the 16x16 supersampled reference of the demo."""
 
 from __future__ import annotations
 
+import math
+
 
 import numpy as np
 import pytest
@@ -271,6 +273,116 @@ def test_a_moved_object_leaves_no_ghost(gpu):
     assert uncovered.sum() > 500
     # measured: 2.4 levels (of 255) with the depth test, 21.3 without it
     assert ghosts[0.05] < 4.0 < 15.0 < ghosts[1.0]
+
+
+def test_the_reactive_mask_keeps_a_moving_glass_pane_from_smearing(gpu):
+    """A half-transparent pane slides over the still floor and wall: its
+    pixels' motion vectors are the background's, so without the reactive
+    mask the history drags the pane behind itself; with it the pane's pixels
+    take the current frame by the pane's alpha."""
+    from ember.scene import shapes
+    from ember.scene.model import Material, Mesh, Node
+
+    s, _, cam = _ghost_scene()
+    glass = Material(
+        name="glass",
+        base_color_factor=(0.2, 0.9, 0.3, 0.5),
+        alpha_mode="BLEND",
+        roughness_factor=0.2,
+    )
+    pane = Node(
+        name="pane",
+        mesh=Mesh([shapes.box((0.6, 0.8, 0.05), material=glass)]),
+        translation=(-1.5, 0.8, 0.5),
+    )
+    s.add(pane)
+
+    def run(aa, frames=24, away=False):
+        r = Renderer(96, 54, View(aa=aa, aovs=()))
+        out = []
+        for i in range(frames):
+            pane.translation = (100.0 if away else -1.5 + 0.08 * i, 0.8, 0.5)
+            out.append(r.render(s, camera=cam).image[..., :3].astype(float))
+        return out
+
+    truth = run(None)
+    background = run(None, 1, away=True)[0]
+    was_there = [np.abs(t - background).max(-1) > 3 for t in truth]
+
+    def trail(seq):
+        errs = []
+        for i in range(12, 24):
+            m = np.any(was_there[i - 6 : i + 1], axis=0)
+            errs.append(np.abs(seq[i] - truth[i])[m].mean())
+        return float(np.mean(errs))
+
+    with_mask, without = trail(run(Taa())), trail(run(Taa(reactive=0.0)))
+    # measured at 96x54: 6.26 levels from the un-anti-aliased frames where the
+    # pane is or was in the last 6 frames, 9.70 without the mask
+    assert with_mask < 0.75 * without
+
+
+def test_thin_lines_neither_flicker_nor_vanish_on_a_pan(gpu):
+    """Poles a third of a pixel wide in front of a dark wall, the camera
+    panning by 0.09 pixels a frame: the jitter draws each pole in a third of
+    the frames. Without locks TAA's depth test and clip throw their history
+    away in the others: the poles flicker (frame to frame change four times
+    the reference's) and most are missing from each frame. With them the
+    poles stay, as steady as the reference's own motion."""
+    from ember.aa import Ssaa
+    from ember.paths.common import look_at
+    from ember.renderer import CameraSpec
+    from ember.scene import shapes
+    from ember.scene.model import Camera, Material, Mesh, Node, Scene
+
+    s = Scene(name="poles")
+    dark = Material(name="dark", base_color_factor=(0.05, 0.05, 0.06, 1.0))
+    white = Material(
+        name="white",
+        base_color_factor=(0.9, 0.9, 0.9, 1.0),
+        emissive_factor=(1.0, 1.0, 1.0),
+        emissive_strength=0.8,
+    )
+    q = math.sin(math.pi / 4)
+    wall = Mesh([shapes.plane((40.0, 40.0), material=dark)])
+    s.add(Node(name="wall", mesh=wall, rotation=(q, 0, 0, q), translation=(0, 0, -2)))
+    pole = Mesh([shapes.box((0.016, 3.0, 0.016), material=white)])
+    for i in range(-10, 11):
+        s.add(Node(name=f"pole{i}", mesh=pole, translation=(i * 0.23, 0.0, 0.0)))
+
+    def run(aa, frames=32):
+        r = Renderer(96, 54, View(aa=aa, aovs=(), shadows=None))
+        out = []
+        for i in range(frames):
+            eye, at = (0.004 * i, 0.0, 4.0), (0.004 * i, 0.0, 0.0)
+            cam = CameraSpec(look_at(eye, at), Camera(yfov=0.8), "c")
+            out.append(r.render(s, camera=cam).image[..., :3].astype(float).mean(-1))
+        return out
+
+    def linear(d):
+        d = d / 255.0
+        return np.where(d <= 0.04045, d / 12.92, ((d + 0.055) / 1.055) ** 2.4)
+
+    ref = run(Ssaa(factor=4))
+
+    def stats(seq):
+        flicker = np.mean([np.abs(seq[i] - seq[i - 1]).mean() for i in range(17, 32)])
+        profile = np.mean(
+            [
+                np.corrcoef(linear(seq[i]).mean(0), linear(ref[i]).mean(0))[0, 1]
+                for i in range(16, 32)
+            ]
+        )
+        return flicker, profile
+
+    ref_flicker, _ = stats(ref)
+    locked, unlocked = stats(run(Taa())), stats(run(Taa(lock_frames=0)))
+    # measured: frame-to-frame change 6.5 levels with locks, 23.0 without,
+    # 5.7 for the reference; the poles' column profile correlates 0.74 with
+    # the reference's with locks, 0.43 without (no AA 0.48)
+    assert unlocked[0] > 3.0 * ref_flicker
+    assert locked[0] < 1.4 * ref_flicker
+    assert locked[1] > 0.65 > 0.5 > unlocked[1]
 
 
 def test_reset_history_forgets_the_previous_frames(gpu):

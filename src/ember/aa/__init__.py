@@ -323,6 +323,20 @@ class Taa(AntiAliasing):
         0.5-1, and TAA reconstructs the output from the jittered frames, its
         history at the output size; the mip bias falls by the octaves it
         renders below the output. Default 1 (native).
+    lock_frames
+        Thin-feature protection (as FSR 2's locks): a texel where this
+        frame shows a line thinner than a pixel (a luma ridge across the 3x3
+        neighbourhood) keeps its history through the disocclusion test and
+        the tight clip of moving surfaces for this many frames, 0-64, so that
+        a line the jitter misses in some frames does not flicker or vanish;
+        0 turns it off. Default 16 (figures in ``tests/aa/test_aa.py``).
+    reactive
+        The current frame's weight where a transparent surface covers the
+        pixel, scaled by its alpha (the transparent pass writes the largest
+        alpha over each pixel: a reactive mask), 0-1; 0 leaves transparent
+        surfaces to the history, which the opaque surface's motion vectors
+        move, so a moving glass pane smears. Default 1 (figures in
+        ``tests/aa/test_aa.py``).
     sharpen
         Contrast Adaptive Sharpening of the display image after TAA (at the
         ``fxaa`` point, :class:`ember.effects.cas.ContrastAdaptiveSharpening`
@@ -355,6 +369,8 @@ class Taa(AntiAliasing):
     luma_weight: bool = False
     filter_sharpness: float = 12.0
     render_scale: float = 1.0
+    lock_frames: int = 16
+    reactive: float = 1.0
     sharpen: float = 0.0
 
     def __post_init__(self) -> None:
@@ -368,6 +384,8 @@ class Taa(AntiAliasing):
         self._bool("luma_weight")
         check_number("Taa", "filter_sharpness", self.filter_sharpness, 0.0, 20.0)
         check_number("Taa", "render_scale", self.render_scale, 0.5, 1.0)
+        check_number("Taa", "lock_frames", self.lock_frames, 0, 64, integer=True)
+        check_number("Taa", "reactive", self.reactive, 0.0, 1.0)
         check_number("Taa", "sharpen", self.sharpen, 0.0, 1.0)
 
     @property

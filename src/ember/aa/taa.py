@@ -21,8 +21,11 @@ __all__ = ["HISTORY_FORMAT", "add_taa", "halton", "jitter_matrix", "jitter_offse
 #: The history: colour and the frames it holds. In half floats the average's
 #: small steps round away (FLIP 0.0159 against 0.0119 on the demo at 640x360).
 HISTORY_FORMAT = "rgba32float"
-#: The history's view depth (clip w), for disocclusions.
-HISTORY_DEPTH_FORMAT = "r32float"
+#: The history's view depth (clip w), for disocclusions, and each texel's
+#: thin-feature lock (its lifetime, and the clip w of the surface its line
+#: lies on); half floats hold a view depth to 1/2048 of itself, finer than
+#: the disocclusion test's 5 %.
+HISTORY_DEPTH_FORMAT = "rgba16float"
 
 TAA_PARAMS = Struct(
     "TaaParams",
@@ -79,12 +82,17 @@ def add_taa(f, settings, color):
             settings.clip_gamma,
             settings.depth_reject,
         ),
-        flags=(int(settings.luma_weight), round(100 * settings.still_gamma), 0, 0),
+        flags=(
+            int(settings.luma_weight),
+            round(100 * settings.still_gamma),
+            settings.lock_frames,
+            0,
+        ),
         motion=(
             settings.motion_blend,
             settings.filter_sharpness,
             float(settings.render_scale != 1.0),
-            0.0,
+            settings.reactive,
         ),
     )
     pipe = fullscreen_pipeline(
@@ -109,6 +117,7 @@ def add_taa(f, settings, color):
             5: r.motion,
             6: f.sampler("linear"),
             7: read_w,
+            8: r.reactive if r.reactive is not None else f.services.no_reactive,
         },
     )
 

@@ -31,9 +31,33 @@
 // output pixel reads the 3x3 frame texels around its centre, weighed by
 // their jittered distance to it.
 //
+// Thin features (an equivalent of FSR 2's locks): a line thinner than a
+// pixel is drawn in some of the jitter's frames and not in others, so the
+// 3x3 neighbourhood of a frame that missed it holds no trace of it (the
+// clip would throw its history away) and its nearest depth flips between
+// the line and the surface behind it (the disocclusion test would too):
+// the line flickers or vanishes. Where this frame's 3x3 lumas show a ridge
+// (the centre brighter or darker than both opposite neighbours along a row,
+// a column or a diagonal, by THIN_CONTRAST of the brightest) that is not a
+// step in depth (a surface's lit rim), the texel is locked for lock_frames
+// frames, with the view depth of the farthest surface around it (the
+// surface the line lies on), in the history's depth texture, reprojected
+// with it. A locked history is kept through the disocclusion test and the
+// neighbourhood clip where its depths are the line's and that surface's,
+// whichever each frame saw; the history of a surface that has gone is not.
+// This frame's ridge locks the texel for the frames after it.
+//
+// Reactive mask: where transparent surfaces cover the pixel (their largest
+// alpha, written by the transparent pass), the history is the blend of what
+// was in front and behind at the opaque surface's previous position, which
+// the motion vectors do not follow: the current frame's weight rises to
+// `reactive` times that alpha, so a moving glass pane does not smear (FSR 2's
+// reactive mask).
+//
 // Bindings: 0 depth, 1 this frame's colour, 2 frame uniforms, 3 TaaParams,
 // 4 the history (rgb colour, a frames), 5 motion, 6 a linear sampler, 7 the
-// history's depth (clip w).
+// history's depth (r: clip w; g, b: the thin-feature lock's lifetime and its
+// surface's clip w), 8 the reactive mask (a 1x1 zero without one).
 #include <common/fullscreen.wgsl>
 #include <common/frame_types.wgsl>
 #include <common/color.wgsl>
@@ -42,9 +66,11 @@ struct TaaParams {
     // x: the current frame's weight, y: 1 when the history holds a frame,
     // z: clip gamma, w: relative depth difference that rejects the history
     taa: vec4f,
-    // x: 1 for luminance weighting, y: still clip gamma x 100
+    // x: 1 for luminance weighting, y: still clip gamma x 100, z: frames a
+    // thin-feature lock lasts (0: no locks)
     flags: vec4u,
-    // x: the current frame's weight where the surface moves a pixel a frame
+    // x: the current frame's weight where the surface moves a pixel a frame,
+    // y: filter sharpness, z: 1 when upscaling, w: the reactive mask's scale
     motion: vec4f,
 };
 
@@ -56,6 +82,7 @@ struct TaaParams {
 @group(0) @binding(5) var motion: texture_2d<f32>;
 @group(0) @binding(6) var lin: sampler;
 @group(0) @binding(7) var history_w: texture_2d<f32>;
+@group(0) @binding(8) var reactive_mask: texture_2d<f32>;
 
 struct TaaOut {
     @location(0) color: vec4f,
@@ -147,6 +174,32 @@ fn history_bicubic(uv: vec2f) -> vec3f {
     return max(sum / total, vec3f(0.0));
 }
 
+// Whether c is a ridge between a and b: beyond both on the same side, by
+// THIN_CONTRAST of the brightest of the three.
+const THIN_CONTRAST: f32 = 0.1;
+
+fn ridge(a: f32, c: f32, b: f32) -> bool {
+    let da = c - a;
+    let db = c - b;
+    let t = THIN_CONTRAST * max(max(a, b), max(c, 1e-3));
+    return da * db > 0.0 && min(abs(da), abs(db)) > t;
+}
+
+// Whether two reversed-Z depths are one surface's (within 5 %).
+fn same_depth(a: f32, b: f32) -> bool {
+    return abs(a - b) <= 0.05 * max(a, b);
+}
+
+// A thin feature across the 3x3 texels i, 4 (the centre), j: a luma ridge
+// that is not a step in depth, where a surface's lit rim would be (the
+// centre on one side's surface and not the other's): a line is nearer than
+// both sides or on the surface of both.
+fn thin_at(luma: ptr<function, array<f32, 9>>, d: ptr<function, array<f32, 9>>,
+           i: i32, j: i32) -> bool {
+    let step_in_depth = same_depth((*d)[i], (*d)[4]) != same_depth((*d)[j], (*d)[4]);
+    return ridge((*luma)[i], (*luma)[4], (*luma)[j]) && !step_in_depth;
+}
+
 // `h` moved toward the box's centre until it is inside the box (Playdead's
 // clip, Pedersen 2016), rather than clamped per axis, which shifts hue.
 fn clip_to_box(h: vec3f, lo: vec3f, hi: vec3f) -> vec3f {
@@ -183,11 +236,15 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     var filtered = vec3f(0.0);
     var filter_w = 0.0;
     var coverage = 0.0;
+    var luma: array<f32, 9>;
+    var depths: array<f32, 9>;
     for (var dy = -1; dy <= 1; dy++) {
         for (var dx = -1; dx <= 1; dx++) {
             let q = q0 + vec2i(dx, dy);
             let raw = taa_load(q);
             let c = to_ycocg(compress(raw));
+            luma[(dy + 1) * 3 + dx + 1] = c.x;
+            depths[(dy + 1) * 3 + dx + 1] = taa_depth(q);
             m1 += c;
             m2 += c * c;
             let dist = vec2f(f32(dx), f32(dy)) - jitter_px - offset;
@@ -217,7 +274,18 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     let last_r = vec2i(rsize) - 1;
     let mv = textureLoad(motion, clamp(nearest_at, vec2i(0), last_r), 0).xy;
     let speed = length(mv * size);
-    let gamma = mix(f32(params.flags.y) / 100.0, params.taa.z, saturate(speed));
+    let still_gamma = f32(params.flags.y) / 100.0;
+    let gamma = mix(still_gamma, params.taa.z, saturate(speed));
+    let prev_at = clamp(vec2i(floor((uv - mv) * size)), vec2i(0), vec2i(size) - 1);
+    let thin = params.flags.z > 0u && (thin_at(&luma, &depths, 3, 5)
+        || thin_at(&luma, &depths, 1, 7) || thin_at(&luma, &depths, 0, 8)
+        || thin_at(&luma, &depths, 2, 6));
+    // the history texel's lock: its lifetime left and the view depth of the
+    // surface its line lies on (this frame's ridge only locks the texel for
+    // the frames to come)
+    let hist_lock = select(vec4f(0.0), textureLoad(history_w, prev_at, 0), params.taa.y > 0.5);
+    let held = hist_lock.g;
+    let held_far = hist_lock.b;
     let lo = min(mean - gamma * sigma, cur_y);
     let hi = max(mean + gamma * sigma, cur_y);
 
@@ -236,14 +304,37 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     let prev = frame.prev_view_proj * vec4f(wp.xyz / wp.w, 1.0);
     let expected = select(SKY_W, min(prev.w, SKY_W), depth > 0.0);
     let base = vec2i(floor(prev_uv * size - 0.5));
+    let tol = params.taa.w;
     var seen = false;
+    var hist_near = false;  // a history texel nearer than the line's surface
+    var hist_far = false;   // one on the line's surface
     for (var j = 0; j <= 1; j++) {
         for (var i = 0; i <= 1; i++) {
             let q = clamp(base + vec2i(i, j), vec2i(0), last);
             let hw = textureLoad(history_w, q, 0).r;
-            seen = seen | (abs(hw - expected) <= params.taa.w * expected);
+            seen = seen | (abs(hw - expected) <= tol * expected);
+            hist_near = hist_near | (hw < held_far * (1.0 - tol));
+            hist_far = hist_far | (abs(hw - held_far) <= tol * held_far);
         }
     }
+    // A locked history is kept where its depths are the line's and its
+    // surface's, whichever of the two each frame saw: this frame sees the
+    // surface and the history held the line, or this frame sees the line
+    // (nearer) and the history only the surface, or both see the surface.
+    // A history of another surface (one that has gone) is not.
+    let on_surface = abs(expected - held_far) <= tol * held_far;
+    let sees_behind = on_surface & hist_near;
+    let sees_line = hist_far & (expected < held_far * (1.0 - tol));
+    let locked = (held > 0.0) & ((on_surface & seen) | sees_behind | sees_line);
+    // The lock goes on with the surface (and its lifetime runs down).
+    let kept = max(held - 1.0 / max(f32(params.flags.z), 1.0), 0.0);
+    let lock = select(kept, 1.0, thin);
+    var farthest = depths[0];
+    for (var k = 1; k < 9; k++) {
+        farthest = min(farthest, depths[k]);
+    }
+    let lock_far = select(held_far, clip_w(farthest), thin);
+    seen = seen | locked;
     let inside = all(prev_uv >= vec2f(0.0)) & all(prev_uv <= vec2f(1.0));
     let valid = (params.taa.y > 0.5) & inside & seen;
 
@@ -251,7 +342,8 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     let frames = textureLoad(history, last_h, 0).a;
     let h_raw = history_bicubic(prev_uv);
     let h_ok = select(h_raw, cur, any(h_raw != h_raw));
-    let h_clipped = expand(from_ycocg(clip_to_box(to_ycocg(compress(h_ok)), lo, hi)));
+    let h_y = to_ycocg(compress(h_ok));
+    let h_clipped = expand(from_ycocg(select(clip_to_box(h_y, lo, hi), h_y, locked)));
     let h = max(h_clipped, vec3f(0.0));
 
     // Upscaling: this frame's weight is its nearest sample's (how well a
@@ -261,13 +353,17 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     let n = select(cov, min(frames + cov, 1.0 / params.taa.x), valid);
     // A moving surface's history is resampled every frame (and blurs a
     // little each time): it takes the larger motion weight.
-    let alpha = max(cov / n, cov * mix(params.taa.x, params.motion.x, saturate(speed)));
+    let blended = max(cov / n, cov * mix(params.taa.x, params.motion.x, saturate(speed)));
+    let rlast = vec2i(textureDimensions(reactive_mask)) - 1;
+    let react = textureLoad(reactive_mask, clamp(q0, vec2i(0), rlast), 0).r;
+    let alpha = max(blended, min(params.motion.w * react, 1.0));
     let wc = alpha * blend_weight(cur);
     let wh = (1.0 - alpha) * blend_weight(h);
     let res = (cur * wc + h * wh) / (wc + wh);
     var out: TaaOut;
     out.color = vec4f(res, 1.0);
-    out.history = vec4f(res, n);
-    out.history_w = vec4f(here_w, 0.0, 0.0, 1.0);
+    // a reactive texel's history counts as the frames its weight implies
+    out.history = vec4f(res, select(n, min(n, 1.0 / alpha), alpha > blended));
+    out.history_w = vec4f(here_w, select(0.0, lock, inside), lock_far, 1.0);
     return out;
 }

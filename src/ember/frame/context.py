@@ -128,6 +128,8 @@ class RenderServices:
             "no-environment", "rgba16float", layers=6, dimension="cube"
         )
         self.no_env_dfg = placeholder("no-dfg", "rgba16float")
+        # TAA's reactive mask where no transparent surface wrote one: 0.
+        self.no_reactive = placeholder("no-reactive", "r8unorm")
         self._environment: tuple[Any, Any] | None = None
         self._bind_groups: OrderedDict = OrderedDict()
         self._uniforms: dict[str, Any] = {}

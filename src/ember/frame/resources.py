@@ -41,6 +41,7 @@ RESOURCE_NAMES = (
     "ao_output",
     "light_grid",
     "hdr",
+    "reactive",
     "display",
 )
 
@@ -117,6 +118,11 @@ class FrameResources:
     hdr
         ``rgba16float`` scene-linear colour: lit surfaces, then the sky, then
         the transparent surfaces.
+    reactive
+        Under TAA, ``r8unorm``: the largest alpha of the transparent surfaces
+        over each pixel (TAA weighs this frame more there, since the motion
+        vectors are the opaque surface's); None without TAA or transparent
+        surfaces.
     display
         The display-referred image the post chain ends with.
     """

@@ -23,6 +23,8 @@ DEPTH_FORMAT = "depth32float"
 HDR_FORMAT = "rgba16float"
 NORMAL_FORMAT = "rgba16float"
 SHADOW_FORMAT = "depth32float"
+#: TAA's reactive mask: how much a transparent surface covers each pixel.
+REACTIVE_FORMAT = "r8unorm"
 
 
 _EYE4 = np.eye(4)
@@ -432,6 +434,8 @@ _PREMULTIPLIED = {
     "dst_factor": "one-minus-src-alpha",
     "operation": "add",
 }
+_MAX_OP = {"src_factor": "one", "dst_factor": "one", "operation": "max"}
+_MAX = {"color": _MAX_OP, "alpha": _MAX_OP}
 
 
 def environment_variant(view) -> dict[str, object]:
@@ -504,13 +508,16 @@ def lit_mesh_pipeline(
     blend: bool,
     clearcoat: bool = False,
     samples: int = 1,
+    reactive: bool = False,
 ):
     """A lit mesh pipeline (``common/lit_mesh.wgsl``): opaque surfaces drawn
     where the depth equals the geometry stage's, or blended ones (premultiplied,
     in front of it). ``light_grid`` shades with a tile or cluster light grid
     bound in group 3; otherwise every light is looped over. ``samples`` is
-    the targets' sample count (MSAA).
+    the targets' sample count (MSAA); ``reactive`` (blended ones) also writes
+    TAA's reactive mask to an ``r8unorm`` second target.
     """
+    reactive = reactive and blend
     key = (
         "lit-mesh",
         light_grid,
@@ -519,6 +526,7 @@ def lit_mesh_pipeline(
         blend,
         shading_key(f.view, clearcoat),
         samples,
+        reactive,
     )
 
     def build():
@@ -528,6 +536,7 @@ def lit_mesh_pipeline(
             {
                 "ALPHA_MASK": alpha_mask,
                 "LIGHT_GRID": light_grid,
+                "REACTIVE": reactive,
                 **shading_variant(f.view, clearcoat),
             },
         )
@@ -535,6 +544,9 @@ def lit_mesh_pipeline(
         target = {"format": HDR_FORMAT}
         if blend:
             target["blend"] = {"color": _PREMULTIPLIED, "alpha": _PREMULTIPLIED}
+        targets = [target]
+        if reactive:
+            targets.append({"format": REACTIVE_FORMAT, "blend": _MAX})
         if light_grid:
             from .lightgrid import mesh_grid_layout
 
@@ -547,7 +559,7 @@ def lit_mesh_pipeline(
             module=mod,
             layout=layout,
             fragment="fs_transparent" if blend else "fs_opaque",
-            targets=[target],
+            targets=targets,
             double_sided=double_sided,
             # Opaque: only the surface the geometry stage kept. Blended: in
             # front of it.

@@ -17,6 +17,7 @@ from .common import (
     DEPTH_FORMAT,
     HDR_FORMAT,
     NORMAL_FORMAT,
+    REACTIVE_FORMAT,
     SHADOW_FORMAT,
     depth_test,
     environment_variant,
@@ -208,7 +209,9 @@ def add_sky(f) -> None:
 def add_transparent(f) -> None:
     """Blend the transparent instances, sorted far to near, over the HDR colour,
     shaded forward in every path, with the frame's light grid where the path
-    built one (``FrameResources.light_grid``), else with every light."""
+    built one (``FrameResources.light_grid``), else with every light. Under
+    TAA (with ``Taa.reactive``) they also write ``FrameResources.reactive``,
+    the largest alpha over each pixel."""
     from .lightgrid import grid_bind_group
 
     r = f.resources
@@ -218,6 +221,9 @@ def add_transparent(f) -> None:
     grid = r.light_grid
     depth = scene_depth(f)
     samples = scene_samples(f)
+    aa = f.view.aa
+    reactive = getattr(aa, "method", None) == "taa" and aa.reactive > 0.0
+    w, h = f.size
 
     def setup(b):
         out = b.write(r.hdr)
@@ -226,15 +232,29 @@ def add_transparent(f) -> None:
         f.read_lighting_inputs(b)
         b.merge_render_pass()  # after the sky, unless a pass sits between
         if grid is not None:
-            for h in grid.reads:
-                b.read(h, "storage")
-        return out
+            for hd in grid.reads:
+                b.read(hd, "storage")
+        if not reactive:
+            return out
+        desc = TextureDesc(
+            width=w, height=h, format=REACTIVE_FORMAT, sample_count=samples
+        )
+        return out, b.write(b.create_texture("reactive", desc))
 
-    def execute(ctx, out):
+    def execute(ctx, targets):
+        out, mask = targets if reactive else (targets, None)
+        colors = [{"view": ctx.view(out), "load_op": "load", "store_op": "store"}]
+        if mask is not None:
+            colors.append(
+                {
+                    "view": ctx.view(mask),
+                    "load_op": "clear",
+                    "store_op": "store",
+                    "clear_value": (0.0, 0.0, 0.0, 0.0),
+                }
+            )
         rp = ctx.begin_render_pass(
-            color_attachments=[
-                {"view": ctx.view(out), "load_op": "load", "store_op": "store"}
-            ],
+            color_attachments=colors,
             depth_stencil_attachment={
                 "view": ctx.view(depth),
                 "depth_read_only": True,
@@ -255,11 +275,16 @@ def add_transparent(f) -> None:
                 blend=True,
                 clearcoat=bt.clearcoat,
                 samples=samples,
+                reactive=reactive,
             ),
         )
         rp.end()
 
-    r.hdr = f.add_pass("forward_transparent", setup, execute)
+    written = f.add_pass("forward_transparent", setup, execute)
+    if reactive:
+        r.hdr, r.reactive = written
+    else:
+        r.hdr = written
 
 
 def redraw_pipeline(

@@ -4,7 +4,9 @@
 // where the depth equals it, so that each pixel is shaded once.
 // Template values: ALPHA_MASK (bool), LIGHT_GRID (bool: the local lights come
 // from the tile or cluster lists of bind group 3; otherwise every light),
-// CLEARCOAT (bool: the material's KHR_materials_clearcoat coat is shaded).
+// CLEARCOAT (bool: the material's KHR_materials_clearcoat coat is shaded),
+// REACTIVE (bool: transparent surfaces also write their alpha to a second
+// target, TAA's reactive mask, blended by max).
 #include <common/mesh.wgsl>
 #include <common/surface.wgsl>
 #if LIGHT_GRID
@@ -41,6 +43,23 @@ fn fs_opaque(in: VertexOut, @builtin(front_facing) front: bool) -> LitOut {
 }
 
 // Transparent surfaces: premultiplied output, blended over the opaque image.
+#if REACTIVE
+struct TransparentOut {
+    @location(0) color: vec4f,
+    // how much this surface covers the pixel: the history behind it is not
+    // where the motion vectors (the opaque surface's) say
+    @location(1) reactive: vec4f,
+};
+
+@fragment
+fn fs_transparent(in: VertexOut, @builtin(front_facing) front: bool) -> TransparentOut {
+    let c = shade_fragment(in, front, true);
+    var out: TransparentOut;
+    out.color = vec4f(c.rgb * c.a, c.a);
+    out.reactive = vec4f(c.a, 0.0, 0.0, c.a);
+    return out;
+}
+#else
 @fragment
 fn fs_transparent(in: VertexOut, @builtin(front_facing) front: bool) -> LitOut {
     let c = shade_fragment(in, front, true);
@@ -48,3 +67,4 @@ fn fs_transparent(in: VertexOut, @builtin(front_facing) front: bool) -> LitOut {
     out.color = vec4f(c.rgb * c.a, c.a);
     return out;
 }
+#endif

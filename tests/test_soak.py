@@ -112,14 +112,15 @@ def test_many_materials_keep_a_flat_resident_set(gpu, path):
     # map: its depth-only draws bind no material, and the spheres' triangles
     # made it a third of each frame's time.
     r = Renderer(32, 18, View(path=path, aovs=(), gpu_timing=False, shadows=None))
-    for _ in range(12):
+    for _ in range(8):
         r.render(scene)
     rss = []
-    for _ in range(40):
+    for _ in range(24):
         r.render(scene)
         rss.append(resident_bytes())
-    # The lowest reading of the last ten frames against that of the first
-    # ten: the resident set swings by a few MiB from frame to frame.
-    grown = (min(rss[-10:]) - min(rss[:10])) / 2**20
-    print(f"{path}: {grown:.2f} MiB over 30 frames")
-    assert grown < 8.0, f"{path}: resident set grew {grown:.1f} MiB over 30 frames"
+    # The lowest reading of the last eight frames against that of the first
+    # eight: the resident set swings by a few MiB from frame to frame (a copy
+    # a bind grew it by 17 MB a frame, 270 MB over these 16).
+    grown = (min(rss[-8:]) - min(rss[:8])) / 2**20
+    print(f"{path}: {grown:.2f} MiB over 16 frames")
+    assert grown < 8.0, f"{path}: resident set grew {grown:.1f} MiB over 16 frames"

@@ -137,6 +137,12 @@ class Msaa(AntiAliasing):
         Alpha-masked materials write coverage from their alpha (each sample
         kept where alpha passes its own threshold) instead of cutting whole
         pixels at the cutoff, which smooths foliage and fences. Default True.
+
+    Against the 16 x 16 supersampled reference of the demo at 640x360
+    (``ember compare aa``, FLIP): 0.0188 with 4 samples, no AA 0.0238, SSAA
+    2 x 2 0.0136. MSAA smooths the geometric edges only; the textures and the
+    shading are sampled once a pixel as without AA, and on the demo they
+    hold most of the error.
     """
 
     method: ClassVar[str] = "msaa"
@@ -237,6 +243,12 @@ class Smaa(AntiAliasing):
     motion_falloff
         T2x: the motion, in pixels a frame, at which the previous frame's
         weight (1/2 when still) falls to 0, 0.5-64. Default 8.
+
+    On aliased straight edges SMAA 1x leaves 0.09-0.58 of the error
+    (``tests/aa/test_smaa.py``). On the demo at 640x360 it reads FLIP 0.0363
+    against no AA's 0.0238 (``ember compare aa``): the grazing floor's
+    checker rows are one pixel high, and their ends are blended as if they
+    were the steps of slanted edges.
     """
 
     method: ClassVar[str] = "smaa"
@@ -349,7 +361,8 @@ class Taa(AntiAliasing):
 
     The defaults were measured with ``ember compare aa`` (FLIP against the 16
     x 16 supersampled reference of the demo at 640x360, a still camera): 0.0119
-    with them, SSAA 3 x 3 0.0115, no AA 0.0238. One change at a time: 16
+    with them (0.0114 with the thin-feature locks, added since), SSAA 3 x 3
+    0.0115, no AA 0.0238. One change at a time: 16
     phases 0.0149, blend 1/16 0.0129, still_gamma 4 0.0124 and 1.25 (the
     moving box everywhere) 0.0188, mip_bias -1 0.0129 and 0 0.0228,
     luma_weight 0.0139, filter_sharpness 0 0.0134 and 4 0.0167, a 16-bit

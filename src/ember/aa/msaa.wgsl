@@ -18,22 +18,14 @@ const COMPRESS: bool = {{COMPRESS}};
 
 #include "tone_compress.wgsl"
 
-fn compress(c: vec3f) -> vec3f {
-    return select(c, tone_compress(c), COMPRESS);
-}
-
-fn expand(c: vec3f) -> vec3f {
-    return select(c, tone_expand(c), COMPRESS);
-}
-
 @fragment
 fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
     let p = vec2i(in.position.xy);
     var sum = vec4f(0.0);
     for (var s = 0; s < SAMPLES; s++) {
         let c = textureLoad(src, p, s);
-        sum += vec4f(compress(c.rgb), c.a);
+        sum += vec4f(tone_compress_if(c.rgb, COMPRESS), c.a);
     }
     let mean = sum / f32(SAMPLES);
-    return vec4f(expand(mean.rgb), mean.a);
+    return vec4f(tone_expand_if(mean.rgb, COMPRESS), mean.a);
 }

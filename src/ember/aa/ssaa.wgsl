@@ -63,14 +63,6 @@ fn weight(x: f32) -> f32 {
 
 #include "tone_compress.wgsl"
 
-fn compress(c: vec3f) -> vec3f {
-    return select(c, tone_compress(c), COMPRESS);
-}
-
-fn expand(c: vec3f) -> vec3f {
-    return select(c, tone_expand(c), COMPRESS);
-}
-
 @fragment
 fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
     let p = vec2i(in.position.xy);
@@ -93,10 +85,10 @@ fn fs_main(in: FullscreenOut) -> @location(0) vec4f {
             let w = wx[i] * wy[j];
             let q = clamp(first + vec2i(i, j), vec2i(0), last);
             let c = max(textureLoad(src, q, 0).rgb, vec3f(0.0));
-            sum += w * compress(c);
+            sum += w * tone_compress_if(c, COMPRESS);
             total += w;
         }
     }
     let mean = clamp(sum / total, vec3f(0.0), select(vec3f(65504.0), vec3f(1.999), COMPRESS));
-    return vec4f(expand(mean), 1.0);
+    return vec4f(tone_expand_if(mean, COMPRESS), 1.0);
 }

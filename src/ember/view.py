@@ -283,7 +283,8 @@ class View:
         It attenuates ambient and environment light only.
     aa
         Anti-aliasing: one method's settings from :mod:`ember.aa`
-        (``Taa()``, ``Fxaa()``, ``Ssaa(factor=2)``), or None (default).
+        (``Taa()``, ``Msaa()``, ``Smaa()``, ``Fxaa()``, ``Ssaa(factor=2)``), or
+        None (default).
     environment
         Image-based lighting and background from an environment map
         (:class:`~ember.environment.Environment`), or None (default) for the

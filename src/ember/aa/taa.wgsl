@@ -238,13 +238,16 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     var coverage = 0.0;
     var luma: array<f32, 9>;
     var depths: array<f32, 9>;
+    var farthest = 1.0;
     for (var dy = -1; dy <= 1; dy++) {
         for (var dx = -1; dx <= 1; dx++) {
             let q = q0 + vec2i(dx, dy);
             let raw = taa_load(q);
             let c = to_ycocg(compress(raw));
+            let d = taa_depth(q);
             luma[(dy + 1) * 3 + dx + 1] = c.x;
-            depths[(dy + 1) * 3 + dx + 1] = taa_depth(q);
+            depths[(dy + 1) * 3 + dx + 1] = d;
+            farthest = min(farthest, d);
             m1 += c;
             m2 += c * c;
             let dist = vec2f(f32(dx), f32(dy)) - jitter_px - offset;
@@ -252,7 +255,6 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
             filtered += wf * raw;
             filter_w += wf;
             coverage = max(coverage, wf);
-            let d = taa_depth(q);
             if (d > nearest) {
                 nearest = d;
                 nearest_at = q;
@@ -329,10 +331,6 @@ fn fs_main(in: FullscreenOut) -> TaaOut {
     // The lock goes on with the surface (and its lifetime runs down).
     let kept = max(held - 1.0 / max(f32(params.flags.z), 1.0), 0.0);
     let lock = select(kept, 1.0, thin);
-    var farthest = depths[0];
-    for (var k = 1; k < 9; k++) {
-        farthest = min(farthest, depths[k]);
-    }
     let lock_far = select(held_far, clip_w(farthest), thin);
     seen = seen | locked;
     let inside = all(prev_uv >= vec2f(0.0)) & all(prev_uv <= vec2f(1.0));

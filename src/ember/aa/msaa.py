@@ -148,7 +148,7 @@ def add_msaa_prepass(f, samples: int, pipeline_for, coverage: bool) -> None:
     plane 0), drawn with ``pipeline_for(batch)`` (``coverage``: whether it
     writes masked materials' alpha as coverage); sets
     ``FrameResources.msaa``."""
-    from ..paths.common import DEPTH_FORMAT, draw_opaque
+    from ..paths.common import DEPTH_FORMAT, record_geometry_pass
 
     w, h = f.size
 
@@ -158,27 +158,16 @@ def add_msaa_prepass(f, samples: int, pipeline_for, coverage: bool) -> None:
         return b.write(b.create_texture("depth_msaa", desc))
 
     def execute(ctx, depth):
-        rp = ctx.begin_render_pass(
-            color_attachments=[],
-            depth_stencil_attachment={
-                "view": ctx.view(depth),
-                "depth_clear_value": 0.0,
-                "depth_load_op": "clear",
-                "depth_store_op": "store",
-            },
-        )
-        draw_opaque(
-            rp,
+        record_geometry_pass(
             f,
-            segment=0,
-            bind0=f.frame_bind_group(),
-            pipeline_for=pipeline_for,
+            ctx,
+            depth,
+            [],
+            pipeline_for,
             key=("prepass-msaa", samples, coverage),
             color_formats=[],
-            depth_format=DEPTH_FORMAT,
             samples=samples,
         )
-        rp.end()
 
     f.resources.msaa = MsaaTargets(
         samples, f.add_pass("depth_prepass_msaa", setup, execute)

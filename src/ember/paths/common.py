@@ -675,6 +675,38 @@ def draw_opaque(
     rp.execute_bundles([bundle])
 
 
+def record_geometry_pass(
+    f, ctx, depth, colors, pipeline_for, *, key, color_formats, samples=1, **draw
+) -> None:
+    """The render pass of a geometry stage (a depth prepass, a G-buffer, the
+    visibility IDs): ``depth`` cleared to the far plane (reversed Z 0), the
+    ``colors`` attachments, the opaque batches drawn with
+    ``pipeline_for(batch)``; ``draw`` goes on to :func:`draw_opaque`
+    (``bind3``, ``scene``)."""
+    rp = ctx.begin_render_pass(
+        color_attachments=colors,
+        depth_stencil_attachment={
+            "view": ctx.view(depth),
+            "depth_clear_value": 0.0,
+            "depth_load_op": "clear",
+            "depth_store_op": "store",
+        },
+    )
+    draw_opaque(
+        rp,
+        f,
+        segment=0,
+        bind0=f.frame_bind_group(),
+        pipeline_for=pipeline_for,
+        key=key,
+        color_formats=color_formats,
+        depth_format=DEPTH_FORMAT,
+        samples=samples,
+        **draw,
+    )
+    rp.end()
+
+
 def add_prepass(f) -> None:
     """The forward family's geometry stage: depth (reversed Z) and the normals
     (world normal, roughness) as an optional second target, which the graph
@@ -710,21 +742,12 @@ def add_prepass(f) -> None:
                     "clear_value": (0.0, 0.0, 0.0, 0.0),
                 }
             )
-        rp = ctx.begin_render_pass(
-            color_attachments=colors,
-            depth_stencil_attachment={
-                "view": ctx.view(depth),
-                "depth_clear_value": 0.0,
-                "depth_load_op": "clear",
-                "depth_store_op": "store",
-            },
-        )
-        draw_opaque(
-            rp,
+        record_geometry_pass(
             f,
-            segment=0,
-            bind0=f.frame_bind_group(),
-            pipeline_for=lambda bt: prepass_pipeline(
+            ctx,
+            depth,
+            colors,
+            lambda bt: prepass_pipeline(
                 f,
                 alpha_mask=bt.alpha_mask,
                 double_sided=bt.double_sided,
@@ -733,9 +756,7 @@ def add_prepass(f) -> None:
             ),
             key=("prepass", with_normals),
             color_formats=[NORMAL_FORMAT] if with_normals else [],
-            depth_format=DEPTH_FORMAT,
         )
-        rp.end()
 
     r.depth, r.normals = f.add_pass("depth_prepass", setup, execute)
     samples = msaa_samples(f.view)

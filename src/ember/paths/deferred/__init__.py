@@ -99,7 +99,7 @@ from ..common import (
     HDR_FORMAT,
     NORMAL_FORMAT,
     depth_test,
-    draw_opaque,
+    record_geometry_pass,
     mesh_pipeline,
     scene_has_clearcoat,
     shading_key,
@@ -264,8 +264,11 @@ def add_gbuffer_pass(f) -> GBuffer:
         return GBuffer(targets, depth, formats)
 
     def execute(ctx, gb):
-        rp = ctx.begin_render_pass(
-            color_attachments=[
+        record_geometry_pass(
+            f,
+            ctx,
+            gb.depth,
+            [
                 {
                     "view": ctx.view(t),
                     "load_op": "clear",
@@ -274,19 +277,7 @@ def add_gbuffer_pass(f) -> GBuffer:
                 }
                 for t in gb.targets
             ],
-            depth_stencil_attachment={
-                "view": ctx.view(gb.depth),
-                "depth_clear_value": 0.0,
-                "depth_load_op": "clear",
-                "depth_store_op": "store",
-            },
-        )
-        draw_opaque(
-            rp,
-            f,
-            segment=0,
-            bind0=f.frame_bind_group(),
-            pipeline_for=lambda bt: gbuffer_pipeline(
+            lambda bt: gbuffer_pipeline(
                 f,
                 alpha_mask=bt.alpha_mask,
                 double_sided=bt.double_sided,
@@ -294,9 +285,7 @@ def add_gbuffer_pass(f) -> GBuffer:
             ),
             key=("gbuffer", *formats),
             color_formats=formats,
-            depth_format=DEPTH_FORMAT,
         )
-        rp.end()
 
     gb = f.add_pass("gbuffer", setup, execute)
     f.resources.gbuffer = gb

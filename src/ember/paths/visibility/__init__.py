@@ -48,7 +48,7 @@ from ..common import (
     DEPTH_FORMAT,
     HDR_FORMAT,
     depth_test,
-    draw_opaque,
+    record_geometry_pass,
     mesh_pipeline,
     shading_key,
     shading_variant,
@@ -495,8 +495,11 @@ def add_visibility_pass(f) -> None:
 
     def execute(ctx, res):
         ids, depth = res
-        rp = ctx.begin_render_pass(
-            color_attachments=[
+        record_geometry_pass(
+            f,
+            ctx,
+            depth,
+            [
                 {
                     "view": ctx.view(ids),
                     "load_op": "clear",
@@ -504,19 +507,7 @@ def add_visibility_pass(f) -> None:
                     "clear_value": (0, 0, 0, 0),
                 }
             ],
-            depth_stencil_attachment={
-                "view": ctx.view(depth),
-                "depth_clear_value": 0.0,
-                "depth_load_op": "clear",
-                "depth_store_op": "store",
-            },
-        )
-        draw_opaque(
-            rp,
-            f,
-            segment=0,
-            bind0=f.frame_bind_group(),
-            pipeline_for=lambda bt: visibility_pipeline(
+            lambda bt: visibility_pipeline(
                 f,
                 alpha_mask=bt.alpha_mask,
                 double_sided=bt.double_sided,
@@ -525,11 +516,9 @@ def add_visibility_pass(f) -> None:
             ),
             key=("visibility", lay.wide, prim),
             color_formats=[lay.format],
-            depth_format=DEPTH_FORMAT,
             bind3=data.geometry_group,
             scene=data.draw_scene,
         )
-        rp.end()
 
     ids, depth = f.add_pass("visibility", setup, execute)
     f.resources.visibility = ids

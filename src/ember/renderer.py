@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .aa.msaa import check_msaa
+from .aa.msaa import check_msaa, msaa_samples
 from .errors import InputError
 from .frame.builder import build_frame
 from .frame.context import FrameContext, RenderServices
@@ -167,8 +167,9 @@ def _resolve_camera(scene: Scene, camera, cams=None) -> CameraSpec:
     )
 
 
-#: The most pixels a supersampled frame renders: 8192x8192, about 2 GiB of
-#: the frame's targets (SSAA 4x4 of 2048x2048, or of 1920x1080 at 33 M).
+#: The most pixels a supersampled frame renders, and the most samples a
+#: multisampled one keeps: 8192x8192, about 2 GiB of the frame's targets
+#: (SSAA 4x4 of 2048x2048, or of 1920x1080 at 33 M; MSAA x4 of 4096x4096).
 MAX_SUPERSAMPLED_PIXELS = 8192 * 8192
 
 
@@ -420,6 +421,14 @@ class Renderer:
                 f"largest texture ({self.ctx.max_texture_2d}) or ember's "
                 f"{MAX_SUPERSAMPLED_PIXELS:,} supersampled pixels (8192x8192); "
                 "use a smaller factor or size"
+            )
+        samples = msaa_samples(self.view)
+        if samples > 1 and rw * rh * samples > MAX_SUPERSAMPLED_PIXELS:
+            raise InputError(
+                f"View.aa: Msaa(samples={samples}) at {rw}x{rh} keeps "
+                f"{rw * rh * samples:,} samples, beyond ember's "
+                f"{MAX_SUPERSAMPLED_PIXELS:,} (as many as 8192x8192 pixels); "
+                "use fewer samples or a smaller size"
             )
         prep = prepare_frame(
             sg,

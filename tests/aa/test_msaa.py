@@ -73,6 +73,13 @@ def test_the_deferred_paths_refuse_msaa_and_name_those_that_take_it(gpu, path):
         r.render(ember.demo_scene())
 
 
+def test_more_samples_than_ember_keeps_are_refused_before_any_allocation(gpu):
+    # 4096 x 4096 x 4 is 8192^2 samples: allowed; one row more is not
+    r = Renderer(4096, 4097, View(aa=Msaa(), aovs=()))
+    with pytest.raises(InputError, match=r"Msaa\(samples=4\) at 4096x4097"):
+        r.render(ember.demo_scene())
+
+
 # -- the image ----------------------------------------------------------------------
 
 

@@ -156,22 +156,10 @@ def _area_view(f, max_distance: int):
     view = caches.get(key)
     if view is not None:
         return view
-    import wgpu
+    from ..gpu.resources import upload_texture
 
     data = area_texture(max_distance).astype(np.float16)
-    h, w = data.shape[:2]
-    tex = f.device.create_texture(
-        label="smaa-area",
-        size=(w, h, 1),
-        format="rg16float",
-        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
-    )
-    f.device.queue.write_texture(
-        {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
-        np.ascontiguousarray(data),
-        {"offset": 0, "bytes_per_row": 4 * w, "rows_per_image": h},
-        (w, h, 1),
-    )
+    tex = upload_texture(f.device, data, "rg16float", "smaa-area")
     caches[key] = view = tex.create_view()
     return view
 

@@ -290,22 +290,12 @@ def _fit_to_device(ctx, a: np.ndarray, name: str) -> np.ndarray:
 
 
 def _upload_equirect(ctx, a: np.ndarray):
+    from ..gpu.resources import upload_texture
+
     h, w = a.shape[:2]
     rgba = np.ones((h, w, 4), np.float16)
     rgba[..., :3] = a
-    tex = ctx.device.create_texture(
-        label="environment-equirect",
-        size=(w, h, 1),
-        format="rgba16float",
-        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
-    )
-    ctx.device.queue.write_texture(
-        {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
-        rgba,
-        {"offset": 0, "bytes_per_row": rgba.strides[0], "rows_per_image": h},
-        (w, h, 1),
-    )
-    return tex
+    return upload_texture(ctx.device, rgba, "rgba16float", "environment-equirect")
 
 
 def _check_texture(tex) -> tuple[int, int]:

@@ -335,6 +335,27 @@ class TextureReadback:
         return arr[..., 0].copy() if self.channels == 1 else arr.copy()
 
 
+def upload_texture(device, data: np.ndarray, fmt: str, label: str):
+    """A sampled 2D texture of ``fmt`` holding ``data`` (``(h, w, c)``, its
+    dtype and channels already the format's, e.g. float16 x 2 for
+    ``rg16float``), written through the queue; returns the texture."""
+    data = np.ascontiguousarray(data)
+    h, w = data.shape[:2]
+    tex = device.create_texture(
+        label=label,
+        size=(w, h, 1),
+        format=fmt,
+        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
+    )
+    device.queue.write_texture(
+        {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
+        data,
+        {"offset": 0, "bytes_per_row": data.strides[0], "rows_per_image": h},
+        (w, h, 1),
+    )
+    return tex
+
+
 def read_texture(
     ctx: GpuContext, texture, width: int, height: int, fmt: str
 ) -> np.ndarray:

@@ -36,6 +36,7 @@ from pathlib import Path
 from .errors import InputError
 from .effects.bloom import Bloom
 from .effects.exposure import AutoExposure, Exposure
+from .effects.fog import Fog
 from .effects.grading import Grading, Lut3D
 from .effects.tonemap import Tonemap
 from .environment.settings import Environment
@@ -58,7 +59,12 @@ _HINT_NAMES = {
     "Grading": Grading,
     "Lut3D": Lut3D,
     "Environment": Environment,
+    "Fog": Fog,
 }
+
+#: Tables whose ``method`` key picks the settings class (``[ao] method =
+#: "gtao"``, ``[aa] method = "taa"``, ``[fog] method = "height"``).
+_METHOD_TABLES = ("ao", "aa", "fog")
 
 _NESTED = {
     "shadows": Shadows,
@@ -174,11 +180,15 @@ def _pass_from_table(t, i: int, origin: str, base_dir: Path | None):
 
 
 def _method_classes(key: str) -> dict:
-    """The settings classes of the method tables ``[ao]`` and ``[aa]``."""
+    """The settings classes of the method tables (:data:`_METHOD_TABLES`)."""
     if key == "aa":
         from .aa import CLASSES
 
         return CLASSES
+    if key == "fog":
+        from .effects.fog import METHODS as FOG_METHODS
+
+        return FOG_METHODS
     from .ao import METHODS
 
     return METHODS
@@ -186,7 +196,8 @@ def _method_classes(key: str) -> dict:
 
 def _ao_from_table(value, dotted: str, origin: str, key: str = "ao"):
     """``[ao]`` with ``method = "gtao"`` and that method's fields (``[aa]``
-    with ``method = "taa"`` alike), or false."""
+    with ``method = "taa"`` and ``[fog]`` with ``method = "height"`` alike),
+    or false."""
     METHODS = _method_classes(key)
 
     if value is False:
@@ -216,7 +227,7 @@ def _build(cls, data: dict, where: str, origin: str, base_dir: Path | None = Non
         )
     for key, value in data.items():
         dotted = f"{where}.{key}" if where else key
-        if cls is View and key in ("ao", "aa"):
+        if cls is View and key in _METHOD_TABLES:
             kwargs[key] = _ao_from_table(value, dotted, origin, key)
             continue
         if cls is View and key == "tonemap" and isinstance(value, dict):
@@ -277,13 +288,13 @@ def view_from_dict(
         for f in dataclasses.fields(View):
             v = getattr(base, f.name)
             merged[f.name] = dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
-            if f.name in ("ao", "aa") and v is not None:
+            if f.name in _METHOD_TABLES and v is not None:
                 merged[f.name]["method"] = v.method
-            if v is None and (f.name in _NESTED or f.name in ("ao", "aa")):
+            if v is None and (f.name in _NESTED or f.name in _METHOD_TABLES):
                 merged[f.name] = False
         for k, v in data.items():
             old = merged.get(k)
-            if k in ("ao", "aa") and isinstance(v, dict) and isinstance(old, dict):
+            if k in _METHOD_TABLES and isinstance(v, dict) and isinstance(old, dict):
                 # another method starts from its own defaults
                 if v.get("method", old["method"]) != old["method"]:
                     old = {}

@@ -20,6 +20,7 @@ from .settings import check_number
 if TYPE_CHECKING:  # the effects import wgpu; `import ember` should not need it
     from .effects.bloom import Bloom
     from .effects.exposure import AutoExposure, Exposure
+    from .effects.fog import Fog
     from .effects.grading import Grading, Lut3D
     from .effects.tonemap import Tonemap
     from .environment.settings import Environment
@@ -285,6 +286,12 @@ class View:
         Anti-aliasing: one method's settings from :mod:`ember.aa`
         (``Taa()``, ``Msaa()``, ``Smaa()``, ``Fxaa()``, ``Ssaa(factor=2)``), or
         None (default).
+    fog
+        Fog: :class:`~ember.effects.fog.DepthFog` (by view distance) or
+        :class:`~ember.effects.fog.HeightFog` (exponential height fog, in
+        closed form), or None (default) for none. It fogs opaque surfaces
+        and the sky in the before-transparent stage and transparent surfaces
+        in their shading, in every path.
     environment
         Image-based lighting and background from an environment map
         (:class:`~ember.environment.Environment`), or None (default) for the
@@ -320,6 +327,7 @@ class View:
     environment: Environment | None = None
     ao: AmbientOcclusion | None = None
     aa: AntiAliasing | None = None
+    fog: Fog | None = None
     lut: str | Lut3D | None = None
     grading: Grading = field(default_factory=_default_grading)
     passes: tuple = ()
@@ -363,6 +371,7 @@ class View:
         from .effects.exposure import AutoExposure, Exposure
         from .effects.grading import Grading
 
+        from .effects.fog import Fog
         from .environment.settings import Environment
 
         for fname, cls in (
@@ -372,6 +381,7 @@ class View:
             ("environment", Environment),
             ("ao", AmbientOcclusion),
             ("aa", AntiAliasing),
+            ("fog", Fog),
         ):
             v = getattr(self, fname)
             if v is not None and not isinstance(v, cls):

@@ -118,6 +118,13 @@ def _view(args):
         from ..aa import aa_from_name
 
         changes["aa"] = aa_from_name(aa)
+    fog = getattr(args, "fog", None)
+    if fog == "none":
+        changes["fog"] = None
+    elif fog is not None and getattr(view.fog, "method", None) != fog:
+        from ..effects.fog import fog_from_name
+
+        changes["fog"] = fog_from_name(fog)
     env_file = getattr(args, "env", None)
     env_intensity = getattr(args, "env_intensity", None)
     if env_file is not None or env_intensity is not None:
@@ -259,6 +266,15 @@ def _add_view_args(p) -> None:
         choices=tuple(AA_METHODS),
         metavar="METHOD",
         help=f"anti-aliasing: {', '.join(AA_METHODS)} (default none)",
+    )
+    from ..effects.fog import METHODS as FOG_METHODS
+
+    p.add_argument(
+        "--fog",
+        choices=(*FOG_METHODS, "none"),
+        metavar="KIND",
+        help=f"fog: {', '.join(FOG_METHODS)} or none, with its defaults or the "
+        "config's [fog] settings (default none)",
     )
 
 

@@ -9,7 +9,7 @@
     screen_space       ambient occlusion (neutral until a method is on) -> ao
     lighting           the path's: shading (+ light grid)       -> hdr, light_grid
     sky                the background, once for every path      -> hdr
-    before_transparent a slot (volumetric fog goes here)
+    before_transparent fog over the opaque surfaces and the sky      -> hdr
     transparent        sorted, forward, shared by every path    -> hdr
     post               supersampling's resolve (MSAA's closes transparent),
                        then POST_STAGES: taa,
@@ -128,6 +128,7 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
         A texture (e.g. a window surface's) to write the display image to,
         instead of reading it back.
     """
+    from ..effects.fog.passes import add_fog
     from ..paths import stages
 
     r = f.resources
@@ -151,7 +152,7 @@ def build_frame(f, path, post: Post, *, passes=(), aovs=(), target=None):
     scene_stages = (
         ("lighting", path.add_lighting),
         ("sky", stages.add_sky),
-        ("before_transparent", None),
+        ("before_transparent", add_fog),
         ("transparent", stages.add_transparent),
     )
     for point, add in scene_stages:

@@ -49,6 +49,11 @@ FRAME_UNIFORMS = Struct(
         ("env_background", "vec4f"),
         ("env_sun_dir", "vec4f"),
         ("env_sun", "vec4f"),
+        ("fog_params", "vec4f"),
+        ("fog_color", "vec4f"),
+        ("fog_layer0", "vec4f"),
+        ("fog_layer1", "vec4f"),
+        ("fog_extra", "vec4f"),
     ],
     wgsl=_FRAME_WGSL,
 )
@@ -190,7 +195,37 @@ def frame_uniforms(
             cos_r = np.cos(np.radians(SUN_DISC_RADIUS_DEG))
             w["env_sun_dir"] = (*environment.sun_dir, cos_r)
             w["env_sun"] = (*environment.sun_radiance, 0.0)
+    fog = getattr(settings, "fog", None)
+    if fog is not None:
+        _pack_fog(w, fog)
     return w.record
+
+
+def _pack_fog(w, fog) -> None:
+    """The fog's members of :data:`FRAME_UNIFORMS` (``common/fog.wgsl``)."""
+    from ..effects.fog import DEPTH_MODES
+
+    kind = {"depth": 1.0, "height": 2.0}[fog.method]
+    mode = float(DEPTH_MODES.index(fog.mode)) if fog.method == "depth" else 0.0
+    cutoff = -1.0 if fog.cutoff is None else fog.cutoff
+    w["fog_params"] = (kind, mode, fog.start, cutoff)
+    if fog.color == "sky":
+        w["fog_color"] = (0.0, 0.0, 0.0, 1.0)
+    else:
+        w["fog_color"] = (*fog.color, 0.0)
+    if fog.method == "depth":
+        w["fog_layer0"] = (fog.density, fog.end, 0.0, 0.0)
+    else:
+        layers = fog.layers
+        w["fog_layer0"] = (*layers[0], 0.0)
+        if len(layers) > 1:
+            w["fog_layer1"] = (*layers[1], 0.0)
+    w["fog_extra"] = (
+        fog.max_opacity,
+        fog.sky_distance,
+        fog.sun_scattering,
+        fog.sun_exponent,
+    )
 
 
 def pack_lights(lights) -> np.ndarray:

@@ -32,6 +32,14 @@ struct FrameUniforms {
     env_background: vec4f, // rgb: background colour, w: the radiance mip shown as the background (< 0: the colour)
     env_sun_dir: vec4f,    // xyz: toward the sky's sun, w: cos of its disc's angular radius
     env_sun: vec4f,        // rgb: the sky's sun disc radiance (0 for a map or a blurred background)
+    fog_params: vec4f,     // x: fog kind (0 none, 1 depth, 2 height), y: depth mode (0 linear, 1 exp, 2 exp2),
+                           // z: start distance (m), w: cutoff distance (m, <= 0: none)
+    fog_color: vec4f,      // rgb: the fog's radiance, w: 1 to take the sky's in the view direction
+    fog_layer0: vec4f,     // height fog's density (1/m), falloff (1/m), height (m); depth fog's density, end;
+                           // w: unused
+    fog_layer1: vec4f,     // the second height-fog layer's density, falloff, height (density 0: none)
+    fog_extra: vec4f,      // x: most opacity, y: the sky's fog distance (m), z: the sun lobe's scattering,
+                           // w: its exponent
 };
 
 // A punctual light. 64 bytes.

@@ -9,6 +9,7 @@
 // target, TAA's reactive mask, blended by max).
 #include <common/mesh.wgsl>
 #include <common/surface.wgsl>
+#include <common/fog.wgsl>
 #if LIGHT_GRID
 #include <common/light_grid.wgsl>
 #else
@@ -42,7 +43,14 @@ fn fs_opaque(in: VertexOut, @builtin(front_facing) front: bool) -> LitOut {
     return out;
 }
 
-// Transparent surfaces: premultiplied output, blended over the opaque image.
+// Transparent surfaces: premultiplied output, blended over the opaque image
+// (already fogged to its own depth). Fogging the surface's own colour to its
+// distance makes the blend exact: T * c + a * fog + (1 - a) * fogged background.
+fn shade_transparent(in: VertexOut, front: bool) -> vec4f {
+    let c = shade_fragment(in, front, true);
+    return vec4f(apply_fog(c.rgb, in.world_pos), c.a);
+}
+
 #if REACTIVE
 struct TransparentOut {
     @location(0) color: vec4f,
@@ -53,7 +61,7 @@ struct TransparentOut {
 
 @fragment
 fn fs_transparent(in: VertexOut, @builtin(front_facing) front: bool) -> TransparentOut {
-    let c = shade_fragment(in, front, true);
+    let c = shade_transparent(in, front);
     var out: TransparentOut;
     out.color = vec4f(c.rgb * c.a, c.a);
     out.reactive = vec4f(c.a, 0.0, 0.0, c.a);
@@ -62,7 +70,7 @@ fn fs_transparent(in: VertexOut, @builtin(front_facing) front: bool) -> Transpar
 #else
 @fragment
 fn fs_transparent(in: VertexOut, @builtin(front_facing) front: bool) -> LitOut {
-    let c = shade_fragment(in, front, true);
+    let c = shade_transparent(in, front);
     var out: LitOut;
     out.color = vec4f(c.rgb * c.a, c.a);
     return out;

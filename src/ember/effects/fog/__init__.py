@@ -1,0 +1,365 @@
+"""Fog: one setting per kind (``View(fog=HeightFog(...))``, ``--fog height``).
+
+``depth``
+    By view distance alone: linear between ``start`` and ``end``, exponential
+    or exponential-squared in ``density`` (the lecture's first kind).
+``height``
+    Exponential height fog: density ``D(h) = density * exp(-falloff *
+    max(h - height, 0))``, constant below ``height`` and thinning above it,
+    integrated along each view ray in closed form; an optional second layer.
+
+Both blend each pixel toward the fog's colour by the in-scattered amount
+``1 - exp(-optical depth)`` (``final = lerp(color, fog_color, amount)``), in
+the frame's before-transparent stage for opaque surfaces and the sky (one
+full-screen pass over the depth), and in the transparent pass's shading for
+each transparent surface. The fog's colour is a radiance in the scene's units
+(those of ``Scene.sky_color`` and the lights), or ``"sky"``: the sky's
+radiance in the view direction (at the horizon for rays below it), plus an
+optional lobe of the sun's light toward it.
+
+Coordinates are the scene's: +Y up (glTF's convention), metres.
+
+:func:`depth_fog_amount` and :func:`height_fog_amount` are the CPU twins of
+the shader's closed forms (numpy, vectorised over rays); the shader is tested
+against them, and they against a numeric integral
+(:func:`ember.reference.fog.numeric_height_fog_amount`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ...errors import InputError
+from ...settings import check_choice, check_number
+
+__all__ = [
+    "DEPTH_MODES",
+    "METHODS",
+    "DepthFog",
+    "Fog",
+    "HeightFog",
+    "depth_fog_amount",
+    "fog_from_name",
+    "height_fog_amount",
+    "height_fog_optical_depth",
+]
+
+#: Depth fog's curves of the view distance.
+DEPTH_MODES = ("linear", "exp", "exp2")
+
+#: Where the series of ``(1 - exp(-x)) / x`` replaces the closed form: below
+#: it the closed form's cancellation loses digits in float32 (the shader's),
+#: and the series to x^4 is exact to 1e-13.
+SERIES_BELOW = 1e-2
+
+#: The largest distance, density range and height, in metres.
+MAX_DISTANCE = 1e7
+
+
+@dataclass(frozen=True, kw_only=True)
+class Fog:
+    """What every kind of fog shares.
+
+    Attributes
+    ----------
+    color
+        The fog's in-scattered radiance, rgb in the scene's units (those of
+        ``Scene.sky_color``), or ``"sky"``: the sky's radiance in each view
+        direction (for rays below the horizon, the horizon's), so the fog
+        takes the colour of the sky it scatters. Default ``"sky"``.
+    start
+        Distance from the camera before which there is no fog, metres, >= 0.
+        Default 0.
+    cutoff
+        Surfaces farther than this many metres get no fog (for backgrounds
+        that carry their own haze), or None (default) for no cutoff.
+    max_opacity
+        The most fog a pixel gets, 0-1 (1 - this fraction of the scene always
+        shows through). Default 1.
+    sky_distance
+        The distance, metres, along which the sky's pixels (where no surface
+        was drawn) are fogged, 1-1e7. Default 5000.
+    sun_scattering
+        How much of the sun's illuminance the fog scatters toward the camera
+        in a lobe around the sun's direction, 0-1: the lobe's radiance is
+        ``sun_scattering * E_sun * (n + 1) / (2 pi) * max(cos, 0)^n`` with the
+        angle between the view ray and the sun (a normalised phase function,
+        unshadowed), added to ``color``. Default 0 (off).
+    sun_exponent
+        The lobe's exponent ``n``, 1-1024: larger is tighter around the sun.
+        Default 8.
+    """
+
+    method: ClassVar[str] = ""
+    color: tuple[float, float, float] | str = "sky"
+    start: float = 0.0
+    cutoff: float | None = None
+    max_opacity: float = 1.0
+    sky_distance: float = 5000.0
+    sun_scattering: float = 0.0
+    sun_exponent: float = 8.0
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        c = self.color
+        if isinstance(c, str):
+            if c != "sky":
+                raise InputError(
+                    f'{name}.color must be 3 numbers (rgb radiance) or "sky", got {c!r}'
+                )
+        else:
+            try:
+                items = tuple(c)
+            except TypeError:
+                raise InputError(
+                    f'{name}.color must be 3 numbers (rgb radiance) or "sky", got {c!r}'
+                ) from None
+            if len(items) != 3:
+                raise InputError(f"{name}.color must be 3 numbers, got {len(items)}")
+            for i, v in enumerate(items):
+                check_number(name, f"color[{i}]", v, 0.0, None)
+            object.__setattr__(self, "color", tuple(float(v) for v in items))
+        check_number(name, "start", self.start, 0.0, MAX_DISTANCE)
+        if self.cutoff is not None:
+            check_number(name, "cutoff", self.cutoff, 0.0, MAX_DISTANCE, lo_open=True)
+            if self.cutoff <= self.start:
+                raise InputError(
+                    f"{name}.cutoff ({self.cutoff}) must be beyond {name}.start "
+                    f"({self.start}), or None for no cutoff"
+                )
+        check_number(name, "max_opacity", self.max_opacity, 0.0, 1.0)
+        check_number(name, "sky_distance", self.sky_distance, 1.0, MAX_DISTANCE)
+        check_number(name, "sun_scattering", self.sun_scattering, 0.0, 1.0)
+        check_number(name, "sun_exponent", self.sun_exponent, 1.0, 1024.0)
+
+    def _finish(self, amount: np.ndarray, distances: np.ndarray) -> np.ndarray:
+        """The shared limits: the cutoff, then the most opacity."""
+        if self.cutoff is not None:
+            amount = np.where(distances > self.cutoff, 0.0, amount)
+        return np.minimum(amount, self.max_opacity)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DepthFog(Fog):
+    """Fog by view distance ``d`` (metres from the camera) alone.
+
+    Attributes
+    ----------
+    mode
+        ``"linear"``: ``(d - start) / (end - start)`` clamped to 0-1;
+        ``"exp"``: ``1 - exp(-density * (d - start))``; ``"exp2"``:
+        ``1 - exp(-(density * (d - start))^2)``, with ``d - start`` clamped at
+        0. Default ``"exp"``.
+    density
+        The exponential modes' extinction, 1/m, >= 0. Default 0.02.
+    end
+        Where linear fog is whole, metres, beyond ``start``. Default 100.
+
+    The rest (colour, start, cutoff, opacity, sky, the sun's lobe) is
+    :class:`Fog`'s.
+    """
+
+    method: ClassVar[str] = "depth"
+    mode: str = "exp"
+    density: float = 0.02
+    end: float = 100.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_choice("DepthFog", "mode", self.mode, DEPTH_MODES)
+        check_number("DepthFog", "density", self.density, 0.0, 1e3)
+        check_number("DepthFog", "end", self.end, 0.0, MAX_DISTANCE)
+        if self.mode == "linear" and not self.end > self.start:
+            raise InputError(
+                f"DepthFog.end ({self.end}) must be beyond DepthFog.start "
+                f"({self.start}) for linear fog"
+            )
+
+
+@dataclass(frozen=True, kw_only=True)
+class HeightFog(Fog):
+    """Exponential height fog: density ``D(h) = density * exp(-falloff *
+    max(h - height, 0))`` at height ``h`` (metres, +Y up), constant below
+    ``height`` and thinning exponentially above it; a second layer of the same
+    form adds to it.
+
+    Attributes
+    ----------
+    density
+        ``D_max``, the extinction at and below ``height``, 1/m, >= 0.
+        Default 0.02.
+    falloff
+        ``sigma``, how fast the density thins above ``height``, 1/m, >= 0
+        (0: constant everywhere). Default 0.2 (1/e every 5 m).
+    height
+        ``H_s``, the height below which the density is constant, metres.
+        Default 0.
+    second_density, second_falloff, second_height
+        The second layer's ``D_max``, ``sigma`` and ``H_s``; its density 0
+        (default) turns it off. Defaults 0, 0.2, 0.
+
+    The rest (colour, start, cutoff, opacity, sky, the sun's lobe) is
+    :class:`Fog`'s.
+    """
+
+    method: ClassVar[str] = "height"
+    density: float = 0.02
+    falloff: float = 0.2
+    height: float = 0.0
+    second_density: float = 0.0
+    second_falloff: float = 0.2
+    second_height: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for pre in ("", "second_"):
+            check_number(
+                "HeightFog", f"{pre}density", getattr(self, f"{pre}density"), 0.0, 1e3
+            )
+            check_number(
+                "HeightFog", f"{pre}falloff", getattr(self, f"{pre}falloff"), 0.0, 1e3
+            )
+            check_number(
+                "HeightFog",
+                f"{pre}height",
+                getattr(self, f"{pre}height"),
+                -MAX_DISTANCE,
+                MAX_DISTANCE,
+            )
+
+    @property
+    def layers(self) -> tuple[tuple[float, float, float], ...]:
+        """``(density, falloff, height)`` of each layer that has density."""
+        out = [(self.density, self.falloff, self.height)]
+        if self.second_density > 0.0:
+            out.append((self.second_density, self.second_falloff, self.second_height))
+        return tuple(out)
+
+
+#: The fog kinds by name (``--fog`` and TOML's ``[fog] method``).
+METHODS: dict[str, type[Fog]] = {"depth": DepthFog, "height": HeightFog}
+
+
+def fog_from_name(name: str, **fields) -> Fog:
+    """The settings of the kind ``name`` (see :data:`METHODS`) with ``fields``."""
+    cls = METHODS.get(name)
+    if cls is None:
+        raise InputError(f"unknown fog {name!r}; choose one of {', '.join(METHODS)}")
+    return cls(**fields)
+
+
+# -- CPU twins of the shader's closed forms ------------------------------------
+
+
+def _rays(camera_pos, directions, distances):
+    c = np.asarray(camera_pos, np.float64).reshape(3)
+    d = np.asarray(directions, np.float64)
+    if d.shape[-1] != 3:
+        raise InputError(f"directions must have 3 components, got shape {d.shape}")
+    n = np.linalg.norm(d, axis=-1, keepdims=True)
+    if not np.all(n > 0.0) or not np.all(np.isfinite(d)):
+        raise InputError("directions must be finite and non-zero")
+    t = np.asarray(distances, np.float64)
+    if np.any(t < 0.0) or np.any(np.isnan(t)):
+        raise InputError("distances must be >= 0")
+    d = d / n
+    d, t = np.broadcast_arrays(d, t[..., None])
+    return c, d, t[..., 0]
+
+
+def _one_minus_exp_over(x: np.ndarray) -> np.ndarray:
+    """``(1 - exp(-x)) / x`` for ``x >= 0``, with its series near 0 (where the
+    closed form is 0 / 0)."""
+    x = np.asarray(x, np.float64)
+    small = x < SERIES_BELOW
+    xs = np.where(small, 1.0, x)
+    closed = -np.expm1(-xs) / xs
+    series = 1.0 - x * (1.0 / 2.0 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x / 120.0)))
+    return np.where(small, series, closed)
+
+
+def layer_optical_depth(h0, h1, length, density, falloff, height) -> np.ndarray:
+    """The integral of ``density * exp(-falloff * max(h - height, 0))`` along a
+    straight segment of ``length`` metres whose ends are at heights ``h0`` and
+    ``h1``: the part below ``height`` at constant density, the part above it
+    in closed form from its lower end (so no exponent grows), and the series
+    of ``(1 - exp(-x)) / x`` when the rise is small (a nearly level ray)."""
+    h0, h1, length = np.broadcast_arrays(
+        np.asarray(h0, np.float64),
+        np.asarray(h1, np.float64),
+        np.asarray(length, np.float64),
+    )
+    lo = np.minimum(h0, h1)
+    hi = np.maximum(h0, h1)
+    rise = hi - lo
+    level = rise <= 0.0
+    safe = np.where(level, 1.0, rise)
+    # The fractions of the segment below and above `height`.
+    below = np.where(
+        level, (lo <= height) * 1.0, np.clip(height - lo, 0.0, safe) / safe
+    )
+    start = np.maximum(lo, height)  # the above part's lower end
+    above = np.where(level, (lo > height) * 1.0, np.clip(hi - start, 0.0, safe) / safe)
+    x = falloff * np.maximum(hi - start, 0.0)
+    part = np.exp(-falloff * (start - height)) * _one_minus_exp_over(x)
+    return density * length * (below + above * part)
+
+
+def height_fog_optical_depth(camera_pos, directions, distances, fog: HeightFog):
+    """The fog's optical depth (the integral of its density) along each ray
+    from ``camera_pos`` in ``directions`` (normalised here) over
+    ``[fog.start, distance]``, summed over its layers. +Y is up."""
+    c, d, t = _rays(camera_pos, directions, distances)
+    t0 = np.minimum(fog.start, t)
+    h0 = c[1] + t0 * d[..., 1]
+    h1 = c[1] + t * d[..., 1]
+    length = t - t0
+    total = np.zeros(t.shape)
+    for density, falloff, height in fog.layers:
+        total += layer_optical_depth(h0, h1, length, density, falloff, height)
+    return total
+
+
+def height_fog_amount(camera_pos, directions, distances, fog: HeightFog) -> np.ndarray:
+    """In-scattered amounts ``1 - exp(-optical depth)`` of ``fog`` along rays
+    from ``camera_pos`` (x, y, z in metres; **+Y is up**, the scene's and
+    glTF's convention) in ``directions`` (``(..., 3)``, any length but 0) to
+    ``distances`` (metres, broadcast against the directions), after the start
+    distance, the cutoff and the most opacity: what the shader blends toward
+    the fog's colour. Vectorised over rays; the shader's twin."""
+    if not isinstance(fog, HeightFog):
+        raise InputError(
+            f"height_fog_amount needs a HeightFog, got {type(fog).__name__}"
+        )
+    tau = height_fog_optical_depth(camera_pos, directions, distances, fog)
+    _, _, t = _rays(camera_pos, directions, distances)
+    return fog._finish(-np.expm1(-tau), t)
+
+
+def depth_fog_amount(distances, fog: DepthFog) -> np.ndarray:
+    """In-scattered amounts of depth fog at view ``distances`` (metres from the
+    camera), after the cutoff and the most opacity; the shader's twin."""
+    if not isinstance(fog, DepthFog):
+        raise InputError(f"depth_fog_amount needs a DepthFog, got {type(fog).__name__}")
+    t = np.asarray(distances, np.float64)
+    s = np.maximum(t - fog.start, 0.0)
+    if fog.mode == "linear":
+        a = np.clip(s / (fog.end - fog.start), 0.0, 1.0)
+    elif fog.mode == "exp":
+        a = -np.expm1(-fog.density * s)
+    else:
+        a = -np.expm1(-((fog.density * s) ** 2))
+    return fog._finish(a, t)
+
+
+def sun_lobe(cos_angle, fog: Fog) -> np.ndarray:
+    """The normalised phase lobe ``(n + 1) / (2 pi) * max(cos, 0)^n`` (1/sr)
+    times ``sun_scattering``: multiplied by the sun's illuminance, the
+    radiance the fog adds toward the sun."""
+    n = fog.sun_exponent
+    c = np.maximum(np.asarray(cos_angle, np.float64), 0.0)
+    return fog.sun_scattering * (n + 1.0) / (2.0 * math.pi) * c**n

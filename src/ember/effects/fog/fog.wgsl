@@ -1,0 +1,49 @@
+// The fog pass of the before-transparent stage: each pixel's opaque surface
+// (or, where the depth holds the far plane, the sky at the fog's sky
+// distance) fogged by common/fog.wgsl's closed forms. The pass writes the
+// in-scattered light and the transmittance; the blend (one, src-alpha) does
+// colour * (1 - amount) + fog colour * amount in place, so the HDR colour is
+// not read.
+// Template values: MSAA (bool: the colour and depth are multisampled; the
+// shader runs per sample), and common/lighting.wgsl's (IBL, CLEARCOAT,
+// AO_MULTI_BOUNCE, AO_BENT).
+#include <common/fog.wgsl>
+#include <common/fullscreen.wgsl>
+
+#if MSAA
+@group(1) @binding(0) var scene_depth: texture_depth_multisampled_2d;
+#else
+@group(1) @binding(0) var scene_depth: texture_depth_2d;
+#endif
+
+fn fog_at(pixel: vec2f, z: f32) -> vec4f {
+    let ndc = vec2f(pixel.x * frame.viewport.z * 2.0 - 1.0,
+                    1.0 - pixel.y * frame.viewport.w * 2.0);
+    var dir: vec3f;
+    var dist: f32;
+    if (z <= 0.0) {
+        // The sky: reversed Z's far plane (at infinity) holds nothing.
+        let far = frame.inv_view_proj * vec4f(ndc, 1e-4, 1.0);
+        dir = normalize(far.xyz / far.w - frame.camera_pos.xyz);
+        dist = frame.fog_extra.y;
+    } else {
+        let h = frame.inv_view_proj * vec4f(ndc, z, 1.0);
+        let to_p = h.xyz / h.w - frame.camera_pos.xyz;
+        dist = length(to_p);
+        dir = to_p / max(dist, 1e-6);
+    }
+    let a = fog_amount(dir, dist);
+    return vec4f(fog_color(dir) * frame.camera_pos.w * a, 1.0 - a);
+}
+
+#if MSAA
+@fragment
+fn fs_fog(in: FullscreenOut, @builtin(sample_index) s: u32) -> @location(0) vec4f {
+    return fog_at(in.position.xy, textureLoad(scene_depth, vec2i(in.position.xy), i32(s)));
+}
+#else
+@fragment
+fn fs_fog(in: FullscreenOut) -> @location(0) vec4f {
+    return fog_at(in.position.xy, textureLoad(scene_depth, vec2i(in.position.xy), 0));
+}
+#endif

@@ -148,11 +148,9 @@ def demo(gpu):
     return demo_scene()
 
 
-@pytest.fixture(scope="module")
-def opaque_demo(gpu):
-    """The demo without its transparent glass, whose pixels the depth output
+def without_glass(s):
+    """``s`` without its transparent surfaces, whose pixels the depth output
     does not describe."""
-    s = demo_scene()
     for node, _ in s.walk():
         m = node.mesh
         if m is not None and any(
@@ -160,6 +158,12 @@ def opaque_demo(gpu):
         ):
             node.mesh = None
     return s
+
+
+@pytest.fixture(scope="module")
+def opaque_demo(gpu):
+    """The demo without its glass."""
+    return without_glass(demo_scene())
 
 
 def _render(scene, view, cam):

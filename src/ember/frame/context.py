@@ -130,6 +130,22 @@ class RenderServices:
         self.no_env_dfg = placeholder("no-dfg", "rgba16float")
         # TAA's reactive mask where no transparent surface wrote one: 0.
         self.no_reactive = placeholder("no-reactive", "r8unorm")
+        # Volumetric fog's integration where a frame has none: no light in,
+        # all transmitted (common/fog.wgsl).
+        no_fog = dev.create_texture(
+            label="no-fog-volume",
+            size=(1, 1, 1),
+            format="rgba16float",
+            dimension="3d",
+            usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
+        )
+        dev.queue.write_texture(
+            {"texture": no_fog, "mip_level": 0, "origin": (0, 0, 0)},
+            np.array([0.0, 0.0, 0.0, 1.0], np.float16).tobytes(),
+            {"offset": 0, "bytes_per_row": 256, "rows_per_image": 1},
+            (1, 1, 1),
+        )
+        self.no_fog_volume = no_fog.create_view()
         self._environment: tuple[Any, Any] | None = None
         self._bind_groups: OrderedDict = OrderedDict()
         self._uniforms: dict[str, Any] = {}
@@ -458,10 +474,11 @@ class FrameContext:
             ),
         )
 
-    def lit_bind_group(self, ctx):
+    def lit_bind_group(self, ctx, *, fog: bool = True):
         """Group 0 of the lit passes, inside a pass's execute: frame uniforms,
-        lights, the sun's shadow map, the ambient occlusion and the local
-        lights' shadow atlas. The pass must have
+        lights, the sun's shadow map, the ambient occlusion, the local
+        lights' shadow atlas and the volumetric fog's integration (the
+        neutral volume with ``fog=False``: for the fog's own passes). The pass must have
         declared its reads with :meth:`read_lighting_inputs`."""
         r = self.resources
         sg = self.scene
@@ -475,6 +492,10 @@ class FrameContext:
         local = r.local_shadows
         atlas = ctx.view(local.texture) if local is not None else svc.no_atlas
         records = local.records if local is not None else svc.no_local_shadows
+        # The fog's integration for the passes after it (which declared it);
+        # the lighting passes before it get the neutral volume.
+        vol = r.fog_volume if fog else None
+        fog = ctx.view(vol) if vol is not None and ctx.has(vol) else svc.no_fog_volume
         env = svc.environment_maps(self.view.environment, sg)
         maps = None if env is None else env.maps
         if maps is None:
@@ -486,7 +507,18 @@ class FrameContext:
             radiance, irradiance = maps.radiance_view, maps.irradiance_view
             dfg = dfg_lut(svc.gpu)
         return svc.bind_group(
-            ("frame-lit", sg, shadow, ao, radiance, irradiance, dfg, atlas, records),
+            (
+                "frame-lit",
+                sg,
+                shadow,
+                ao,
+                radiance,
+                irradiance,
+                dfg,
+                atlas,
+                records,
+                fog,
+            ),
             lambda: svc.device.create_bind_group(
                 label="frame-lit",
                 layout=svc.layouts.frame_lit,
@@ -503,13 +535,15 @@ class FrameContext:
                     {"binding": 9, "resource": atlas},
                     {"binding": 10, "resource": {"buffer": records}},
                     {"binding": 11, "resource": svc.samplers["shadow"]},
+                    {"binding": 12, "resource": fog},
+                    {"binding": 13, "resource": svc.samplers["linear"]},
                 ],
             ),
         )
 
     def read_lighting_inputs(self, b) -> None:
         """In a lit pass's setup: declare the reads :meth:`lit_bind_group`
-        binds (shadow map, ambient occlusion) and the draw lists."""
+        binds (shadow map, ambient occlusion, volumetric fog)."""
         r = self.resources
         if r.shadow_map is not None:
             b.sample(r.shadow_map.texture)
@@ -517,6 +551,8 @@ class FrameContext:
             b.sample(r.local_shadows.texture)
         if r.ao is not None:
             b.sample(r.ao)
+        if r.fog_volume is not None:
+            b.sample(r.fog_volume)
 
     def read_draw_lists(self, b) -> None:
         """In a mesh pass's setup: declare the culling pass's outputs."""

@@ -40,6 +40,7 @@ RESOURCE_NAMES = (
     "ao",
     "ao_output",
     "light_grid",
+    "fog_volume",
     "hdr",
     "reactive",
     "display",
@@ -115,6 +116,10 @@ class FrameResources:
     light_grid
         The tile or cluster light lists of the paths that cull lights
         (:class:`~ember.paths.lightgrid.LightGridHandles`), else None.
+    fog_volume
+        Under volumetric fog, the ``rgba16float`` 3D texture of the froxel
+        grid integrated front to back (in-scattered light, transmittance),
+        which the fog pass and the transparent surfaces read; else None.
     hdr
         ``rgba16float`` scene-linear colour: lit surfaces, then the sky, then
         the transparent surfaces.

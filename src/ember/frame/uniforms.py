@@ -54,6 +54,7 @@ FRAME_UNIFORMS = Struct(
         ("fog_layer0", "vec4f"),
         ("fog_layer1", "vec4f"),
         ("fog_extra", "vec4f"),
+        ("fog_grid", "vec4f"),
     ],
     wgsl=_FRAME_WGSL,
 )
@@ -205,6 +206,12 @@ def _pack_fog(w, fog) -> None:
     """The fog's members of :data:`FRAME_UNIFORMS` (``common/fog.wgsl``)."""
     from ..effects.fog import DEPTH_MODES
 
+    if fog.method == "volumetric":
+        n = fog.grid[2]
+        per_log = (n - 1) / float(np.log(fog.far / fog.near))
+        w["fog_params"] = (3.0, 0.0, 0.0, -1.0)
+        w["fog_grid"] = (fog.near, fog.far, n, per_log)
+        return
     kind = {"depth": 1.0, "height": 2.0}[fog.method]
     mode = float(DEPTH_MODES.index(fog.mode)) if fog.method == "depth" else 0.0
     cutoff = -1.0 if fog.cutoff is None else fog.cutoff

@@ -284,7 +284,7 @@ class Layouts:
         ]
         self.frame = dev.create_bind_group_layout(label="frame", entries=frame_entries)
         #: The lit passes' group 0 entries (frame, lights, shadows, AO, the
-        #: environment, the local-light atlas).
+        #: environment, the local-light atlas, the volumetric fog).
         self.frame_lit_entries = [
             *frame_entries,
             {
@@ -336,6 +336,18 @@ class Layouts:
                 "binding": 11,
                 "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
                 "sampler": {"type": "comparison"},
+            },
+            # Volumetric fog's integrated froxels and their sampler
+            # (common/fog.wgsl).
+            {
+                "binding": 12,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "texture": {"sample_type": "float", "view_dimension": "3d"},
+            },
+            {
+                "binding": 13,
+                "visibility": wgpu.ShaderStage.FRAGMENT | wgpu.ShaderStage.COMPUTE,
+                "sampler": {"type": "filtering"},
             },
         ]
         self.frame_lit = dev.create_bind_group_layout(

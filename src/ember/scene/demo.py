@@ -245,7 +245,12 @@ def _progress(count: int, desc: str):
 
 
 def demo_scene(
-    *, point_lights: int = 0, seed: int = 0, point_light_range: float | None = None
+    *,
+    point_lights: int = 0,
+    seed: int = 0,
+    point_light_range: float | None = None,
+    sun_elevation: float = 40.0,
+    sun_azimuth: float = -45.0,
 ) -> Scene:
     """The arcade courtyard: one scene that exercises every renderer feature.
 
@@ -290,7 +295,10 @@ def demo_scene(
       on the back wall at x = -8, -5.5, 5.5, 8 (y = 3.2) in red, green, blue
       and amber with ``emissive_strength`` 20-40: bloom and tone mapping.
     * **Sun** (``"sun"``): a warm-white directional light, 3 lux-equivalent,
-      40 degrees high from the front left, casting shadows.
+      ``sun_elevation`` degrees high (40) at ``sun_azimuth`` degrees from +Z
+      toward +X (-45: from the front left), casting shadows; a low sun behind
+      the back wall (``sun_elevation=8, sun_azimuth=180``) shines through the
+      gate toward the camera, for light shafts in volumetric fog.
     * **Point lights** (``"point_lights"``, children ``"point_light_<i>"``):
       ``point_lights`` small saturated lights (2-6 cd, range 1.5-4 m) near the
       ground over the court and in the walkways: clustered/tiled light
@@ -666,7 +674,7 @@ def demo_scene(
         grille,
         railing,
         panels,
-        _sun_node(_sun_direction(40.0, -45.0)),
+        _sun_node(_sun_direction(sun_elevation, sun_azimuth)),
         _point_lights(point_lights, seed, point_light_range),
         _camera_node("main", MAIN_CAMERA_EYE, MAIN_CAMERA_TARGET, 0.9),
         _camera_node("overview", (24.0, 30.0, 32.0), (0.0, 0.0, -6.0), 0.9),

@@ -39,13 +39,17 @@ from ...settings import check_choice, check_number
 __all__ = [
     "DEPTH_MODES",
     "METHODS",
+    "AnalyticFog",
     "DepthFog",
     "Fog",
+    "FogVolume",
     "HeightFog",
+    "VolumetricFog",
     "depth_fog_amount",
     "fog_from_name",
     "height_fog_amount",
     "height_fog_optical_depth",
+    "henyey_greenstein",
 ]
 
 #: Depth fog's curves of the view distance.
@@ -62,7 +66,14 @@ MAX_DISTANCE = 1e7
 
 @dataclass(frozen=True, kw_only=True)
 class Fog:
-    """What every kind of fog shares.
+    """What every kind of fog is: its kind's name (``method``)."""
+
+    method: ClassVar[str] = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class AnalyticFog(Fog):
+    """What the closed-form kinds (depth and height fog) share.
 
     Attributes
     ----------
@@ -94,7 +105,6 @@ class Fog:
         Default 8.
     """
 
-    method: ClassVar[str] = ""
     color: tuple[float, float, float] | str = "sky"
     start: float = 0.0
     cutoff: float | None = None
@@ -144,7 +154,7 @@ class Fog:
 
 
 @dataclass(frozen=True, kw_only=True)
-class DepthFog(Fog):
+class DepthFog(AnalyticFog):
     """Fog by view distance ``d`` (metres from the camera) alone.
 
     Attributes
@@ -160,7 +170,7 @@ class DepthFog(Fog):
         Where linear fog is whole, metres, beyond ``start``. Default 100.
 
     The rest (colour, start, cutoff, opacity, sky, the sun's lobe) is
-    :class:`Fog`'s.
+    :class:`AnalyticFog`'s.
     """
 
     method: ClassVar[str] = "depth"
@@ -181,7 +191,7 @@ class DepthFog(Fog):
 
 
 @dataclass(frozen=True, kw_only=True)
-class HeightFog(Fog):
+class HeightFog(AnalyticFog):
     """Exponential height fog: density ``D(h) = density * exp(-falloff *
     max(h - height, 0))`` at height ``h`` (metres, +Y up), constant below
     ``height`` and thinning exponentially above it; a second layer of the same
@@ -203,7 +213,7 @@ class HeightFog(Fog):
         (default) turns it off. Defaults 0, 0.2, 0.
 
     The rest (colour, start, cutoff, opacity, sky, the sun's lobe) is
-    :class:`Fog`'s.
+    :class:`AnalyticFog`'s.
     """
 
     method: ClassVar[str] = "height"
@@ -240,8 +250,227 @@ class HeightFog(Fog):
         return tuple(out)
 
 
+#: Shapes of a :class:`FogVolume`.
+VOLUME_SHAPES = ("box", "sphere")
+
+
+def _vector(owner: str, name: str, value, lo=None, lo_open=False) -> tuple:
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise InputError(f"{owner}.{name} must be 3 numbers, got {value!r}") from None
+    if len(items) != 3:
+        raise InputError(f"{owner}.{name} must be 3 numbers, got {len(items)}")
+    for i, v in enumerate(items):
+        check_number(owner, f"{name}[{i}]", v, lo, MAX_DISTANCE, lo_open=lo_open)
+    return tuple(float(v) for v in items)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FogVolume:
+    """A local volume of fog added to the volumetric fog's medium: an
+    axis-aligned box or ellipsoid (a sphere when ``size`` is the same on all
+    axes).
+
+    Attributes
+    ----------
+    shape
+        ``"box"`` or ``"sphere"``. Default ``"box"``.
+    center
+        Its centre, metres (+Y up). Default (0, 1, 0).
+    size
+        Its full extent along x, y and z (a sphere's diameters), metres, each
+        > 0. Default (4, 2, 4).
+    density
+        Its extinction inside, 1/m, >= 0. Default 0.2.
+    falloff
+        The fraction of each half-size, from the surface inward, over which
+        the density fades in from 0, 0-1 (0: a hard edge). Default 0.3.
+    noise
+        How much 3D value noise modulates the density, 0-1 (0: none, 1: the
+        density times a noise in 0-1). Default 0.
+    noise_scale
+        The noise's feature size, metres, > 0. Default 2.
+    """
+
+    shape: str = "box"
+    center: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    size: tuple[float, float, float] = (4.0, 2.0, 4.0)
+    density: float = 0.2
+    falloff: float = 0.3
+    noise: float = 0.0
+    noise_scale: float = 2.0
+
+    def __post_init__(self) -> None:
+        check_choice("FogVolume", "shape", self.shape, VOLUME_SHAPES)
+        c = _vector("FogVolume", "center", self.center, -MAX_DISTANCE)
+        object.__setattr__(self, "center", c)
+        try:
+            size = _vector("FogVolume", "size", self.size, 0.0, lo_open=True)
+        except InputError as exc:
+            raise InputError(f"{exc} (a fog volume needs a positive size)") from None
+        object.__setattr__(self, "size", size)
+        check_number("FogVolume", "density", self.density, 0.0, 1e3)
+        check_number("FogVolume", "falloff", self.falloff, 0.0, 1.0)
+        check_number("FogVolume", "noise", self.noise, 0.0, 1.0)
+        check_number("FogVolume", "noise_scale", self.noise_scale, 1e-3, 1e4)
+
+
+#: The most froxels a grid may have (a rgba16float 3D texture of them takes
+#: 8 bytes each, and three are kept).
+MAX_FROXELS = 1 << 24
+
+
+@dataclass(frozen=True, kw_only=True)
+class VolumetricFog(Fog):
+    """Froxel volumetric fog: the medium (a global height fog plus local
+    :class:`FogVolume` s) is sampled in a grid of cells aligned with the view
+    frustum, lit there by the sun through its shadow map (light shafts), the
+    point and spot lights of the clustered light lists and the sky's ambient
+    light, blended with the previous frame's grid reprojected, and integrated
+    front to back; surfaces, the sky and transparent surfaces read the result
+    with one 3D texture lookup (Wronski, "Volumetric Fog", SIGGRAPH 2014;
+    Hillaire, "Physically Based and Unified Volumetric Rendering in
+    Frostbite", SIGGRAPH 2015).
+
+    Attributes
+    ----------
+    grid
+        Cells across, down and in depth, each 2-2048 (and the device's largest
+        3D texture, checked when rendering). Default (160, 90, 64).
+    near
+        View depth, metres, where the exponential depth slices start (the
+        first slice spans 0 to ``near``), > 0. Default 0.5.
+    far
+        View depth, metres, where the grid ends (beyond it there is no fog;
+        the sky is fogged to it), > ``near``. Default 200.
+    density
+        The global height fog's extinction at and below ``height``, 1/m, >= 0
+        (0: only the volumes). Default 0.02.
+    falloff
+        How fast it thins above ``height``, 1/m, >= 0. Default 0.1.
+    height
+        The height below which its density is constant, metres. Default 0.
+    albedo
+        The medium's single-scattering albedo (scattering / extinction), rgb
+        0-1. Default (1, 1, 1).
+    anisotropy
+        Henyey-Greenstein's g, -0.95-0.95: > 0 scatters forward (bright
+        toward the sun). Default 0.3.
+    ambient
+        Scale of the sky's ambient light scattered isotropically, 0-10.
+        Default 1.
+    volumes
+        Local fog volumes (:class:`FogVolume`, or tables of its fields), at
+        most 64. Default none.
+    local_lights
+        Whether point and spot lights scatter in the fog (through clustered
+        light lists; built for the fog in paths without them). Default True.
+    temporal
+        Jitter the cells' sample positions each frame and blend with the
+        previous frame's grid, reprojected. Default True.
+    temporal_blend
+        The weight of this frame's sample in that blend, 0.01-1 (1: no
+        history). Default 0.1.
+    """
+
+    method: ClassVar[str] = "volumetric"
+    grid: tuple[int, int, int] = (160, 90, 64)
+    near: float = 0.5
+    far: float = 200.0
+    density: float = 0.02
+    falloff: float = 0.1
+    height: float = 0.0
+    albedo: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    anisotropy: float = 0.3
+    ambient: float = 1.0
+    volumes: tuple[FogVolume, ...] = ()
+    local_lights: bool = True
+    temporal: bool = True
+    temporal_blend: float = 0.1
+
+    def __post_init__(self) -> None:
+        try:
+            grid = tuple(self.grid)
+        except TypeError:
+            raise InputError(
+                f"VolumetricFog.grid must be 3 integers, got {self.grid!r}"
+            ) from None
+        if len(grid) != 3:
+            raise InputError(f"VolumetricFog.grid must be 3 integers, got {len(grid)}")
+        for i, v in enumerate(grid):
+            check_number("VolumetricFog", f"grid[{i}]", v, 2, 2048, integer=True)
+        n = grid[0] * grid[1] * grid[2]
+        if n > MAX_FROXELS:
+            raise InputError(
+                f"VolumetricFog.grid: {grid[0]}x{grid[1]}x{grid[2]} is {n:,} cells, "
+                f"more than {MAX_FROXELS:,}"
+            )
+        object.__setattr__(self, "grid", grid)
+        check_number(
+            "VolumetricFog", "near", self.near, 0.0, MAX_DISTANCE, lo_open=True
+        )
+        check_number("VolumetricFog", "far", self.far, 0.0, MAX_DISTANCE, lo_open=True)
+        if not self.far > self.near:
+            raise InputError(
+                f"VolumetricFog.far ({self.far}) must be beyond VolumetricFog.near "
+                f"({self.near})"
+            )
+        check_number("VolumetricFog", "density", self.density, 0.0, 1e3)
+        check_number("VolumetricFog", "falloff", self.falloff, 0.0, 1e3)
+        check_number(
+            "VolumetricFog", "height", self.height, -MAX_DISTANCE, MAX_DISTANCE
+        )
+        albedo = _vector("VolumetricFog", "albedo", self.albedo, 0.0)
+        if max(albedo) > 1.0:
+            raise InputError(f"VolumetricFog.albedo must be in [0, 1], got {albedo}")
+        object.__setattr__(self, "albedo", albedo)
+        check_number("VolumetricFog", "anisotropy", self.anisotropy, -0.95, 0.95)
+        check_number("VolumetricFog", "ambient", self.ambient, 0.0, 10.0)
+        vols = self.volumes
+        if isinstance(vols, (FogVolume, dict)):
+            vols = (vols,)
+        out = []
+        for i, v in enumerate(tuple(vols)):
+            if isinstance(v, dict):
+                try:
+                    v = FogVolume(**v)
+                except InputError as exc:
+                    raise InputError(f"VolumetricFog.volumes[{i}]: {exc}") from None
+                except TypeError as exc:
+                    raise InputError(f"VolumetricFog.volumes[{i}]: {exc}") from None
+            if not isinstance(v, FogVolume):
+                raise InputError(
+                    f"VolumetricFog.volumes[{i}] must be a FogVolume, got "
+                    f"{type(v).__name__}"
+                )
+            out.append(v)
+        if len(out) > 64:
+            raise InputError(f"VolumetricFog.volumes: at most 64, got {len(out)}")
+        object.__setattr__(self, "volumes", tuple(out))
+        for name in ("local_lights", "temporal"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(
+                    f"VolumetricFog.{name} must be true or false, got "
+                    f"{getattr(self, name)!r}"
+                )
+        check_number("VolumetricFog", "temporal_blend", self.temporal_blend, 0.01, 1.0)
+
+    def slice_bounds(self) -> np.ndarray:
+        """View depths of the slices' far ends, ``(slices,)`` metres: the first
+        slice spans 0 to ``near``, the rest split ``near``-``far``
+        exponentially (the shader's ``fog_slice_depth``)."""
+        n = self.grid[2]
+        k = np.arange(1, n + 1, dtype=np.float64)
+        return self.near * (self.far / self.near) ** ((k - 1) / (n - 1))
+
+
 #: The fog kinds by name (``--fog`` and TOML's ``[fog] method``).
-METHODS: dict[str, type[Fog]] = {"depth": DepthFog, "height": HeightFog}
+METHODS: dict[str, type[Fog]] = {
+    "depth": DepthFog,
+    "height": HeightFog,
+    "volumetric": VolumetricFog,
+}
 
 
 def fog_from_name(name: str, **fields) -> Fog:
@@ -356,10 +585,17 @@ def depth_fog_amount(distances, fog: DepthFog) -> np.ndarray:
     return fog._finish(a, t)
 
 
-def sun_lobe(cos_angle, fog: Fog) -> np.ndarray:
+def sun_lobe(cos_angle, fog: AnalyticFog) -> np.ndarray:
     """The normalised phase lobe ``(n + 1) / (2 pi) * max(cos, 0)^n`` (1/sr)
     times ``sun_scattering``: multiplied by the sun's illuminance, the
     radiance the fog adds toward the sun."""
     n = fog.sun_exponent
     c = np.maximum(np.asarray(cos_angle, np.float64), 0.0)
     return fog.sun_scattering * (n + 1.0) / (2.0 * math.pi) * c**n
+
+
+def henyey_greenstein(cos_angle, g: float) -> np.ndarray:
+    """Henyey-Greenstein's phase function (1/sr) at the cosine of the angle
+    between the light's direction of travel and the scattered direction."""
+    c = np.asarray(cos_angle, np.float64)
+    return (1.0 - g * g) / (4.0 * math.pi * (1.0 + g * g - 2.0 * g * c) ** 1.5)

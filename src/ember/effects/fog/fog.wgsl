@@ -1,9 +1,9 @@
 // The fog pass of the before-transparent stage: each pixel's opaque surface
 // (or, where the depth holds the far plane, the sky at the fog's sky
-// distance) fogged by common/fog.wgsl's closed forms. The pass writes the
-// in-scattered light and the transmittance; the blend (one, src-alpha) does
-// colour * (1 - amount) + fog colour * amount in place, so the HDR colour is
-// not read.
+// distance) fogged by common/fog.wgsl: analytic fog's closed forms or the
+// volumetric fog's integrated grid. The pass writes the in-scattered light
+// and the transmittance; the blend (one, src-alpha) does colour *
+// transmittance + light in place, so the HDR colour is not read.
 // Template values: MSAA (bool: the colour and depth are multisampled; the
 // shader runs per sample), and common/lighting.wgsl's (IBL, CLEARCOAT,
 // AO_MULTI_BOUNCE, AO_BENT).
@@ -17,23 +17,25 @@
 #endif
 
 fn fog_at(pixel: vec2f, z: f32) -> vec4f {
-    let ndc = vec2f(pixel.x * frame.viewport.z * 2.0 - 1.0,
-                    1.0 - pixel.y * frame.viewport.w * 2.0);
+    let uv = pixel * frame.viewport.zw;
+    let ndc = vec2f(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
     var dir: vec3f;
     var dist: f32;
+    var depth: f32;
     if (z <= 0.0) {
         // The sky: reversed Z's far plane (at infinity) holds nothing.
         let far = frame.inv_view_proj * vec4f(ndc, 1e-4, 1.0);
         dir = normalize(far.xyz / far.w - frame.camera_pos.xyz);
         dist = frame.fog_extra.y;
+        depth = 1e30;
     } else {
         let h = frame.inv_view_proj * vec4f(ndc, z, 1.0);
         let to_p = h.xyz / h.w - frame.camera_pos.xyz;
         dist = length(to_p);
         dir = to_p / max(dist, 1e-6);
+        depth = dot(to_p, fog_forward());
     }
-    let a = fog_amount(dir, dist);
-    return vec4f(fog_color(dir) * frame.camera_pos.w * a, 1.0 - a);
+    return fog_transfer(dir, dist, depth, uv);
 }
 
 #if MSAA

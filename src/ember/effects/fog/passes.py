@@ -1,6 +1,7 @@
 """The fog's passes: the before-transparent stage's full-screen fog over the
-opaque surfaces and the sky (transparent surfaces are fogged in their own
-shading, ``common/lit_mesh.wgsl``)."""
+opaque surfaces and the sky, after volumetric fog's froxel passes
+(:mod:`ember.effects.fog.volumetric`); transparent surfaces are fogged in
+their own shading, ``common/lit_mesh.wgsl``."""
 
 from __future__ import annotations
 
@@ -57,10 +58,16 @@ def _pipeline(f, samples: int):
 def add_fog(f) -> None:
     """The before-transparent stage's fog: blends ``FrameResources.hdr`` toward
     the fog's colour by the amount along each pixel's view ray to its depth
-    (the sky's pixels to ``sky_distance``). Nothing is added without fog."""
+    (the sky's pixels to ``sky_distance``), or, for volumetric fog, adds the
+    froxel passes and applies their integration (the sky's pixels to the
+    grid's far end). Nothing is added without fog."""
     fog = f.view.fog
     if fog is None:
         return
+    if fog.method == "volumetric":
+        from .volumetric import add_volumetric_fog
+
+        add_volumetric_fog(f)
     r = f.resources
     depth = scene_depth(f)
     samples = scene_samples(f)

@@ -10,7 +10,18 @@
 // exp(-sigma * (lower end - H_s)) * (1 - exp(-x)) / x with x = sigma * rise:
 // taken from the part's lower end so no exponent grows, and by its series
 // where x is small (a nearly level ray), so there is no division by zero.
+//
+// Volumetric fog (kind 3) is read from the froxel grid's integration: a 3D
+// texture whose texel (x, y, k) holds the in-scattered light (rgb,
+// pre-exposed) and the transmittance (a) from the camera to the far end of
+// depth slice k, one trilinear lookup at a pixel's uv and slice coordinate.
+// Slice k's far end is at view depth near for k = 0, and at
+// near * (far / near)^(k / (n - 1)) for the rest (fog_grid: near, far, n).
+// Without volumetric fog the texture is 1x1x1 texel of (0, 0, 0, 1).
 #include <common/lighting.wgsl>
+
+@group(0) @binding(12) var fog_volume: texture_3d<f32>;
+@group(0) @binding(13) var fog_volume_sampler: sampler;
 
 const FOG_PI: f32 = 3.14159265358979;
 // Below it (1 - exp(-x)) / x is its series (the same as SERIES_BELOW).
@@ -64,7 +75,7 @@ fn fog_amount(dir: vec3f, dist: f32) -> f32 {
     let tau = fog_layer_depth(h0, h1, len, frame.fog_layer0)
             + fog_layer_depth(h0, h1, len, frame.fog_layer1);
     let a = select(by_depth, 1.0 - exp(-tau), kind > 1.5);
-    let none = kind < 0.5 || (cutoff > 0.0 && dist > cutoff);
+    let none = kind < 0.5 || kind > 2.5 || (cutoff > 0.0 && dist > cutoff);
     return select(min(a, frame.fog_extra.x), 0.0, none);
 }
 
@@ -91,12 +102,53 @@ fn fog_color(dir: vec3f) -> vec3f {
     return c + frame.sun_color.rgb * (k * pow(cos_sun, n));
 }
 
-// A pre-exposed colour seen at world position `p`, fogged (unchanged without
-// fog, where the amount is 0).
-fn apply_fog(color: vec3f, p: vec3f) -> vec3f {
+// The continuous slice coordinate (0 at the camera, k + 1 at slice k's far
+// end, n at the grid's far end) of view depth `d`.
+fn fog_slice_of(d: f32) -> f32 {
+    let near = max(frame.fog_grid.x, 1e-6);
+    let n = max(frame.fog_grid.z, 1.0);
+    let dd = min(d, 1e30);
+    let s = select(1.0 + log(max(dd, near) / near) * frame.fog_grid.w, dd / near, dd < near);
+    return clamp(s, 0.0, n);
+}
+
+// The view depth at slice coordinate `s` (fog_slice_of's inverse).
+fn fog_slice_depth(s: f32) -> f32 {
+    let near = frame.fog_grid.x;
+    return select(near * exp((s - 1.0) / max(frame.fog_grid.w, 1e-12)), s * near, s < 1.0);
+}
+
+// The volumetric fog's in-scattered light (rgb, pre-exposed) and
+// transmittance (a) from the camera to view depth `d` at screen `uv`.
+fn fog_volume_at(uv: vec2f, d: f32) -> vec4f {
+    let n = max(frame.fog_grid.z, 1.0);
+    let s = fog_slice_of(d);
+    let w = (max(s, 1.0) - 0.5) / n;
+    let v = textureSampleLevel(fog_volume, fog_volume_sampler, vec3f(uv, w), 0.0);
+    // Inside the first slice: from nothing at the camera to its far end.
+    return mix(vec4f(0.0, 0.0, 0.0, 1.0), v, clamp(s, 0.0, 1.0));
+}
+
+// The camera's forward axis in world space.
+fn fog_forward() -> vec3f {
+    return -vec3f(frame.view[0].z, frame.view[1].z, frame.view[2].z);
+}
+
+// What the fog does to what lies along unit `dir` at distance `dist` (view
+// depth `depth`, screen `uv`): colour * a + rgb, pre-exposed (analytic fog's
+// blend toward its colour, then the volume's light and transmittance).
+fn fog_transfer(dir: vec3f, dist: f32, depth: f32, uv: vec2f) -> vec4f {
+    let a = fog_amount(dir, dist);
+    let v = fog_volume_at(uv, depth);
+    return vec4f(fog_color(dir) * (frame.camera_pos.w * a * v.a) + v.rgb, (1.0 - a) * v.a);
+}
+
+// A pre-exposed colour seen at world position `p` and pixel `frag_xy`,
+// fogged (unchanged without fog: an amount of 0 and the neutral volume).
+fn apply_fog(color: vec3f, p: vec3f, frag_xy: vec2f) -> vec3f {
     let to_p = p - frame.camera_pos.xyz;
     let dist = length(to_p);
     let dir = to_p / max(dist, 1e-6);
-    let a = fog_amount(dir, dist);
-    return mix(color, fog_color(dir) * frame.camera_pos.w, a);
+    let t = fog_transfer(dir, dist, dot(to_p, fog_forward()), frag_xy * frame.viewport.zw);
+    return color * t.a + t.rgb;
 }

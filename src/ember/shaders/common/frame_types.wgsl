@@ -40,6 +40,8 @@ struct FrameUniforms {
     fog_layer1: vec4f,     // the second height-fog layer's density, falloff, height (density 0: none)
     fog_extra: vec4f,      // x: most opacity, y: the sky's fog distance (m), z: the sun lobe's scattering,
                            // w: its exponent
+    fog_grid: vec4f,       // volumetric fog's froxels: x near (m: the first slice's far end), y far (m),
+                           // z depth slices, w slices per natural-log unit past near (0 without)
 };
 
 // A punctual light. 64 bytes.

@@ -48,7 +48,7 @@ fn fs_opaque(in: VertexOut, @builtin(front_facing) front: bool) -> LitOut {
 // distance makes the blend exact: T * c + a * fog + (1 - a) * fogged background.
 fn shade_transparent(in: VertexOut, front: bool) -> vec4f {
     let c = shade_fragment(in, front, true);
-    return vec4f(apply_fog(c.rgb, in.world_pos), c.a);
+    return vec4f(apply_fog(c.rgb, in.world_pos, in.clip.xy), c.a);
 }
 
 #if REACTIVE

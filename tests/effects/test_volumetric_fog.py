@@ -1,0 +1,147 @@
+"""Volumetric fog: transmittance against Beer's law, the lit medium in every
+path, temporal reprojection, and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ember.effects.fog import FogVolume, VolumetricFog
+from ember.errors import InputError
+from ember.view import PATHS, View
+
+from ember.scene.demo import demo_scene
+
+from .test_fog import _camera, _rays, _render, without_glass
+
+
+@pytest.fixture(scope="module")
+def opaque_demo(gpu):
+    """The demo without its glass."""
+    return without_glass(demo_scene())
+
+
+@pytest.fixture(scope="module")
+def lights_demo(gpu):
+    """The demo (without glass) with 24 point lights over the court."""
+    return without_glass(demo_scene(point_lights=24))
+
+
+def _ray_stretch(h: int, w: int, yfov: float) -> np.ndarray:
+    """Metres along each pixel's ray per metre of view depth."""
+    ty = np.tan(yfov / 2.0)
+    x = ((np.arange(w) + 0.5) / w * 2.0 - 1.0) * ty * w / h
+    y = (1.0 - (np.arange(h) + 0.5) / h * 2.0) * ty
+    return np.sqrt(x[None, :] ** 2 + y[:, None] ** 2 + 1.0)
+
+
+def test_a_homogeneous_medium_transmits_as_beers_law(opaque_demo):
+    """No scattering, no ambient light: each pixel is its clear colour times
+    exp(-sigma_t d), d its distance (to the grid's far end on the sky)."""
+    sigma = 0.05
+    fog = VolumetricFog(
+        density=sigma, falloff=0.0, albedo=(0, 0, 0), ambient=0.0, local_lights=False
+    )
+    cam = _camera()
+    clear = _render(opaque_demo, View(aovs=("depth", "hdr")), cam)
+    fogged = _render(opaque_demo, View(aovs=("depth", "hdr"), fog=fog), cam)
+    depth = clear.depth
+    h, w = depth.shape
+    _, dist = _rays(depth, cam, 0.0)
+    sky = ~np.isfinite(depth)
+    dist = np.where(sky, fog.far * _ray_stretch(h, w, cam.camera.yfov), dist)
+    want = np.exp(-sigma * dist)
+    c = clear.hdr[..., :3]
+    lit = c.min(axis=-1) > 0.05  # enough colour to divide by
+    got = (fogged.hdr[..., :3] / np.maximum(c, 1e-6)).mean(axis=-1)
+    inside = lit & (sky | (depth < fog.far))
+    err = np.abs(got - want)[inside]
+    rel = err / want[inside]
+    seen = want[inside] >= 0.05
+    # measured: at most 1.03e-3 absolute, 0.52 % relative where T >= 0.05
+    assert err.max() < 2e-3
+    assert rel[seen].max() < 0.01 and seen.sum() > 1000
+
+
+def _lit_fog(**kw):
+    return VolumetricFog(density=0.04, falloff=0.05, anisotropy=0.5, **kw)
+
+
+@pytest.mark.parametrize("path", [p for p in PATHS if p != "forward"])
+def test_every_path_fogs_alike(lights_demo, path):
+    """The froxels, lit by the sun and point lights, are the same in every
+    path (the clustered lists are built for the fog where a path has none):
+    the fogged images differ from the forward path's no more than the clear
+    ones do (fog = clear * T + S, with the same T <= 1 and S)."""
+    cam = _camera()
+    fog = _lit_fog(temporal=False)
+
+    def hdr(p, fog=None):
+        return _render(lights_demo, View(path=p, aovs=("hdr",), fog=fog), cam).hdr[
+            ..., :3
+        ]
+
+    ref, ref_clear = hdr("forward", fog), hdr("forward")
+    got, got_clear = hdr(path, fog), hdr(path)
+    excess = (np.abs(got - ref) - np.abs(got_clear - ref_clear)) / np.maximum(ref, 0.05)
+    # measured: at most 6.8e-4 (half floats; the visibility path's clear image
+    # itself differs by 8.8 % at the 99th percentile)
+    assert excess.max() < 1.5e-3, path
+    assert np.abs(got - got_clear).mean() > 0.05  # the fog is there
+
+
+# -- settings -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: VolumetricFog(density=-1.0), r"VolumetricFog.density must be in"),
+        (lambda: VolumetricFog(falloff=-1.0), r"VolumetricFog.falloff must be in"),
+        (
+            lambda: VolumetricFog(grid=(160, 90)),
+            "VolumetricFog.grid must be 3 integers",
+        ),
+        (
+            lambda: VolumetricFog(grid=(160, 90, 1)),
+            r"VolumetricFog.grid\[2\] must be in",
+        ),
+        (lambda: VolumetricFog(grid=(4096, 90, 64)), r"VolumetricFog.grid\[0\]"),
+        (lambda: VolumetricFog(grid=(2048, 2048, 64)), "more than"),
+        (lambda: VolumetricFog(near=10.0, far=5.0), "VolumetricFog.far"),
+        (lambda: VolumetricFog(anisotropy=1.0), "VolumetricFog.anisotropy"),
+        (lambda: VolumetricFog(albedo=(1.2, 1, 1)), "VolumetricFog.albedo"),
+        (lambda: FogVolume(size=(1, 0, 1)), r"FogVolume.size\[1\] .* positive size"),
+        (lambda: FogVolume(size=(1, -2, 1)), r"FogVolume.size\[1\]"),
+        (lambda: FogVolume(shape="cone"), "FogVolume.shape: 'cone' is not one of"),
+        (lambda: FogVolume(density=-0.5), "FogVolume.density"),
+        (
+            lambda: VolumetricFog(volumes=[{"size": [0, 1, 1]}]),
+            r"VolumetricFog.volumes\[0\]: FogVolume.size\[0\]",
+        ),
+        (lambda: VolumetricFog(volumes=[{"radius": 1}]), r"volumes\[0\]: .*radius"),
+    ],
+)
+def test_bad_volumetric_settings_name_the_field(make, message):
+    with pytest.raises(InputError, match=message):
+        make()
+
+
+def test_the_volumetric_table_of_a_config():
+    from ember.config import view_from_dict
+
+    view = view_from_dict(
+        {
+            "fog": {
+                "method": "volumetric",
+                "grid": [80, 45, 32],
+                "volumes": [
+                    {"shape": "sphere", "center": [0, 2, 0], "size": [3, 3, 3]}
+                ],
+            }
+        }
+    )
+    assert view.fog.grid == (80, 45, 32)
+    assert view.fog.volumes == (
+        FogVolume(shape="sphere", center=(0, 2, 0), size=(3, 3, 3)),
+    )

@@ -62,13 +62,22 @@ def load(
 
 
 def demo_scene(
-    *, point_lights: int = 0, seed: int = 0, point_light_range: float | None = None
+    *,
+    point_lights: int = 0,
+    seed: int = 0,
+    point_light_range: float | None = None,
+    sun_elevation: float = 40.0,
+    sun_azimuth: float = -45.0,
 ):
     """The built-in demo scene (see :func:`ember.scene.demo.demo_scene`)."""
     from .scene.demo import demo_scene as _demo
 
     return _demo(
-        point_lights=point_lights, seed=seed, point_light_range=point_light_range
+        point_lights=point_lights,
+        seed=seed,
+        point_light_range=point_light_range,
+        sun_elevation=sun_elevation,
+        sun_azimuth=sun_azimuth,
     )
 
 

@@ -145,3 +145,54 @@ def test_the_volumetric_table_of_a_config():
     assert view.fog.volumes == (
         FogVolume(shape="sphere", center=(0, 2, 0), size=(3, 3, 3)),
     )
+
+
+def test_the_froxels_match_a_ray_march_with_shadow_rays(gpu):
+    """Light shafts through the gate, with the sun low behind the back wall:
+    the froxel fog's display image against a 512-step march with CPU shadow
+    rays, at the default grid and at half its resolution on each axis."""
+    from ember.reference.shadows import have_ray_caster
+    from ember.reference.volumetric import compare_volumetric_fog
+
+    if not have_ray_caster():
+        pytest.skip("the ray caster embreex (the reference extra) is not installed")
+    scene = demo_scene(sun_elevation=8.0, sun_azimuth=180.0)
+    mae = {}
+    for grid in ((160, 90, 64), (80, 45, 32)):
+        fog = VolumetricFog(grid=grid, density=0.03, falloff=0.05, anisotropy=0.6)
+        res = compare_volumetric_fog(scene, View(fog=fog), "main", 128, 72, steps=512)
+        mae[grid] = res["mae_8bit"]
+    # measured: 0.47/255 at the default grid, 0.60/255 at half of it (the
+    # same at 240x135 and 320x180: 0.45 and 0.46, 0.58 and 0.60)
+    assert mae[(160, 90, 64)] < 0.7
+    assert mae[(80, 45, 32)] > 1.15 * mae[(160, 90, 64)]
+
+
+def test_light_shafts_through_the_gate_golden(gpu, assert_golden):
+    """The demo with the sun low behind the back wall: shafts through the
+    gate's arch, forward-scattered toward the camera, after the temporal
+    blend has settled."""
+    scene = demo_scene(sun_elevation=8.0, sun_azimuth=180.0)
+    fog = VolumetricFog(density=0.03, falloff=0.05, anisotropy=0.6)
+    from ember.renderer import Renderer
+
+    r = Renderer(320, 180, View(fog=fog, aovs=()))
+    for _ in range(12):
+        frame = r.render(scene)
+    assert_golden("volumetric_fog_shafts", frame.image)
+
+
+def test_the_history_trails_a_pan_and_a_moving_sun_by_a_bounded_lag(gpu):
+    """Reprojection keeps a pan's lag at the jitter's settled offset, and a
+    sun sweeping 1 degree a frame is trailed by less than the blend's bound of
+    (1 - a) / a frames of its change; the fog settles once the sun stops."""
+    from ember.bench.fog import temporal_metrics
+
+    t = temporal_metrics(96, 54, frames=12)
+    # measured: offset 0.18, pan lag 0.29 (a frame's change 2.37), sun lag
+    # 6.54 (2.24 a frame: 2.9 frames of it, against 9), flicker 0.07, settled
+    # in 25 frames (8-bit steps)
+    assert t["pan_lag"] < t["still_offset"] + 0.3
+    assert t["light_lag"] < 0.5 * t["lag_bound_frames"] * t["light_step"]
+    assert t["still_flicker"] < 0.15
+    assert t["settle_frames"] is not None and t["settle_frames"] <= 36

@@ -1,5 +1,5 @@
-"""Benchmarks: the frame, the many-light sweep, the post effects, AO and
-anti-aliasing, the tone
+"""Benchmarks: the frame, the many-light sweep, the post effects, AO,
+anti-aliasing and fog, the tone
 mapper contact sheet and the soak run (memory over many frames). Each module
 has ``run_cli(argv)`` (``ember bench <name>``) and ``main()`` (``python
 benchmarks/<script>.py``, which writes into
@@ -20,6 +20,7 @@ __all__ = ["BENCHMARKS", "pyplot", "results_dir", "run_cli"]
 BENCHMARKS = {
     "aa": "ember.bench.aa",
     "ao": "ember.bench.ao",
+    "fog": "ember.bench.fog",
     "frame": "ember.bench.frame",
     "lighting": "ember.bench.lighting",
     "lights": "ember.bench.lights",
@@ -51,7 +52,7 @@ def pyplot(path):
 
 
 def copy_pass_setup(name: str, doc: str, argv, *, frames: int):
-    """What the copy-pass benchmarks (``ao``, ``aa``) share: their
+    """What the copy-pass benchmarks (``ao``, ``aa``, ``fog``) share: their
     ``--quick`` and ``--out`` options, the results file (this benchmark's own,
     replaced each run), a renderer with GPU timestamps and the copy pass's
     GPU ms. Returns ``(args, out, size, frames, renderer, copy_ms)``."""

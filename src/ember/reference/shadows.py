@@ -465,7 +465,8 @@ def _classify(
 def add_compare_command(sub, add_scene_args, add_verbose) -> None:
     """Register ``ember compare`` (``shadows``; ``furnace`` from
     :mod:`ember.reference.furnace`; ``ao`` from :mod:`ember.ao.compare`;
-    ``aa`` from :mod:`ember.aa.compare`)."""
+    ``aa`` from :mod:`ember.aa.compare`; ``fog`` from
+    :mod:`ember.reference.volumetric`)."""
     from ..options import ArgumentParser
 
     c = sub.add_parser("compare", help="compare the renderer with a CPU ground truth")
@@ -498,6 +499,9 @@ def add_compare_command(sub, add_scene_args, add_verbose) -> None:
     from ..aa.compare import add_compare_aa_command
 
     add_compare_aa_command(csub, add_scene_args, add_verbose)
+    from .volumetric import add_compare_fog_command
+
+    add_compare_fog_command(csub, add_scene_args, add_verbose)
 
 
 def cmd_compare_shadows(args) -> int:

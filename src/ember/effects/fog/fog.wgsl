@@ -5,7 +5,8 @@
 // and the transmittance; the blend (one, src-alpha) does colour *
 // transmittance + light in place, so the HDR colour is not read.
 // Template values: MSAA (bool: the colour and depth are multisampled; the
-// shader runs per sample), and common/lighting.wgsl's (IBL, CLEARCOAT,
+// shader runs per sample), VOLUMETRIC (bool: read the froxels' integration,
+// else evaluate depth or height fog), and common/lighting.wgsl's (IBL, CLEARCOAT,
 // AO_MULTI_BOUNCE, AO_BENT).
 #include <common/fog.wgsl>
 #include <common/fullscreen.wgsl>
@@ -35,7 +36,15 @@ fn fog_at(pixel: vec2f, z: f32) -> vec4f {
         dir = to_p / max(dist, 1e-6);
         depth = dot(to_p, fog_forward());
     }
-    return fog_transfer(dir, dist, depth, uv);
+#if VOLUMETRIC
+    // The integrated froxels alone (analytic fog's amount is 0 here).
+    let v = fog_volume_at(uv, depth);
+    return vec4f(v.rgb, v.a);
+#else
+    // The closed forms alone (the volume is the neutral texel here).
+    let a = fog_amount(dir, dist);
+    return vec4f(fog_color(dir) * (frame.camera_pos.w * a), 1.0 - a);
+#endif
 }
 
 #if MSAA

@@ -165,9 +165,16 @@ fn cs_scatter(@builtin(global_invocation_id) id: vec3u) {
 #endif
     var out = vec4f(light * fp.albedo.rgb * sigma_t * frame.camera_pos.w, sigma_t);
 
-    // The previous frame's grid at this point (where it has one: no branch
-    // on the uniform alone, see common/light_grid.wgsl).
-    let prev = frame.prev_view_proj * vec4f(p, 1.0);
+    // The previous frame's grid at this cell's centre (where it has one: no
+    // branch on the uniform alone, see common/light_grid.wgsl). The history's
+    // texels are cells, not this frame's jittered point: looking up the
+    // point would filter the history again every frame.
+    let uv_c = (vec2f(id.xy) + 0.5) / fd.xy;
+    let h_c = frame.inv_view_proj * vec4f(uv_c.x * 2.0 - 1.0, 1.0 - uv_c.y * 2.0, 0.5, 1.0);
+    let dir_c = normalize(h_c.xyz / h_c.w - frame.camera_pos.xyz);
+    let p_c = frame.camera_pos.xyz
+        + dir_c * (fog_slice_depth(f32(id.z) + 0.5) / max(dot(dir_c, fog_forward()), 1e-4));
+    let prev = frame.prev_view_proj * vec4f(p_c, 1.0);
     let weight = select(1.0, fp.temporal.w, fp.counts.z == 1u);
     if (prev.w > 1e-4) {
         let puv = vec2f(prev.x / prev.w * 0.5 + 0.5, 0.5 - prev.y / prev.w * 0.5);

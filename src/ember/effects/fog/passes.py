@@ -42,7 +42,12 @@ def _depth_layout(f, samples: int):
 
 
 def _pipeline(f, samples: int):
-    env = {**environment_variant(f.view), "CLEARCOAT": False, "MSAA": samples > 1}
+    env = {
+        **environment_variant(f.view),
+        "CLEARCOAT": False,
+        "MSAA": samples > 1,
+        "VOLUMETRIC": f.view.fog.method == "volumetric",
+    }
     return fullscreen_pipeline(
         f,
         tuple(env.items()),

@@ -287,11 +287,12 @@ class View:
         (``Taa()``, ``Msaa()``, ``Smaa()``, ``Fxaa()``, ``Ssaa(factor=2)``), or
         None (default).
     fog
-        Fog: :class:`~ember.effects.fog.DepthFog` (by view distance) or
+        Fog: :class:`~ember.effects.fog.DepthFog` (by view distance),
         :class:`~ember.effects.fog.HeightFog` (exponential height fog, in
-        closed form), or None (default) for none. It fogs opaque surfaces
-        and the sky in the before-transparent stage and transparent surfaces
-        in their shading, in every path.
+        closed form) or :class:`~ember.effects.fog.VolumetricFog` (froxels:
+        a lit, shadowed medium), or None (default) for none. It fogs opaque
+        surfaces and the sky in the before-transparent stage and transparent
+        surfaces in their shading, in every path.
     environment
         Image-based lighting and background from an environment map
         (:class:`~ember.environment.Environment`), or None (default) for the

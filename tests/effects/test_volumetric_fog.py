@@ -196,3 +196,50 @@ def test_the_history_trails_a_pan_and_a_moving_sun_by_a_bounded_lag(gpu):
     assert t["light_lag"] < 0.5 * t["lag_bound_frames"] * t["light_step"]
     assert t["still_flicker"] < 0.15
     assert t["settle_frames"] is not None and t["settle_frames"] <= 36
+
+
+def test_a_grid_beyond_the_devices_3d_textures_is_refused():
+    from types import SimpleNamespace
+
+    from ember.effects.fog.volumetric import check_grid
+
+    f = SimpleNamespace(gpu=SimpleNamespace(limits={"max-texture-dimension-3d": 128}))
+    with pytest.raises(InputError, match=r"VolumetricFog.grid: 160x90x64 is beyond"):
+        check_grid(f, VolumetricFog())
+    check_grid(f, VolumetricFog(grid=(128, 72, 64)))
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--size", "4000x4000"], "compare at most"),
+        (["--steps", "0"], "--steps must be 1-4096"),
+        (["--sun", "high"], "--sun: expected ELEVATION,AZIMUTH"),
+        (["--sun", "8,180", "x.glb"], "--sun applies to the built-in demo"),
+        (["--json", "/proc/x/fog.json"], "fog.json"),
+    ],
+)
+def test_compare_fog_refuses_bad_input(capsys, argv, message):
+    from ember.cli.main import main
+
+    assert main(["compare", "fog", *argv]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_compare_fog_writes_json_and_an_image(gpu, capsys, tmp_path):
+    import json
+
+    from ember.cli.main import main
+    from ember.reference.shadows import have_ray_caster
+
+    if not have_ray_caster():
+        pytest.skip("the ray caster embreex (the reference extra) is not installed")
+    out, png = tmp_path / "fog.json", tmp_path / "fog.png"
+    argv = ["compare", "fog", "--size", "48x27", "--steps", "32", "--frames", "2"]
+    assert main([*argv, "--sun", "8,180", "--json", str(out), "-o", str(png)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["grid"] == [160, 90, 64] and 0.0 < doc["mae_8bit"] < 3.0
+    assert png.stat().st_size > 0
+    assert "mean absolute error" in capsys.readouterr().out
+    # not replaced without --force
+    assert main([*argv, "--json", str(out)]) == 2

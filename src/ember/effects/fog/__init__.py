@@ -7,15 +7,22 @@
     Exponential height fog: density ``D(h) = density * exp(-falloff *
     max(h - height, 0))``, constant below ``height`` and thinning above it,
     integrated along each view ray in closed form; an optional second layer.
+``volumetric``
+    Froxel volumetric fog (:class:`VolumetricFog`): a height fog and local
+    :class:`FogVolume` s sampled in a view-aligned grid, lit by the shadowed
+    sun, the point and spot lights and the sky, blended over frames and
+    integrated front to back (:mod:`ember.effects.fog.volumetric`); its
+    ground truth is :mod:`ember.reference.volumetric`.
 
-Both blend each pixel toward the fog's colour by the in-scattered amount
-``1 - exp(-optical depth)`` (``final = lerp(color, fog_color, amount)``), in
-the frame's before-transparent stage for opaque surfaces and the sky (one
-full-screen pass over the depth), and in the transparent pass's shading for
-each transparent surface. The fog's colour is a radiance in the scene's units
-(those of ``Scene.sky_color`` and the lights), or ``"sky"``: the sky's
-radiance in the view direction (at the horizon for rays below it), plus an
-optional lobe of the sun's light toward it.
+Every kind applies in the frame's before-transparent stage to opaque
+surfaces and the sky (one full-screen pass over the depth), and in the
+transparent pass's shading to each transparent surface. Depth and height fog
+blend each pixel toward the fog's colour by the in-scattered amount ``1 -
+exp(-optical depth)`` (``final = lerp(color, fog_color, amount)``). Their
+colour is a radiance in the scene's units (those of ``Scene.sky_color`` and
+the lights), or ``"sky"``: the sky's radiance in the view direction (at the
+horizon for rays below it), plus an optional lobe of the sun's light toward
+it.
 
 Coordinates are the scene's: +Y up (glTF's convention), metres.
 
@@ -50,6 +57,7 @@ __all__ = [
     "height_fog_amount",
     "height_fog_optical_depth",
     "henyey_greenstein",
+    "sun_lobe",
 ]
 
 #: Depth fog's curves of the view distance.

@@ -26,8 +26,10 @@ FRAMES = 6 * 50
 #: reading of each camera loop), KiB per frame. Measured 4.0 to 7.5 on lavapipe
 #: at 64x36 over seven runs, loaded and not (a settling of about 2 MiB over the
 #: first 300 frames; 1.3 over 1,000), against 905 to 964 with the bloom leak
-#: back and 87 with a 36 KiB buffer kept every frame. 20 leaves over 2.5x the
-#: highest measured figure for noise and fails a leak of 20 KiB a frame.
+#: back and 87 with a 36 KiB buffer kept every frame. With a fog in every
+#: phase and the test run's own (empty) Mesa shader cache: 13.9 twice (9.4
+#: for the views without fog on the same machine that day; a warm 55 MB cache
+#: read 26 for those). 20 fails a leak of 20 KiB a frame.
 MAX_SLOPE_KIB = 20.0
 
 

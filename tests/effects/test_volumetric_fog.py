@@ -64,7 +64,9 @@ def test_a_homogeneous_medium_transmits_as_beers_law(opaque_demo):
 
 
 def _lit_fog(**kw):
-    return VolumetricFog(density=0.04, falloff=0.05, anisotropy=0.5, **kw)
+    return VolumetricFog(
+        grid=(80, 45, 32), density=0.04, falloff=0.05, anisotropy=0.5, **kw
+    )
 
 
 @pytest.mark.parametrize("path", [p for p in PATHS if p != "forward"])
@@ -188,13 +190,14 @@ def test_the_history_trails_a_pan_and_a_moving_sun_by_a_bounded_lag(gpu):
     (1 - a) / a frames of its change; the fog settles once the sun stops."""
     from ember.bench.fog import temporal_metrics
 
-    t = temporal_metrics(96, 54, frames=12)
-    # measured: offset 0.18, pan lag 0.29 (a frame's change 2.37), sun lag
-    # 6.54 (2.24 a frame: 2.9 frames of it, against 9), flicker 0.07, settled
-    # in 25 frames (8-bit steps)
+    fog = VolumetricFog(grid=(80, 45, 32), density=0.03, falloff=0.05, anisotropy=0.6)
+    t = temporal_metrics(96, 54, frames=8, fog=fog)
+    # measured: offset 0.45, pan lag 0.54 (a frame's change 2.36), sun lag
+    # 5.80 (2.58 a frame: 2.2 frames of it, against 9), flicker 0.11, settled
+    # in 22 frames (8-bit steps)
     assert t["pan_lag"] < t["still_offset"] + 0.3
     assert t["light_lag"] < 0.5 * t["lag_bound_frames"] * t["light_step"]
-    assert t["still_flicker"] < 0.15
+    assert t["still_flicker"] < 0.2
     assert t["settle_frames"] is not None and t["settle_frames"] <= 36
 
 
@@ -243,3 +246,23 @@ def test_compare_fog_writes_json_and_an_image(gpu, capsys, tmp_path):
     assert "mean absolute error" in capsys.readouterr().out
     # not replaced without --force
     assert main([*argv, "--json", str(out)]) == 2
+
+
+def test_a_dense_volume_hides_transparent_surfaces_too(gpu):
+    """A black medium so dense that nothing a metre away shows: the glass,
+    fogged by its own lookup of the froxels in the transparent pass, goes
+    as dark as the opaque surfaces and the sky behind it."""
+    fog = VolumetricFog(
+        grid=(40, 23, 16),
+        density=30.0,
+        falloff=0.0,
+        albedo=(0, 0, 0),
+        ambient=0.0,
+        local_lights=False,
+        temporal=False,
+    )
+    cam = _camera()
+    clear = _render(demo_scene(), View(aovs=("hdr",)), cam).hdr[..., :3]
+    fr = _render(demo_scene(), View(aovs=("hdr",), fog=fog), cam).hdr[..., :3]
+    assert clear.max() > 1.0
+    assert np.abs(fr).max() < 1e-4

@@ -88,7 +88,7 @@ def test_the_visibility_resolve_stays_within_the_device_sampled_texture_limit(gp
     lit = Layouts(gpu).frame_lit_entries
     frame_textures = sum(1 for e in lit if "texture" in e)
     needed = frame_textures + len(MATERIAL_SLOTS) + 1
-    assert needed == 17
+    assert needed == 18  # with the volumetric fog's 3D texture
     assert needed <= gpu.device.limits["max-sampled-textures-per-shader-stage"]
 
 

@@ -89,13 +89,14 @@ def soak_views() -> list:
     """One :class:`~ember.View` per phase: every path in turn, every effect on,
     settings different in each (every AOV in half of them, GPU timestamps in
     the other half, the procedural sky's image-based lighting in every other
-    one, a screen-space AO method in each)."""
+    one, a screen-space AO method and a fog in each)."""
     from ..effects.bloom import Bloom
     from ..effects.cas import ContrastAdaptiveSharpening
     from ..effects.chromatic_aberration import ChromaticAberration
     from ..effects.depth_of_field import DepthOfField
     from ..effects.exposure import AutoExposure, Exposure
     from ..effects.film_grain import FilmGrain
+    from ..effects.fog import DepthFog, FogVolume, HeightFog, VolumetricFog
     from ..effects.grading import Grading
     from ..effects.outline import Outline
     from ..effects.pixelate import Pixelate
@@ -123,6 +124,16 @@ def soak_views() -> list:
         dataclasses.replace(Bloom.AIRY, kernel_size=15),
         Bloom(method="gaussian", blur_sigma=2.0, energy_conserving=True),
         Bloom(levels=3, karis_average=False, threshold=0.5),
+    )
+    # the fogs, one a phase: froxels with a noisy volume and with no history,
+    # both kinds of depth fog and height fog with and without a second layer
+    fogs = (
+        VolumetricFog(grid=(40, 23, 16), volumes=(FogVolume(noise=0.5),)),
+        HeightFog(second_density=0.01, sun_scattering=0.2),
+        DepthFog(mode="linear", start=2.0, end=40.0),
+        VolumetricFog(grid=(32, 18, 24), temporal=False, anisotropy=-0.2),
+        HeightFog(color=(0.4, 0.5, 0.6), max_opacity=0.8, cutoff=150.0),
+        DepthFog(mode="exp2", density=0.03),
     )
     tonemaps = ("aces_hill", "agx", "hable", "reinhard_extended", "pbr_neutral", "aces")
     views = []
@@ -155,6 +166,7 @@ def soak_views() -> list:
                 tonemap=tonemaps[i % len(tonemaps)],
                 bloom=blooms[i % len(blooms)],
                 ao=aos[i % len(aos)],
+                fog=fogs[i % len(fogs)],
                 lut=_lut(i),
                 grading=Grading(
                     space="display" if i % 2 else "acescct",

@@ -130,17 +130,7 @@ class AnalyticFog(Fog):
                     f'{name}.color must be 3 numbers (rgb radiance) or "sky", got {c!r}'
                 )
         else:
-            try:
-                items = tuple(c)
-            except TypeError:
-                raise InputError(
-                    f'{name}.color must be 3 numbers (rgb radiance) or "sky", got {c!r}'
-                ) from None
-            if len(items) != 3:
-                raise InputError(f"{name}.color must be 3 numbers, got {len(items)}")
-            for i, v in enumerate(items):
-                check_number(name, f"color[{i}]", v, 0.0, None)
-            object.__setattr__(self, "color", tuple(float(v) for v in items))
+            object.__setattr__(self, "color", _vector(name, "color", c, 0.0, None))
         check_number(name, "start", self.start, 0.0, MAX_DISTANCE)
         if self.cutoff is not None:
             check_number(name, "cutoff", self.cutoff, 0.0, MAX_DISTANCE, lo_open=True)
@@ -262,7 +252,9 @@ class HeightFog(AnalyticFog):
 VOLUME_SHAPES = ("box", "sphere")
 
 
-def _vector(owner: str, name: str, value, lo=None, lo_open=False) -> tuple:
+def _vector(
+    owner: str, name: str, value, lo=None, hi=MAX_DISTANCE, lo_open=False
+) -> tuple:
     try:
         items = tuple(value)
     except TypeError:
@@ -270,7 +262,7 @@ def _vector(owner: str, name: str, value, lo=None, lo_open=False) -> tuple:
     if len(items) != 3:
         raise InputError(f"{owner}.{name} must be 3 numbers, got {len(items)}")
     for i, v in enumerate(items):
-        check_number(owner, f"{name}[{i}]", v, lo, MAX_DISTANCE, lo_open=lo_open)
+        check_number(owner, f"{name}[{i}]", v, lo, hi, lo_open=lo_open)
     return tuple(float(v) for v in items)
 
 

@@ -95,25 +95,9 @@ fn fog_density(p: vec3f) -> f32 {
 // The radiance one punctual light brings to `p`, times the phase toward the
 // camera (which sees `p` along `dir`).
 fn froxel_light(light: Light, p: vec3f, dir: vec3f, g: f32) -> vec3f {
-    let kind = u32(light.color_kind.w);
-    var l = -light.direction_scale.xyz;
-    var atten = 1.0;
-    if (kind != 0u) {
-        let to_light = light.position_range.xyz - p;
-        let d2 = max(dot(to_light, to_light), 1e-8);
-        l = to_light * inverseSqrt(d2);
-        atten = range_window(d2, light.position_range.w) / max(d2, 1e-4);
-        if (kind == 2u) {
-            let cd = dot(light.direction_scale.xyz, -l);
-            let t = clamp(cd * light.direction_scale.w + light.spot_offset.x, 0.0, 1.0);
-            atten *= t * t;
-        }
-        if (atten > 0.0) {
-            atten *= local_shadow(light, p);
-        }
-    }
+    let li = light_incidence(light, p);
     // The light travels along -l and leaves toward the camera along -dir.
-    return light.color_kind.rgb * (atten * henyey_greenstein(dot(l, dir), g));
+    return light.color_kind.rgb * (max(li.w, 0.0) * henyey_greenstein(dot(li.xyz, dir), g));
 }
 
 // The sky's light, as an isotropic radiance.

@@ -35,15 +35,18 @@ fn range_window(d2: f32, range: f32) -> f32 {
     return w * w;
 }
 
-// Radiance reflected toward the eye from one punctual light.
-fn shade_light(s: Surface, light: Light) -> vec3f {
+// One punctual light at point `p`: xyz the unit direction toward it, w its
+// attenuation (the inverse square with the range window, the spot's cone and
+// the local shadow; 1 for a directional light). Surfaces and the volumetric
+// fog's froxels share it.
+fn light_incidence(light: Light, p: vec3f) -> vec4f {
     let kind = u32(light.color_kind.w);
     var l: vec3f;
     var atten = 1.0;
     if (kind == 0u) {
         l = -light.direction_scale.xyz;
     } else {
-        let to_light = light.position_range.xyz - s.position;
+        let to_light = light.position_range.xyz - p;
         let d2 = max(dot(to_light, to_light), 1e-8);
         l = to_light * inverseSqrt(d2);
         atten = range_window(d2, light.position_range.w) / max(d2, 1e-4);
@@ -53,13 +56,19 @@ fn shade_light(s: Surface, light: Light) -> vec3f {
             atten *= t * t;
         }
         if (atten > 0.0) {
-            atten *= local_shadow(light, s.position);
+            atten *= local_shadow(light, p);
         }
     }
-    if (atten <= 0.0) {
+    return vec4f(l, atten);
+}
+
+// Radiance reflected toward the eye from one punctual light.
+fn shade_light(s: Surface, light: Light) -> vec3f {
+    let li = light_incidence(light, s.position);
+    if (li.w <= 0.0) {
         return vec3f(0.0);
     }
-    return surface_direct(s, l) * light.color_kind.rgb * atten;
+    return surface_direct(s, li.xyz) * light.color_kind.rgb * li.w;
 }
 
 fn sky_radiance(dir: vec3f) -> vec3f {

@@ -21,21 +21,6 @@ ASSETS = ROOT / ".." / "shared" / "assets"
 GOLDENS = ROOT / "tests" / "goldens"
 FAILURES = ROOT / "tests" / "_failures"
 
-# Mesa's shader disk cache goes to a folder of this test run, as on a fresh
-# machine, unless it is set: tests neither read nor fill the user's, and the
-# soak test's resident set does not depend on what an earlier run left there
-# (lavapipe's resident set grew by 26 KiB a frame over the soak with a warm
-# 55 MB cache, against 9 with none, for the same code). Read when the device
-# is made, so it is set on import, before any test makes one.
-if "MESA_SHADER_CACHE_DIR" not in os.environ:
-    import atexit
-    import shutil
-    import tempfile
-
-    _MESA_CACHE = tempfile.mkdtemp(prefix="ember-test-mesa-cache-")
-    os.environ["MESA_SHADER_CACHE_DIR"] = _MESA_CACHE
-    atexit.register(shutil.rmtree, _MESA_CACHE, True)
-
 #: Default tolerance: per-channel difference allowed, and the fraction of pixels
 #: that may exceed it.
 MAX_DIFF = 5

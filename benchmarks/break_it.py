@@ -206,7 +206,7 @@ BREAKS: tuple[Break, ...] = (
         (
             (
                 "src/ember/shaders/common/lighting.wgsl",
-                "atten *= local_shadow(light, s.position);",
+                "atten *= local_shadow(light, p);",
                 "atten *= 1.0;",
             ),
         ),

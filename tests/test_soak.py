@@ -15,7 +15,7 @@ import importlib.util
 import pytest
 from PIL import Image
 
-from ember.bench.soak import SoakResult, resident_bytes, soak, write_chart
+from ember.bench.soak import SoakResult, resident_bytes, write_chart
 from ember.cli.main import main
 from ember.errors import InputError
 from ember.view import PATHS
@@ -33,12 +33,36 @@ FRAMES = 6 * 50
 MAX_SLOPE_KIB = 20.0
 
 
-def test_resident_memory_is_flat_under_every_effect_and_path(gpu):
+def test_resident_memory_is_flat_under_every_effect_and_path(gpu, tmp_path):
+    """In a process of its own with an empty Mesa shader cache, as on a fresh
+    machine: lavapipe's resident set over the same soak grew by 26 KiB a
+    frame with a warm 55 MB cache left by earlier runs, against 9 with none,
+    for the same code."""
+    import json
+    import os
+    import subprocess
+    import sys
+
     try:
         assert resident_bytes() > 0
     except InputError as exc:  # neither /proc/self/statm nor psutil
         pytest.skip(str(exc))
-    res = soak(FRAMES, width=64, height=36, phase_frames=50)
+    out = tmp_path / "soak.json"
+    env = {**os.environ, "MESA_SHADER_CACHE_DIR": str(tmp_path / "mesa-cache")}
+    argv = [sys.executable, "-m", "ember.cli.main", "bench", "soak"]
+    argv += ["--frames", str(FRAMES), "--size", "64x36", "--phase-frames", "50"]
+    argv += ["--json", str(out), "--chart", str(tmp_path / "soak.png")]
+    run = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    d = json.loads(out.read_text())
+    res = SoakResult(
+        size=tuple(d["size"]),
+        resident_mb=d["resident_mb"],
+        frame_ms=d["frame_ms"],
+        phases=d["phases"],
+        warmup_frames=d["warmup_frames"],
+        seconds=d["seconds"],
+    )
     assert len(res.resident_mb) == FRAMES
     assert sorted(set(res.phases)) == list(range(len(PATHS)))
     slope = res.slope_kb_per_frame

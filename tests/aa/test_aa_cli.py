@@ -41,7 +41,16 @@ def test_the_aa_table_of_a_config():
 
 
 def test_render_with_each_method(gpu, capsys, tmp_path):
-    for method in ("fxaa", "ssaa2", "msaa4", "smaa", "smaa_t2x", "taa"):
+    from ember.aa import METHODS, aa_from_name
+    from ember.cli.main import build_parser
+    from ember.cli.main import _view
+
+    # Every name reaches the view as its settings (each method's rendering is
+    # tested in its own module); two of them render through the command.
+    for method in METHODS:
+        args = build_parser().parse_args(["render", "--aa", method, "-o", "x.png"])
+        assert _view(args).aa == aa_from_name(method)
+    for method in ("msaa4", "smaa_t2x"):
         out = tmp_path / f"{method}.png"
         code, _, err = run(
             capsys, "render", "--size", "64x36", "--aa", method, "-o", out

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["BENCHMARKS", "pyplot", "results_dir", "run_cli"]
+__all__ = ["BENCHMARKS", "pyplot", "results_dir", "run_cli", "take_turns"]
 
 #: ``ember bench`` names and their modules.
 BENCHMARKS = {
@@ -81,6 +81,22 @@ def copy_pass_setup(name: str, doc: str, argv, *, frames: int):
         sys.exit(f"bench_{name}: this adapter has no GPU timestamps")
     copy_ms, _ = time_effect(synthetic_hdr(w, h), add_copy, rc, frames)
     return args, out, (w, h), frames, rc, copy_ms
+
+
+def take_turns(renderers: dict, scene, frames: int, *, warmup: int = 2):
+    """Render ``scene`` with each of ``renderers`` (name -> renderer) in turn,
+    frame by frame, so that they share the machine's state alike; yields
+    ``(name, frame, wall_ms)`` for the frames after ``warmup`` rounds (the
+    wall time of ``Renderer.render``, which waits for the GPU)."""
+    import time
+
+    for i in range(frames + warmup):
+        for name, r in renderers.items():
+            t0 = time.perf_counter()
+            f = r.render(scene)
+            dt = (time.perf_counter() - t0) * 1e3
+            if i >= warmup:
+                yield name, f, dt
 
 
 def results_dir() -> Path:

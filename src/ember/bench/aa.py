@@ -53,11 +53,10 @@ _OWN = {
 
 
 def _measure(scene, w: int, h: int, frames: int) -> dict:
-    import time
-
     from ..aa import aa_from_name
     from ..renderer import Renderer
     from ..view import View
+    from . import take_turns
 
     renderers = {
         name: Renderer(w, h, View(aa=aa_from_name(m), aovs=()))
@@ -67,19 +66,13 @@ def _measure(scene, w: int, h: int, frames: int) -> dict:
     motion = []
     gpu = {n: [] for n in CONFIGS}
     wall = {n: [] for n in CONFIGS}
-    for i in range(frames + 2):
-        for name, r in renderers.items():
-            t0 = time.perf_counter()
-            f = r.render(scene)
-            dt = (time.perf_counter() - t0) * 1e3
-            if i < 2:
-                continue
-            times = {p["name"]: p["gpu_ms"] or 0.0 for p in f.passes}
-            own[name].append(sum(times.get(p, 0.0) for p in _OWN[name]))
-            if name == "taa":
-                motion.append(times.get("motion_vectors", 0.0))
-            gpu[name].append(sum(times.values()))
-            wall[name].append(dt)
+    for name, f, dt in take_turns(renderers, scene, frames):
+        times = {p["name"]: p["gpu_ms"] or 0.0 for p in f.passes}
+        own[name].append(sum(times.get(p, 0.0) for p in _OWN[name]))
+        if name == "taa":
+            motion.append(times.get("motion_vectors", 0.0))
+        gpu[name].append(sum(times.values()))
+        wall[name].append(dt)
     med = {
         k: {n: float(np.median(v)) for n, v in d.items()}
         for k, d in (("own", own), ("gpu", gpu), ("wall", wall))

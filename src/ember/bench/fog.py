@@ -72,27 +72,20 @@ _OWN = ("fog", "fog_froxels", "fog_integrate", "cluster_culling")
 
 
 def _measure(scene, w: int, h: int, frames: int) -> dict:
-    import time
-
     from ..renderer import Renderer
     from ..view import View
+    from . import take_turns
 
     cfg = _configs()
     renderers = {n: Renderer(w, h, View(fog=cfg[n], aovs=())) for n in CONFIGS}
     own = {n: [] for n in CONFIGS}
     gpu = {n: [] for n in CONFIGS}
     wall = {n: [] for n in CONFIGS}
-    for i in range(frames + 2):
-        for name, r in renderers.items():
-            t0 = time.perf_counter()
-            f = r.render(scene)
-            dt = (time.perf_counter() - t0) * 1e3
-            if i < 2:
-                continue
-            times = {p["name"]: p["gpu_ms"] or 0.0 for p in f.passes}
-            own[name].append(sum(times.get(p, 0.0) for p in _OWN))
-            gpu[name].append(sum(times.values()))
-            wall[name].append(dt)
+    for name, f, dt in take_turns(renderers, scene, frames):
+        times = {p["name"]: p["gpu_ms"] or 0.0 for p in f.passes}
+        own[name].append(sum(times.get(p, 0.0) for p in _OWN))
+        gpu[name].append(sum(times.values()))
+        wall[name].append(dt)
     return {
         k: {n: float(np.median(v)) for n, v in d.items()}
         for k, d in (("own", own), ("gpu", gpu), ("wall", wall))

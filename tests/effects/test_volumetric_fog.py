@@ -266,3 +266,28 @@ def test_a_dense_volume_hides_transparent_surfaces_too(gpu):
     fr = _render(demo_scene(), View(aovs=("hdr",), fog=fog), cam).hdr[..., :3]
     assert clear.max() > 1.0
     assert np.abs(fr).max() < 1e-4
+
+
+def test_a_light_without_a_range_scatters_with_no_bounded_light(opaque_demo):
+    """The scene's one light besides the sun is a point light of unbounded
+    range: no light grid is built, and the froxels still take its light from
+    the light list."""
+    import dataclasses
+
+    from ember.scene.model import Light, Node
+
+    lamp = Light(kind="point", intensity=40.0, color=(1.0, 0.6, 0.3), range=None)
+    opaque_demo.add(Node(name="lamp", translation=(0.0, 2.0, 6.0), light=lamp))
+    try:
+        fog = VolumetricFog(grid=(40, 23, 16), density=0.05, temporal=False)
+        cam = _camera()
+        lit = _render(opaque_demo, View(aovs=("hdr",), fog=fog), cam)
+        off = dataclasses.replace(fog, local_lights=False)
+        unlit = _render(opaque_demo, View(aovs=("hdr",), fog=off), cam)
+        assert "cluster_culling" not in [p["name"] for p in lit.passes]
+    finally:
+        opaque_demo.nodes.remove(opaque_demo.nodes[-1])
+        opaque_demo.touch()
+    gain = np.abs(lit.hdr[..., :3] - unlit.hdr[..., :3])
+    # measured: 0.049 on average, 0.49 at most (0 before the list was read)
+    assert gain.mean() > 0.02 and gain.max() > 0.2

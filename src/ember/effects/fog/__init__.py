@@ -364,8 +364,11 @@ class VolumetricFog(Fog):
         Local fog volumes (:class:`FogVolume`, or tables of its fields), at
         most 64. Default none.
     local_lights
-        Whether point and spot lights scatter in the fog (through clustered
-        light lists; built for the fog in paths without them). Default True.
+        Whether the scene's lights besides the sun scatter in the fog: the
+        unbounded ones (other directional lights, point and spot lights
+        without a range) from the light list, the bounded ones through
+        clustered light lists (built for the fog in paths without them).
+        Default True.
     temporal
         Jitter the cells' sample positions each frame and blend with the
         previous frame's grid, reprojected. Default True.

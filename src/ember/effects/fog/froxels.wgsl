@@ -16,11 +16,12 @@
 // jittered inside it each frame, and the result blended with the previous
 // frame's grid at the point's place in it (reprojected by the previous
 // view-projection), so the jitter averages out over frames.
-// Template values: LOCAL_LIGHTS (bool: point and spot lights scatter, from
-// the clustered lists of group 3), and common/surface.wgsl's (IBL,
-// CLEARCOAT, SHADOW_*, ...).
+// Template values: LIGHTS (bool: the scene's lights other than the sun
+// scatter: the unbounded ones from the light list), LIGHT_GRID (bool: and
+// the bounded ones from the clustered lists of group 3), and
+// common/surface.wgsl's (IBL, CLEARCOAT, SHADOW_*, ...).
 #include <common/surface.wgsl>
-#if LOCAL_LIGHTS
+#if LIGHT_GRID
 #include <common/light_grid.wgsl>
 #else
 #include <common/lights_all.wgsl>
@@ -134,12 +135,14 @@ fn cs_scatter(@builtin(global_invocation_id) id: vec3u) {
     // The sun (frame.sun_color is 0 without one).
     let sun = sun_shadow(p, frame.sun_dir.xyz) * henyey_greenstein(dot(frame.sun_dir.xyz, dir), g);
     light += frame.sun_color.rgb * sun;
-#if LOCAL_LIGHTS
+#if LIGHTS
     // The unbounded lights, then the cluster's list.
     let n_global = min(frame.counts.y, arrayLength(&lights));
     for (var i = 0u; i < n_global; i++) {
         light += froxel_light(lights[i], p, dir, g);
     }
+#endif
+#if LIGHT_GRID
     let cell = light_cell(uv * frame.viewport.xy, depth, false);
     let n_cell = min(cell_counts[cell], grid.dims.w);
     let base = cell * grid.dims.w;

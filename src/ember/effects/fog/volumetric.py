@@ -100,7 +100,7 @@ def check_grid(f, fog) -> None:
         )
 
 
-def _layouts(f, local_lights: bool):
+def _layouts(f, light_grid: bool):
     def build():
         dev = f.device
         cs = wgpu.ShaderStage.COMPUTE
@@ -149,7 +149,7 @@ def _layouts(f, local_lights: bool):
             ],
         )
         groups = [f.layouts.frame_lit, inputs, out]
-        if local_lights:
+        if light_grid:
             from ...paths.lightgrid import grid_layout
 
             groups.append(grid_layout(f))
@@ -161,13 +161,13 @@ def _layouts(f, local_lights: bool):
         )
         return inputs, out, integ, scatter, integrate
 
-    return f.cache.get(("froxel-layouts", local_lights), build)
+    return f.cache.get(("froxel-layouts", light_grid), build)
 
 
-def _pipelines(f, local_lights: bool):
-    variant = {**shading_variant(f.view), "LOCAL_LIGHTS": local_lights}
+def _pipelines(f, lights: bool, light_grid: bool):
+    variant = {**shading_variant(f.view), "LIGHTS": lights, "LIGHT_GRID": light_grid}
     key = tuple(sorted(variant.items()))
-    *_, scatter_layout, integrate_layout = _layouts(f, local_lights)
+    *_, scatter_layout, integrate_layout = _layouts(f, light_grid)
 
     def build():
         dev = f.device
@@ -225,8 +225,11 @@ def add_volumetric_fog(f) -> None:
         dimension="3d",
         format=FROXEL_FORMAT,
     )
-    local = fog.local_lights and f.scene.light_count > f.scene.global_light_count
-    grid = _light_grid(f) if local else None
+    # The lights besides the sun: the unbounded ones from the light list, the
+    # bounded ones through clustered lists.
+    sg = f.scene
+    lights = fog.local_lights and sg.light_count > 0
+    grid = _light_grid(f) if lights and sg.light_count > sg.global_light_count else None
     # Each frame writes one history texture and reads the other.
     parity = f.frame_index % 2
     previous, read = f.history.import_texture(f.graph, f"froxels-{1 - parity}", desc)
@@ -250,7 +253,7 @@ def add_volumetric_fog(f) -> None:
 
     def scatter_execute(ctx, out):
         inputs, out_layout, *_ = _layouts(f, grid is not None)
-        scatter, _ = _pipelines(f, grid is not None)
+        scatter, _ = _pipelines(f, lights, grid is not None)
         ubo = f.uniform("froxel-params", params)
         vbuf = _volume_buffer(f, volumes)
         hist = ctx.view(previous)
@@ -304,7 +307,7 @@ def add_volumetric_fog(f) -> None:
 
     def integrate_execute(ctx, out):
         *_, integ_layout, _, _ = _layouts(f, grid is not None)
-        _, integrate = _pipelines(f, grid is not None)
+        _, integrate = _pipelines(f, lights, grid is not None)
         src = ctx.view(scattered)
         dst = ctx.view(out)
         g1 = f.bind_group(

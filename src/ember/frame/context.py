@@ -474,11 +474,11 @@ class FrameContext:
             ),
         )
 
-    def lit_bind_group(self, ctx, *, fog: bool = True):
+    def lit_bind_group(self, ctx):
         """Group 0 of the lit passes, inside a pass's execute: frame uniforms,
         lights, the sun's shadow map, the ambient occlusion, the local
-        lights' shadow atlas and the volumetric fog's integration (the
-        neutral volume with ``fog=False``: for the fog's own passes). The pass must have
+        lights' shadow atlas and the volumetric fog's integration (for the
+        passes that declared it; the neutral volume for the others). The pass must have
         declared its reads with :meth:`read_lighting_inputs`."""
         r = self.resources
         sg = self.scene
@@ -494,7 +494,7 @@ class FrameContext:
         records = local.records if local is not None else svc.no_local_shadows
         # The fog's integration for the passes after it (which declared it);
         # the lighting passes before it get the neutral volume.
-        vol = r.fog_volume if fog else None
+        vol = r.fog_volume
         fog = ctx.view(vol) if vol is not None and ctx.has(vol) else svc.no_fog_volume
         env = svc.environment_maps(self.view.environment, sg)
         maps = None if env is None else env.maps

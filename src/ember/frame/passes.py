@@ -103,15 +103,25 @@ def fullscreen_pipeline(
 
 
 def compute_pipeline(
-    f, key: tuple, *, code: str | Callable[[], str], label: str, entry: str = "cs_main"
+    f,
+    key: tuple,
+    *,
+    code: str | Callable[[], str],
+    label: str,
+    entry: str = "cs_main",
+    layout: Any = "auto",
 ):
-    """A compute pipeline with an automatic layout, built once per ``key``
-    (``code`` may be a callable, as for :func:`fullscreen_pipeline`)."""
+    """A compute pipeline, built once per ``key`` (``code`` may be a callable,
+    as for :func:`fullscreen_pipeline`); ``layout`` is ``"auto"``, a pipeline
+    layout, or a list of bind group layouts."""
 
     def build():
         mod = f.cache.module(code() if callable(code) else code, label)
+        lay = layout
+        if isinstance(lay, list | tuple):
+            lay = f.device.create_pipeline_layout(label=label, bind_group_layouts=lay)
         return f.device.create_compute_pipeline(
-            label=label, layout="auto", compute={"module": mod, "entry_point": entry}
+            label=label, layout=lay, compute={"module": mod, "entry_point": entry}
         )
 
     return f.cache.get(("compute", label, *key), build)

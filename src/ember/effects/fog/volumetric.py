@@ -13,6 +13,7 @@ from ...errors import InputError
 from ...gpu.layout import Struct
 from ...gpu.shaders import load_wgsl
 from ...graph import TextureDesc
+from ...frame.passes import compute_pipeline
 from ...paths.common import environment_variant, shading_variant
 
 __all__ = ["FROXEL_PARAMS", "add_volumetric_fog", "pack_volumes", "sample_offset"]
@@ -153,51 +154,34 @@ def _layouts(f, light_grid: bool):
             from ...paths.lightgrid import grid_layout
 
             groups.append(grid_layout(f))
-        scatter = dev.create_pipeline_layout(
-            label="froxel-scatter", bind_group_layouts=groups
-        )
-        integrate = dev.create_pipeline_layout(
-            label="froxel-integrate", bind_group_layouts=[f.layouts.frame_lit, integ]
-        )
-        return inputs, out, integ, scatter, integrate
+        return inputs, out, integ, groups
 
     return f.cache.get(("froxel-layouts", light_grid), build)
 
 
 def _pipelines(f, lights: bool, light_grid: bool):
+    """The froxel pass's pipeline and the integration's."""
     variant = {**shading_variant(f.view), "LIGHTS": lights, "LIGHT_GRID": light_grid}
-    key = tuple(sorted(variant.items()))
-    *_, scatter_layout, integrate_layout = _layouts(f, light_grid)
-
-    def build():
-        dev = f.device
-        scatter = dev.create_compute_pipeline(
-            label="froxel-scatter",
-            layout=scatter_layout,
-            compute={
-                "module": f.cache.module(
-                    load_wgsl("ember.effects.fog", "froxels.wgsl", variant),
-                    "froxel-scatter",
-                ),
-                "entry_point": "cs_scatter",
-            },
-        )
-        # common/fog.wgsl's lighting, without the surfaces' shadows.
-        integrate_variant = {**environment_variant(f.view), "CLEARCOAT": False}
-        integrate = dev.create_compute_pipeline(
-            label="froxel-integrate",
-            layout=integrate_layout,
-            compute={
-                "module": f.cache.module(
-                    load_wgsl("ember.effects.fog", "integrate.wgsl", integrate_variant),
-                    "froxel-integrate",
-                ),
-                "entry_point": "cs_integrate",
-            },
-        )
-        return scatter, integrate
-
-    return f.cache.get(("froxel-pipelines", key), build)
+    _, _, integ, groups = _layouts(f, light_grid)
+    scatter = compute_pipeline(
+        f,
+        tuple(sorted(variant.items())),
+        code=lambda: load_wgsl("ember.effects.fog", "froxels.wgsl", variant),
+        label="froxel-scatter",
+        entry="cs_scatter",
+        layout=groups,
+    )
+    # The integration reads the frame uniforms of common/fog.wgsl alone.
+    env = {**environment_variant(f.view), "CLEARCOAT": False}
+    integrate = compute_pipeline(
+        f,
+        tuple(sorted(env.items())),
+        code=lambda: load_wgsl("ember.effects.fog", "integrate.wgsl", env),
+        label="froxel-integrate",
+        entry="cs_integrate",
+        layout=[f.layouts.frame, integ],
+    )
+    return scatter, integrate
 
 
 def _light_grid(f):
@@ -281,7 +265,7 @@ def add_volumetric_fog(f) -> None:
         )
         cp = ctx.begin_compute_pass()
         cp.set_pipeline(scatter)
-        cp.set_bind_group(0, f.lit_bind_group(ctx, fog=False))
+        cp.set_bind_group(0, f.lit_bind_group(ctx))
         cp.set_bind_group(1, g1)
         cp.set_bind_group(2, g2)
         if grid is not None:
@@ -301,12 +285,11 @@ def add_volumetric_fog(f) -> None:
     f.after_frame(mark)
 
     def integrate_setup(b):
-        f.read_lighting_inputs(b)
         b.sample(scattered)
         return b.write(b.create_texture("fog_volume", desc), "storage")
 
     def integrate_execute(ctx, out):
-        *_, integ_layout, _, _ = _layouts(f, grid is not None)
+        _, _, integ_layout, _ = _layouts(f, grid is not None)
         _, integrate = _pipelines(f, lights, grid is not None)
         src = ctx.view(scattered)
         dst = ctx.view(out)
@@ -323,7 +306,7 @@ def add_volumetric_fog(f) -> None:
         )
         cp = ctx.begin_compute_pass()
         cp.set_pipeline(integrate)
-        cp.set_bind_group(0, f.lit_bind_group(ctx, fog=False))
+        cp.set_bind_group(0, f.frame_bind_group())
         cp.set_bind_group(1, g1)
         cp.dispatch_workgroups((gx + 7) // 8, (gy + 7) // 8, 1)
         cp.end()

@@ -19,14 +19,13 @@
 
 fn fog_at(pixel: vec2f, z: f32) -> vec4f {
     let uv = pixel * frame.viewport.zw;
-    let ndc = vec2f(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
+    let ndc = uv_to_ndc(uv);
     var dir: vec3f;
     var dist: f32;
     var depth: f32;
     if (z <= 0.0) {
         // The sky: reversed Z's far plane (at infinity) holds nothing.
-        let far = frame.inv_view_proj * vec4f(ndc, 1e-4, 1.0);
-        dir = normalize(far.xyz / far.w - frame.camera_pos.xyz);
+        dir = view_ray(ndc);
         dist = frame.fog_extra.y;
         depth = 1e30;
     } else {
@@ -36,14 +35,12 @@ fn fog_at(pixel: vec2f, z: f32) -> vec4f {
         dir = to_p / max(dist, 1e-6);
         depth = dot(to_p, fog_forward());
     }
+    // One kind a view: the integrated froxels, or the closed forms (what
+    // common/fog.wgsl's fog_transfer combines for the transparent surfaces).
 #if VOLUMETRIC
-    // The integrated froxels alone (analytic fog's amount is 0 here).
-    let v = fog_volume_at(uv, depth);
-    return vec4f(v.rgb, v.a);
+    return fog_volume_at(uv, depth);
 #else
-    // The closed forms alone (the volume is the neutral texel here).
-    let a = fog_amount(dir, dist);
-    return vec4f(fog_color(dir) * (frame.camera_pos.w * a), 1.0 - a);
+    return fog_analytic(dir, dist);
 #endif
 }
 

@@ -113,6 +113,11 @@ fn ambient_radiance() -> vec3f {
 #endif
 }
 
+// The point at view depth `depth` along the camera's unit ray `dir`.
+fn fog_froxel_point(dir: vec3f, depth: f32) -> vec3f {
+    return frame.camera_pos.xyz + dir * (depth / max(dot(dir, fog_forward()), 1e-4));
+}
+
 @compute @workgroup_size(8, 8, 1)
 fn cs_scatter(@builtin(global_invocation_id) id: vec3u) {
     let dims = textureDimensions(scatter_out);
@@ -124,10 +129,8 @@ fn cs_scatter(@builtin(global_invocation_id) id: vec3u) {
     let uv = (vec2f(id.xy) + fp.temporal.xy) / fd.xy;
     let s = f32(id.z) + fp.temporal.z;
     let depth = fog_slice_depth(s);
-    let ndc = vec2f(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
-    let h = frame.inv_view_proj * vec4f(ndc, 0.5, 1.0);
-    let dir = normalize(h.xyz / h.w - frame.camera_pos.xyz);
-    let p = frame.camera_pos.xyz + dir * (depth / max(dot(dir, fog_forward()), 1e-4));
+    let dir = view_ray(uv_to_ndc(uv));
+    let p = fog_froxel_point(dir, depth);
 
     let sigma_t = fog_density(p);
     let g = fp.medium.w;
@@ -156,15 +159,12 @@ fn cs_scatter(@builtin(global_invocation_id) id: vec3u) {
     // branch on the uniform alone, see common/light_grid.wgsl). The history's
     // texels are cells, not this frame's jittered point: looking up the
     // point would filter the history again every frame.
-    let uv_c = (vec2f(id.xy) + 0.5) / fd.xy;
-    let h_c = frame.inv_view_proj * vec4f(uv_c.x * 2.0 - 1.0, 1.0 - uv_c.y * 2.0, 0.5, 1.0);
-    let dir_c = normalize(h_c.xyz / h_c.w - frame.camera_pos.xyz);
-    let p_c = frame.camera_pos.xyz
-        + dir_c * (fog_slice_depth(f32(id.z) + 0.5) / max(dot(dir_c, fog_forward()), 1e-4));
+    let dir_c = view_ray(uv_to_ndc((vec2f(id.xy) + 0.5) / fd.xy));
+    let p_c = fog_froxel_point(dir_c, fog_slice_depth(f32(id.z) + 0.5));
     let prev = frame.prev_view_proj * vec4f(p_c, 1.0);
     let weight = select(1.0, fp.temporal.w, fp.counts.z == 1u);
     if (prev.w > 1e-4) {
-        let puv = vec2f(prev.x / prev.w * 0.5 + 0.5, 0.5 - prev.y / prev.w * 0.5);
+        let puv = ndc_to_uv(prev.xy / prev.w);
         // clip w is the view depth; cell k's centre is at slice coordinate k + 0.5.
         let pz = fog_slice_of(prev.w) / fd.z;
         let q = vec3f(puv, pz);

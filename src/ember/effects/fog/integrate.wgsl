@@ -19,9 +19,7 @@ fn cs_integrate(@builtin(global_invocation_id) id: vec3u) {
         return;
     }
     let uv = (vec2f(id.xy) + 0.5) / vec2f(dims.xy);
-    let ndc = vec2f(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
-    let h = frame.inv_view_proj * vec4f(ndc, 0.5, 1.0);
-    let dir = normalize(h.xyz / h.w - frame.camera_pos.xyz);
+    let dir = view_ray(uv_to_ndc(uv));
     // Metres along the ray per metre of view depth.
     let stretch = 1.0 / max(dot(dir, fog_forward()), 1e-4);
     var light = vec3f(0.0);

@@ -102,6 +102,13 @@ fn fog_color(dir: vec3f) -> vec3f {
     return c + frame.sun_color.rgb * (k * pow(cos_sun, n));
 }
 
+// Analytic fog along unit `dir` to `dist`: the light it adds (rgb,
+// pre-exposed) and the share of the colour behind it that shows (a).
+fn fog_analytic(dir: vec3f, dist: f32) -> vec4f {
+    let a = fog_amount(dir, dist);
+    return vec4f(fog_color(dir) * (frame.camera_pos.w * a), 1.0 - a);
+}
+
 // The continuous slice coordinate (0 at the camera, k + 1 at slice k's far
 // end, n at the grid's far end) of view depth `d`.
 fn fog_slice_of(d: f32) -> f32 {
@@ -138,9 +145,9 @@ fn fog_forward() -> vec3f {
 // depth `depth`, screen `uv`): colour * a + rgb, pre-exposed (analytic fog's
 // blend toward its colour, then the volume's light and transmittance).
 fn fog_transfer(dir: vec3f, dist: f32, depth: f32, uv: vec2f) -> vec4f {
-    let a = fog_amount(dir, dist);
+    let a = fog_analytic(dir, dist);
     let v = fog_volume_at(uv, depth);
-    return vec4f(fog_color(dir) * (frame.camera_pos.w * a * v.a) + v.rgb, (1.0 - a) * v.a);
+    return vec4f(a.rgb * v.a + v.rgb, a.a * v.a);
 }
 
 // A pre-exposed colour seen at world position `p` and pixel `frag_xy`,

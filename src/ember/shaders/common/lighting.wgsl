@@ -86,8 +86,7 @@ fn sky_radiance(dir: vec3f) -> vec3f {
 // was drawn: the sky hemisphere plus a sun disc of about half a degree with a
 // soft rim. The sky pass and the compute resolves share it.
 fn sky_background(ndc: vec2f) -> vec3f {
-    let far = frame.inv_view_proj * vec4f(ndc, 1e-4, 1.0);
-    let dir = normalize(far.xyz / far.w - frame.camera_pos.xyz);
+    let dir = view_ray(ndc);
 #if IBL
     return env_background(dir);
 #else

@@ -15,9 +15,6 @@ struct MotionOut {
 };
 
 // NDC -> uv (y down).
-fn ndc_to_uv(ndc: vec2f) -> vec2f {
-    return vec2f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
-}
 
 @vertex
 fn vs_motion(v: VertexIn, @builtin(instance_index) ii: u32) -> MotionOut {
@@ -45,9 +42,7 @@ fn fs_motion(in: MotionOut) -> @location(0) vec4f {
 @fragment
 fn fs_sky(in: FarOut) -> @location(0) vec4f {
     let ndc = in.ndc - frame.jitter.xy;
-    let far = frame.inv_view_proj * vec4f(in.ndc, 1e-4, 1.0);
-    let dir = normalize(far.xyz / far.w - frame.camera_pos.xyz);
-    let prev = frame.prev_view_proj * vec4f(dir, 0.0);
+    let prev = frame.prev_view_proj * vec4f(view_ray(in.ndc), 0.0);
     if (prev.w <= 0.0) {
         return vec4f(0.0);  // behind the previous camera: no history to find
     }

@@ -291,3 +291,27 @@ def test_a_light_without_a_range_scatters_with_no_bounded_light(opaque_demo):
     gain = np.abs(lit.hdr[..., :3] - unlit.hdr[..., :3])
     # measured: 0.049 on average, 0.49 at most (0 before the list was read)
     assert gain.mean() > 0.02 and gain.max() > 0.2
+
+
+def test_the_reference_lights_the_fog_as_the_froxels_do():
+    """The first shadow-casting directional light is the sun, shadowed; the
+    others scatter unshadowed only with local_lights; a scene without lights
+    gets the renderer's default sun; point lights are refused."""
+    from ember.reference.volumetric import _directional_lights
+    from ember.scene.model import Light, Node, Scene
+
+    def sun(name, shadows):
+        light = Light(kind="directional", intensity=2.0, cast_shadows=shadows)
+        return Node(name=name, light=light)
+
+    s = Scene().add(sun("fill", False), sun("key", True))
+    lit = _directional_lights(s, VolumetricFog(), True, True)
+    assert [x[2] for x in lit] == [True, False]
+    alone = _directional_lights(s, VolumetricFog(local_lights=False), True, True)
+    assert len(alone) == 1 and alone[0][2]
+    assert len(_directional_lights(Scene(), VolumetricFog(), True, True)) == 1
+    assert _directional_lights(Scene(), VolumetricFog(), True, False) == []
+    s.add(Node(name="lamp", light=Light(kind="point", intensity=1.0)))
+    with pytest.raises(InputError, match=r"point light \(node 'lamp'\)"):
+        _directional_lights(s, VolumetricFog(), True, True)
+    assert len(_directional_lights(s, VolumetricFog(local_lights=False), True, True))

@@ -271,6 +271,19 @@ class GpuTextures:
         return s
 
 
+def default_sun() -> tuple:
+    """``(light, world matrix)`` of the sun a scene without lights gets
+    (``View.default_lights``)."""
+    from ..scene.model import trs_matrix
+    from ..scene.shapes import look_at_rotation
+
+    q = look_at_rotation((0.0, 0.0, 0.0), (-0.45, -0.75, -0.5))
+    light = Light(
+        kind="directional", intensity=3.0, color=(1.0, 0.96, 0.9), name="default-sun"
+    )
+    return light, trs_matrix((0, 0, 0), q, (1, 1, 1))
+
+
 class Layouts:
     """Bind group layouts shared by every path's mesh pipelines."""
 
@@ -866,20 +879,8 @@ class SceneGpu:
                 self.sun = (lt, w)
                 break
         if not lights and self._default_lights:
-            from ..scene.model import trs_matrix
-            from ..scene.shapes import look_at_rotation
-
             log.info("scene %r has no lights: adding a default sun", self.scene.name)
-            q = look_at_rotation((0.0, 0.0, 0.0), (-0.45, -0.75, -0.5))
-            self.sun = (
-                Light(
-                    kind="directional",
-                    intensity=3.0,
-                    color=(1.0, 0.96, 0.9),
-                    name="default-sun",
-                ),
-                trs_matrix((0, 0, 0), q, (1, 1, 1)),
-            )
+            self.sun = default_sun()
         others = [
             (lt, w) for lt, w in lights if self.sun is None or lt is not self.sun[0]
         ]

@@ -9,8 +9,9 @@ froxel integration does, so the two differ only by the grid's sampling.
 
 The march ends at the first opaque or cut-out surface, or at the grid's far
 end (``VolumetricFog.far``) in view depth, where the GPU's grid ends too.
-Point and spot lights are not traced here: the reference refuses a scene
-with them while ``local_lights`` is on.
+The lights are the froxels': the sun shadowed, other directional lights
+unshadowed (with ``local_lights``). Point and spot lights are not traced
+here: the reference refuses a scene with them while ``local_lights`` is on.
 
 :func:`compare_volumetric_fog` renders the same view on the GPU (clear and
 fogged, after the temporal blend has settled) and reports the mean absolute
@@ -20,10 +21,10 @@ both through the view's tone mapper, in 8-bit steps.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
+from ..effects.fog import _one_minus_exp_over, henyey_greenstein
 from ..errors import InputError
 from .shadows import _camera_rays, _Geometry
 
@@ -87,16 +88,40 @@ def fog_density(p: np.ndarray, fog) -> np.ndarray:
     return d
 
 
-def _hg(c: np.ndarray, g: float) -> np.ndarray:
-    return (1.0 - g * g) / (
-        4.0 * math.pi * np.maximum(1.0 + g * g - 2.0 * g * c, 1e-6) ** 1.5
+def _directional_lights(scene, fog, shadows: bool, default_lights: bool):
+    """``[(toward the light, radiance, shadowed)]`` as the froxels see them:
+    the sun (the first shadow-casting directional light, or the default sun
+    of a scene without lights) shadowed, and with ``local_lights`` the other
+    directional lights unshadowed. Point and spot lights are refused."""
+    from ..paths.scene_gpu import default_sun
+
+    nodes = {id(light): node.name for node, light, _ in scene.lights()}
+    found = [(light, world) for _, light, world in scene.lights()]
+    sun = next(
+        (x for x in found if x[0].kind == "directional" and x[0].cast_shadows), None
     )
+    if not found and default_lights:
+        sun = default_sun()
 
+    def entry(light, world, shadowed):
+        to = world[:3, 2] / np.linalg.norm(world[:3, 2])
+        return to, np.asarray(light.color, np.float64) * light.intensity, shadowed
 
-def _g(x: np.ndarray) -> np.ndarray:
-    """``(1 - exp(-x)) / x``, 1 at 0."""
-    safe = np.where(x > 1e-6, x, 1.0)
-    return np.where(x > 1e-6, -np.expm1(-safe) / safe, 1.0 - 0.5 * x)
+    out = [] if sun is None else [entry(*sun, shadows and sun[0].cast_shadows)]
+    for light, world in found:
+        if sun is not None and light is sun[0]:
+            continue
+        if light.kind != "directional":
+            if fog.local_lights and light.intensity > 0.0:
+                raise InputError(
+                    "the volumetric fog reference traces directional lights only; "
+                    f"the scene has a {light.kind} light "
+                    f"(node {nodes[id(light)]!r}): turn VolumetricFog.local_lights "
+                    "off to compare"
+                )
+        elif fog.local_lights:
+            out.append(entry(light, world, False))
+    return out
 
 
 def reference_volumetric_fog(
@@ -107,6 +132,7 @@ def reference_volumetric_fog(
     height: int,
     *,
     shadows: bool = True,
+    default_lights: bool = True,
     steps: int = 512,
     seed: int = 0,
     progress: bool = False,
@@ -123,18 +149,7 @@ def reference_volumetric_fog(
     """
     if steps < 1:
         raise InputError(f"steps must be >= 1, got {steps}")
-    suns = []
-    for _, light, world in scene.lights():
-        if light.kind == "directional":
-            to = world[:3, 2] / np.linalg.norm(world[:3, 2])
-            radiance = np.asarray(light.color, np.float64) * light.intensity
-            suns.append((to, radiance, shadows and light.cast_shadows))
-        elif fog.local_lights and light.intensity > 0.0:
-            raise InputError(
-                "the volumetric fog reference traces directional lights only; "
-                f"the scene has a {light.kind} light ({light.name or 'unnamed'}): "
-                "turn VolumetricFog.local_lights off to compare"
-            )
+    suns = _directional_lights(scene, fog, shadows, default_lights)
     geo = _Geometry(scene)
     o, d = _camera_rays(spec, width, height)
     hit, _ = geo.first_hit(("opaque", "mask"), o, d)
@@ -150,7 +165,7 @@ def reference_volumetric_fog(
     light_in = np.zeros((n, 3))
     rng = np.random.default_rng(seed)
     seg = end / steps * stretch  # metres a step
-    phases = [_hg(unit @ to, g) for to, _, _ in suns]
+    phases = [henyey_greenstein(unit @ to, g) for to, _, _ in suns]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -176,7 +191,7 @@ def reference_volumetric_fog(
                 vis[live] = ~np.isfinite(ts)
             light += radiance * (vis * phase)[:, None]
         x = sigma * seg
-        light_in += (t * sigma * seg * _g(x))[:, None] * albedo * light
+        light_in += (t * sigma * seg * _one_minus_exp_over(x))[:, None] * albedo * light
         t *= np.exp(-x)
         if bar is not None:
             bar.update(1)
@@ -229,6 +244,7 @@ def compare_volumetric_fog(
         width,
         height,
         shadows=view.shadows is not None,
+        default_lights=view.default_lights,
         steps=steps,
         progress=progress,
     )

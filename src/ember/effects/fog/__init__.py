@@ -459,14 +459,6 @@ class VolumetricFog(Fog):
                 )
         check_number("VolumetricFog", "temporal_blend", self.temporal_blend, 0.01, 1.0)
 
-    def slice_bounds(self) -> np.ndarray:
-        """View depths of the slices' far ends, ``(slices,)`` metres: the first
-        slice spans 0 to ``near``, the rest split ``near``-``far``
-        exponentially (the shader's ``fog_slice_depth``)."""
-        n = self.grid[2]
-        k = np.arange(1, n + 1, dtype=np.float64)
-        return self.near * (self.far / self.near) ** ((k - 1) / (n - 1))
-
 
 #: The fog kinds by name (``--fog`` and TOML's ``[fog] method``).
 METHODS: dict[str, type[Fog]] = {
@@ -599,6 +591,8 @@ def sun_lobe(cos_angle, fog: AnalyticFog) -> np.ndarray:
 
 def henyey_greenstein(cos_angle, g: float) -> np.ndarray:
     """Henyey-Greenstein's phase function (1/sr) at the cosine of the angle
-    between the light's direction of travel and the scattered direction."""
+    between the light's direction of travel and the scattered direction
+    (``froxels.wgsl``'s twin, its denominator floored alike)."""
     c = np.asarray(cos_angle, np.float64)
-    return (1.0 - g * g) / (4.0 * math.pi * (1.0 + g * g - 2.0 * g * c) ** 1.5)
+    d = np.maximum(1.0 + g * g - 2.0 * g * c, 1e-6)
+    return (1.0 - g * g) / (4.0 * math.pi * d**1.5)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import wgpu
 
+from ...aa.taa import halton
 from ...errors import InputError
 from ...gpu.layout import Struct
 from ...gpu.shaders import load_wgsl
@@ -40,15 +41,6 @@ VOLUME = Struct(
 FROXEL_FORMAT = "rgba16float"
 
 
-def _halton(i: int, base: int) -> float:
-    f, r = 1.0, 0.0
-    while i > 0:
-        f /= base
-        r += f * (i % base)
-        i //= base
-    return r
-
-
 def sample_offset(fog, frame_index: int) -> tuple[float, float, float]:
     """Where in its cell each froxel samples this frame (0-1 on each axis):
     the centre without temporal blending, else Halton(2, 3, 5) over 64
@@ -56,7 +48,7 @@ def sample_offset(fog, frame_index: int) -> tuple[float, float, float]:
     if not fog.temporal:
         return (0.5, 0.5, 0.5)
     i = frame_index % 64 + 1
-    return (_halton(i, 2), _halton(i, 3), _halton(i, 5))
+    return (halton(i, 2), halton(i, 3), halton(i, 5))
 
 
 def pack_volumes(volumes) -> np.ndarray:

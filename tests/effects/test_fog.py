@@ -77,8 +77,11 @@ def test_height_fog_is_finite_for_hostile_rays():
             assert np.all(np.isfinite(a)) and np.all((a >= 0) & (a <= 1))
     with pytest.raises(InputError, match="directions"):
         height_fog_amount((0, 0, 0), [[0, 0, 0]], [1.0], fog)
-    with pytest.raises(InputError, match="distances"):
-        height_fog_amount((0, 0, 0), [[0, 1, 0]], [-1.0], fog)
+    for bad in (-1.0, float("inf"), float("nan")):
+        with pytest.raises(InputError, match="distances must be finite and >= 0"):
+            height_fog_amount((0, 0, 0), [[0, 1, 0]], [bad], fog)
+        with pytest.raises(InputError, match="distances must be finite and >= 0"):
+            depth_fog_amount([bad], DepthFog())
 
 
 def test_height_fog_below_its_height_is_constant_density():
@@ -273,6 +276,7 @@ def test_the_fog_pass_runs_only_with_fog(demo):
         ),
         (lambda: HeightFog(color=(1, 2)), "HeightFog.color must be 3 numbers, got 2"),
         (lambda: HeightFog(color=(1, -1, 0)), r"HeightFog.color\[1\]"),
+        (lambda: HeightFog(color=(1e300, 1, 1)), r"HeightFog.color\[0\] must be in"),
         (lambda: DepthFog(mode="cubic"), "DepthFog.mode: 'cubic' is not one of"),
         (lambda: DepthFog(mode="linear", start=50.0, end=10.0), "DepthFog.end"),
         (lambda: DepthFog(density=-1.0), "DepthFog.density"),
@@ -306,14 +310,23 @@ def test_the_fog_table_of_a_config():
 
 
 def test_the_fog_flag(gpu, capsys, tmp_path):
-    from ember.cli.main import main
+    from ember.cli.main import _view, build_parser, main
 
     cfg = tmp_path / "look.toml"
     cfg.write_text('[fog]\nmethod = "height"\ndensity = 0.2\n')
+
+    def view(*flags):
+        argv = ["render", "--config", str(cfg), "-o", "x.png", *flags]
+        return _view(build_parser().parse_args(argv))
+
+    # --fog of the config's kind keeps its settings, another kind starts
+    # from its defaults, none turns it off
+    assert view("--fog", "height").fog == HeightFog(density=0.2)
+    assert view("--fog", "depth").fog == DepthFog()
+    assert view("--fog", "none").fog is None
     out = tmp_path / "fog.png"
-    # --fog of the config's kind keeps its settings; none turns it off
-    args = ["render", "--size", "48x27", "--config", cfg, "-o", out]
-    assert main([str(a) for a in [*args, "--fog", "height"]]) == 0
+    argv = ["render", "--size", "48x27", "--config", cfg, "--fog", "volumetric"]
+    assert main([str(a) for a in [*argv, "-o", out]]) == 0
     assert out.stat().st_size > 0
     assert main([str(a) for a in ["render", "--fog", "smoke", "-o", out]]) == 2
     assert "--fog: invalid choice: 'smoke'" in capsys.readouterr().err

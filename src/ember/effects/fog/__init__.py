@@ -71,6 +71,9 @@ SERIES_BELOW = 1e-2
 #: The largest distance, density range and height, in metres.
 MAX_DISTANCE = 1e7
 
+#: The largest fog colour, in the scene's radiance units.
+MAX_RADIANCE = 1e9
+
 
 @dataclass(frozen=True, kw_only=True)
 class Fog:
@@ -130,7 +133,9 @@ class AnalyticFog(Fog):
                     f'{name}.color must be 3 numbers (rgb radiance) or "sky", got {c!r}'
                 )
         else:
-            object.__setattr__(self, "color", _vector(name, "color", c, 0.0, None))
+            # float32 in the shader: radiance beyond 1e9 would become inf
+            c = _vector(name, "color", c, 0.0, MAX_RADIANCE)
+            object.__setattr__(self, "color", c)
         check_number(name, "start", self.start, 0.0, MAX_DISTANCE)
         if self.cutoff is not None:
             check_number(name, "cutoff", self.cutoff, 0.0, MAX_DISTANCE, lo_open=True)
@@ -488,8 +493,11 @@ def _rays(camera_pos, directions, distances):
     if not np.all(n > 0.0) or not np.all(np.isfinite(d)):
         raise InputError("directions must be finite and non-zero")
     t = np.asarray(distances, np.float64)
-    if np.any(t < 0.0) or np.any(np.isnan(t)):
-        raise InputError("distances must be >= 0")
+    if not np.all(np.isfinite(t)) or np.any(t < 0.0):
+        raise InputError(
+            "distances must be finite and >= 0 (the sky's rays end at "
+            "sky_distance, as the shader's do)"
+        )
     d = d / n
     d, t = np.broadcast_arrays(d, t[..., None])
     return c, d, t[..., 0]
@@ -570,6 +578,8 @@ def depth_fog_amount(distances, fog: DepthFog) -> np.ndarray:
     if not isinstance(fog, DepthFog):
         raise InputError(f"depth_fog_amount needs a DepthFog, got {type(fog).__name__}")
     t = np.asarray(distances, np.float64)
+    if not np.all(np.isfinite(t)) or np.any(t < 0.0):
+        raise InputError("distances must be finite and >= 0")
     s = np.maximum(t - fog.start, 0.0)
     if fog.mode == "linear":
         a = np.clip(s / (fog.end - fog.start), 0.0, 1.0)
